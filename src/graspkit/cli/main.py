@@ -1,0 +1,105 @@
+"""``graspkit``: the command-line entry point.
+
+Each job's sub-app (``graspkit.<job>.cli``) is imported only when that sub-command runs, so
+``graspkit --help`` answers quickly and imports neither torch nor open3d.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Optional
+
+import click
+import typer
+from typer.core import TyperGroup
+
+from graspkit import __version__
+from graspkit.cli import common
+
+#: job name -> (module holding its Typer ``app``, one-line help shown by ``graspkit --help``)
+JOBS: dict[str, tuple[str, str]] = {
+    "verify": ("graspkit.verify.cli", "Did the grasp succeed? Before/after laser scans of a container (paper 000)."),
+    "grasp": ("graspkit.grasp.cli", "Where should a parallel gripper grasp? Antipodal grasps from RGB-D (paper 004)."),
+    "points": ("graspkit.points.cli", "Grasp points of known object types as heatmaps (papers 002, 003)."),
+    "scene": ("graspkit.scene.cli", "Objects in a point cloud, the next target and the tool (paper 001)."),
+    "material": ("graspkit.material.cli", "What is the picked object made of? Carton/plastic classifier (paper 001)."),
+}
+
+
+class LazyJobGroup(TyperGroup):
+    """A group whose job sub-commands are imported on first use, not to list them in help."""
+
+    _listing = False
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(super().list_commands(ctx)) + [j for j in JOBS if j not in self.commands]
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in JOBS or name in self.commands:
+            return super().get_command(ctx, name)
+        module, help_text = JOBS[name]
+        if self._listing:  # listing for --help: a placeholder carrying the help line is enough
+            return click.Group(name=name, help=help_text)
+        sub = typer.main.get_command(importlib.import_module(module).app)
+        sub.name = name
+        sub.help = sub.help or help_text
+        self.commands[name] = sub
+        return sub
+
+    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        self._listing = True
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            self._listing = False
+
+
+app = typer.Typer(
+    cls=LazyJobGroup,
+    name="graspkit",
+    help="graspkit: the eyes of a robotic picking cell (where to grasp, with which tool, what it is, did it work).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"graspkit {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main_callback(
+    device: str = typer.Option("auto", help="auto | cpu | cuda[:N]: where models run (auto = CUDA when present)."),
+    seed: int = typer.Option(0, help="Seed for every simulator, split and training run."),
+    verbose: Optional[bool] = typer.Option(None, "--verbose/--quiet", help="More logging / no logging or progress bars."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+) -> None:
+    if device not in ("auto", "cpu") and not device.startswith("cuda"):
+        raise typer.BadParameter(f"expected auto, cpu or cuda[:N], got {device!r}", param_hint="--device")
+    common.configure(device=device, seed=seed, verbose=verbose)
+
+
+@app.command()
+def demo(
+    out: str = typer.Option("graspkit-demo", "--out", help="Folder for the HTML report and its pictures."),
+    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary of every step."),
+) -> None:
+    """Run every capability end to end on simulated data and write an HTML report."""
+    from graspkit.cli.demo import run_demo
+
+    with common.user_errors():
+        summary = run_demo(out)
+    common.emit(summary, json_out, lambda: common.make_table(
+        f"graspkit demo -> {summary['report']}", ["step", "seconds", "result"],
+        [[s["step"], s["seconds"], s["result"]] for s in summary["steps"]]))
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""The `grasp` job of graspkit (see docs/architecture.md)."""

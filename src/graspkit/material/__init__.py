@@ -1,0 +1,1 @@
+"""The `material` job of graspkit (see docs/architecture.md)."""

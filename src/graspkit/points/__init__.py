@@ -1,0 +1,1 @@
+"""The `points` job of graspkit (see docs/architecture.md)."""

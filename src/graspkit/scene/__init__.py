@@ -1,0 +1,1 @@
+"""The `scene` job of graspkit (see docs/architecture.md)."""

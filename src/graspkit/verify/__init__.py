@@ -1,0 +1,1 @@
+"""The `verify` job of graspkit (see docs/architecture.md)."""
