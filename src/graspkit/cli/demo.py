@@ -56,7 +56,7 @@ def run_demo(out: str | Path) -> dict:
             module, func = target.split(":")
             section = report.section(name)
             t0 = time.perf_counter()
-            if importlib.util.find_spec(module) is None:
+            if not _module_exists(module):
                 result = "not built yet"
                 section.text(f"The {name} job is not part of this build yet.")
             else:
@@ -66,6 +66,13 @@ def run_demo(out: str | Path) -> dict:
             steps.append({"step": name, "seconds": round(dt, 2), "result": result})
     path = report.write()
     return {"report": str(path), "steps": steps}
+
+
+def _module_exists(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except ModuleNotFoundError:  # a parent package is missing
+        return False
 
 
 def geometry_step(section: Section, ctx: DemoContext) -> str:

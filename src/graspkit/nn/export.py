@@ -38,6 +38,7 @@ def export_onnx(model, example: "torch.Tensor", path: str | Path, output_names: 
     axes = {input_name: {0: "batch"}, **{n: {0: "batch"} for n in output_names}}
     with atomic_path(path) as tmp, warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*legacy TorchScript-based ONNX export.*")
+        warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"torch\.onnx")
         torch.onnx.export(wrapped, (example,), str(tmp), dynamo=False, input_names=[input_name],
                           output_names=list(output_names), dynamic_axes=axes, opset_version=opset)
     log.info("exported %s", path)
