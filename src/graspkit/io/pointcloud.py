@@ -1,0 +1,353 @@
+"""Point clouds in and out: PCD/PLY files (through Open3D) and depth images plus intrinsics.
+
+Organised clouds (a Kinect's 640x480 grid, NaN where the sensor had no return) keep their grid:
+:attr:`PointCloud.points` is then ``(H, W, 3)``, otherwise ``(N, 3)``. Coordinates are metres in
+the sensor's frame (x right, y down, z forward for a camera).
+
+Formats read:
+
+- ``.pcd`` (PCL's format, ASCII, binary and binary_compressed; the header is checked here so that a
+  bad file names its line, the data is read by Open3D);
+- ``.ply`` (Open3D);
+- depth images ``.png`` (16-bit, millimetres by default), ``.tif``/``.tiff`` (float metres) and ``.npy``
+  (float metres, read without pickle), which need camera intrinsics.
+
+:func:`write_pcd` writes organised binary PCD (with an optional per-point ``label`` field, the
+ground truth of simulated scenes), which PCL, Open3D and :func:`read_cloud` all read.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspkit.geometry.camera import PinholeCamera
+from graspkit.io.atomic import write_bytes
+from graspkit.io.errors import DataFormatError
+
+log = logging.getLogger(__name__)
+
+CLOUD_SUFFIXES = (".pcd", ".ply")
+DEPTH_SUFFIXES = (".png", ".tif", ".tiff", ".npy")
+PNG_DEPTH_SCALE = 0.001  #: metres per unit of a 16-bit depth PNG (millimetres, as Kinect tools write)
+_PCD_KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
+
+
+@dataclass
+class PointCloud:
+    """Points ``(H, W, 3)`` (organised) or ``(N, 3)``, metres, NaN = no return; colours in [0, 1]."""
+
+    points: np.ndarray
+    colors: np.ndarray | None = None
+    labels: np.ndarray | None = None  # per-point int labels (ground truth of simulated clouds), same grid
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.points, dtype=np.float64)
+        if p.ndim not in (2, 3) or p.shape[-1] != 3:
+            raise ValueError(f"points: expected (N, 3) or (H, W, 3), got {p.shape}")
+        self.points = p
+        for name in ("colors", "labels"):
+            v = getattr(self, name)
+            if v is not None and v.shape[:p.ndim - 1] != p.shape[:-1]:
+                raise ValueError(f"{name}: shape {v.shape} does not match points {p.shape}")
+
+    @property
+    def organised(self) -> bool:
+        return self.points.ndim == 3
+
+    @property
+    def grid(self) -> tuple[int, int] | None:
+        """``(height, width)`` of an organised cloud, else ``None``."""
+        return self.points.shape[:2] if self.organised else None
+
+    def flat(self) -> tuple[np.ndarray, np.ndarray]:
+        """The finite points ``(M, 3)`` and their indices ``(M,)`` into the flattened grid."""
+        p = self.points.reshape(-1, 3)
+        idx = np.flatnonzero(np.isfinite(p[:, 0] + p[:, 1] + p[:, 2]))  # column sums: fast, NaN/inf-propagating
+        return p[idx], idx
+
+    def __len__(self) -> int:
+        return int(np.prod(self.points.shape[:-1]))
+
+
+# ---------------------------------------------------------------------------------------------------
+# PCD header
+
+
+@dataclass(frozen=True)
+class PcdHeader:
+    fields: tuple[str, ...]
+    sizes: tuple[int, ...]
+    types: tuple[str, ...]
+    counts: tuple[int, ...]
+    width: int
+    height: int
+    points: int
+    data: str
+    data_offset: int  # byte offset of the data section
+
+
+def read_pcd_header(path: str | Path) -> PcdHeader:
+    """Parse and check a PCD header; errors name the file, line and field."""
+    path = Path(path)
+    with open(path, "rb") as f:
+        raw = f.read(4096)
+    entries: dict[str, tuple[int, list[str]]] = {}
+    offset = 0
+    for lineno, line in enumerate(raw.split(b"\n"), start=1):
+        offset += len(line) + 1
+        text = line.decode("ascii", errors="replace").strip()
+        if not text or text.startswith("#"):
+            continue
+        key, *values = text.split()
+        if key.upper() not in _PCD_KEYS:
+            raise DataFormatError(f"unknown PCD header entry {key!r} (expected one of {', '.join(_PCD_KEYS)})",
+                                  path=path, line=lineno, field=key)
+        entries[key.upper()] = (lineno, values)
+        if key.upper() == "DATA":
+            break
+    else:
+        raise DataFormatError("no DATA line in the first 4096 bytes: not a PCD file", path=path)
+    for key in ("FIELDS", "WIDTH", "POINTS", "DATA"):
+        if key not in entries:
+            raise DataFormatError(f"PCD header lacks {key}", path=path, field=key)
+
+    def ints(key: str, default: list[int] | None = None) -> list[int]:
+        if key not in entries:
+            if default is None:
+                raise DataFormatError(f"PCD header lacks {key}", path=path, field=key)
+            return default
+        lineno, values = entries[key]
+        try:
+            return [int(v) for v in values]
+        except ValueError:
+            raise DataFormatError(f"expected integers, got {' '.join(values)!r}", path=path, line=lineno,
+                                  field=key) from None
+
+    fields = tuple(entries["FIELDS"][1])
+    n = len(fields)
+    sizes, counts = ints("SIZE", [4] * n), ints("COUNT", [1] * n)
+    types = tuple(entries["TYPE"][1]) if "TYPE" in entries else ("F",) * n
+    for key, vals in (("SIZE", sizes), ("TYPE", types), ("COUNT", counts)):
+        if len(vals) != n:
+            raise DataFormatError(f"{len(vals)} entries for {n} FIELDS", path=path,
+                                  line=entries.get(key, (None,))[0], field=key)
+    (width,), height_list, (points,) = ints("WIDTH"), ints("HEIGHT", [1]), ints("POINTS")
+    height = height_list[0]
+    if width * height != points:
+        raise DataFormatError(f"WIDTH {width} x HEIGHT {height} = {width * height}, but POINTS is {points}",
+                              path=path, line=entries["POINTS"][0], field="POINTS")
+    missing = [c for c in "xyz" if c not in fields]
+    if missing:
+        raise DataFormatError(f"no {', '.join(missing)} field (FIELDS {' '.join(fields)})", path=path,
+                              line=entries["FIELDS"][0], field="FIELDS")
+    data = entries["DATA"][1][0].lower() if entries["DATA"][1] else ""
+    if data not in ("ascii", "binary", "binary_compressed"):
+        raise DataFormatError(f"DATA must be ascii, binary or binary_compressed, got {data!r}", path=path,
+                              line=entries["DATA"][0], field="DATA")
+    return PcdHeader(fields, tuple(sizes), types, tuple(counts), width, height, points, data, offset)
+
+
+# ---------------------------------------------------------------------------------------------------
+# readers
+
+
+def _read_open3d(path: Path, expected: int | None) -> tuple[np.ndarray, np.ndarray | None]:
+    from graspkit._deps import open3d
+
+    o3d = open3d()
+    pcd = o3d.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+    pts = np.asarray(pcd.points, dtype=np.float64)
+    if expected is not None and len(pts) != expected:
+        raise DataFormatError(f"header promises {expected} points, but only {len(pts)} could be read "
+                              f"(truncated or corrupt data)", path=path, field="POINTS")
+    if len(pts) == 0:
+        raise DataFormatError("no points could be read (empty or not a point cloud)", path=path)
+    colors = np.asarray(pcd.colors, dtype=np.float64) if pcd.has_colors() else None
+    return pts, colors
+
+
+def check_pcd_data(path: Path, header: PcdHeader) -> None:
+    """Check that the data section holds ``POINTS`` points (Open3D fills a short file with garbage)."""
+    row = sum(s * c for s, c in zip(header.sizes, header.counts))
+    size = path.stat().st_size - header.data_offset
+    if header.data == "ascii":
+        with open(path, "rb") as f:
+            f.seek(header.data_offset)
+            found = sum(1 for line in f if line.strip())
+        if found != header.points:
+            raise DataFormatError(f"header promises {header.points} points, the data has {found} lines",
+                                  path=path, field="POINTS")
+    elif header.data == "binary":
+        if size < row * header.points:
+            raise DataFormatError(f"header promises {header.points} points ({row * header.points} bytes), "
+                                  f"the data has only {max(size, 0)} bytes", path=path, field="POINTS")
+    else:
+        with open(path, "rb") as f:
+            f.seek(header.data_offset)
+            sizes = np.frombuffer(f.read(8), "<u4")
+        if len(sizes) != 2 or sizes[1] != row * header.points or size - 8 < sizes[0]:
+            raise DataFormatError(f"compressed data does not hold {header.points} points of {row} bytes",
+                                  path=path, field="POINTS")
+
+
+def _read_pcd_labels(path: Path, header: PcdHeader) -> np.ndarray | None:
+    """The ``label`` field of a binary PCD (the one :func:`write_pcd` writes), else ``None``."""
+    if "label" not in header.fields or header.data != "binary":
+        return None
+    dtype = np.dtype([(f, _pcd_dtype(t, s)) if c == 1 else (f, _pcd_dtype(t, s), (c,))
+                      for f, s, t, c in zip(header.fields, header.sizes, header.types, header.counts)])
+    with open(path, "rb") as f:
+        f.seek(header.data_offset)
+        buf = f.read(dtype.itemsize * header.points)
+    if len(buf) != dtype.itemsize * header.points:
+        raise DataFormatError("binary data is shorter than the header promises", path=path, field="POINTS")
+    return np.frombuffer(buf, dtype=dtype)["label"].astype(np.int64)
+
+
+def _pcd_dtype(t: str, size: int) -> str:
+    kind = {"F": "f", "U": "u", "I": "i"}.get(t.upper())
+    if kind is None:
+        raise ValueError(f"unknown PCD TYPE {t!r}")
+    return f"<{kind}{size}"
+
+
+def read_cloud_file(path: str | Path) -> PointCloud:
+    """Read a ``.pcd`` or ``.ply`` file; organised PCD clouds come back as ``(H, W, 3)``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such point-cloud file")
+    suffix = path.suffix.lower()
+    if suffix == ".pcd":
+        header = read_pcd_header(path)
+        check_pcd_data(path, header)
+        pts, colors = _read_open3d(path, header.points)
+        labels = _read_pcd_labels(path, header)
+        if header.height > 1:
+            shape = (header.height, header.width)
+            pts = pts.reshape(*shape, 3)
+            colors = None if colors is None else colors.reshape(*shape, 3)
+            labels = None if labels is None else labels.reshape(shape)
+        return PointCloud(pts, colors, labels, source=str(path))
+    if suffix == ".ply":
+        pts, colors = _read_open3d(path, None)
+        return PointCloud(pts, colors, source=str(path))
+    raise DataFormatError(f"unknown point-cloud suffix {suffix!r} (expected {', '.join(CLOUD_SUFFIXES)})", path=path)
+
+
+def read_depth_image(path: str | Path, depth_scale: float | None = None) -> np.ndarray:
+    """Depth ``(H, W)`` in metres (0 = no data) from a 16-bit PNG (``depth_scale`` m per unit,
+    default millimetres), a float TIFF (metres) or a float ``.npy`` (metres, no pickle)."""
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such depth image")
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        try:
+            d = np.load(path, allow_pickle=False)
+        except ValueError as exc:
+            raise DataFormatError(f"not a numeric .npy array ({exc})", path=path) from None
+    else:
+        d = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if d is None:
+            raise DataFormatError("not a readable image", path=path)
+    if d.ndim != 2:
+        raise DataFormatError(f"a depth image has one channel, got shape {d.shape}", path=path)
+    if np.issubdtype(d.dtype, np.integer):
+        if suffix != ".png" and depth_scale is None:
+            raise DataFormatError(f"integer depth ({d.dtype}) needs --depth-scale (metres per unit)", path=path)
+        d = d.astype(np.float64) * (PNG_DEPTH_SCALE if depth_scale is None else depth_scale)
+    elif np.issubdtype(d.dtype, np.floating):
+        d = d.astype(np.float64) * (1.0 if depth_scale is None else depth_scale)
+    else:
+        raise DataFormatError(f"unsupported depth dtype {d.dtype}", path=path)
+    d[~np.isfinite(d) | (d < 0)] = 0.0
+    return d
+
+
+def cloud_from_depth(depth: np.ndarray, camera: PinholeCamera, rgb: np.ndarray | None = None,
+                     source: str | None = None) -> PointCloud:
+    """Organised cloud ``(H, W, 3)`` (camera frame, NaN where depth is 0) from z-depth in metres."""
+    pts = camera.depth_to_points(depth, organised=True)
+    colors = None
+    if rgb is not None:
+        if rgb.shape[:2] != depth.shape:
+            raise ValueError(f"rgb: shape {rgb.shape[:2]} does not match depth {depth.shape}")
+        colors = rgb.astype(np.float64) / (255.0 if rgb.dtype == np.uint8 else 1.0)
+    return PointCloud(pts, colors, source=source)
+
+
+def read_cloud(path: str | Path, intrinsics: str | Path | PinholeCamera | None = None,
+               depth_scale: float | None = None) -> PointCloud:
+    """One entry point: a PCD/PLY file, or a depth image plus intrinsics (JSON or a camera)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in CLOUD_SUFFIXES:
+        return read_cloud_file(path)
+    if suffix in DEPTH_SUFFIXES:
+        if intrinsics is None:
+            raise DataFormatError("a depth image needs camera intrinsics (--intrinsics camera.json)", path=path)
+        cam = intrinsics if isinstance(intrinsics, PinholeCamera) else PinholeCamera.load(intrinsics)
+        depth = read_depth_image(path, depth_scale)
+        if depth.shape != (cam.height, cam.width):
+            raise DataFormatError(f"depth is {depth.shape[1]}x{depth.shape[0]}, the intrinsics say "
+                                  f"{cam.width}x{cam.height}", path=path)
+        return cloud_from_depth(depth, cam, source=str(path))
+    raise DataFormatError(f"unknown suffix {suffix!r}: expected a point cloud ({', '.join(CLOUD_SUFFIXES)}) "
+                          f"or a depth image ({', '.join(DEPTH_SUFFIXES)})", path=path)
+
+
+def read_json_file(path: str | Path, what: str) -> Any:
+    """Parse a JSON companion file of a cloud (camera pose, scene description, config).
+
+    A missing file is a ``FileNotFoundError`` naming ``what``; bad JSON a ``DataFormatError`` with its line.
+    """
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such {what}")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DataFormatError(f"invalid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+
+
+# ---------------------------------------------------------------------------------------------------
+# writer
+
+
+def write_pcd(path: str | Path, cloud: PointCloud) -> Path:
+    """Write binary PCD v0.7 (x y z [rgb] [label]), organised when the cloud is; atomic."""
+    pts = cloud.points.reshape(-1, 3).astype(np.float32)
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    cols: dict[str, np.ndarray] = {"x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2]}
+    if cloud.colors is not None:
+        c = np.clip(np.round(cloud.colors.reshape(-1, 3) * 255), 0, 255).astype(np.uint32)
+        fields.append(("rgb", "<u4"))
+        cols["rgb"] = (c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2]
+    if cloud.labels is not None:
+        fields.append(("label", "<u4"))
+        cols["label"] = np.asarray(cloud.labels).reshape(-1).astype(np.uint32)
+    rec = np.empty(len(pts), dtype=np.dtype(fields))
+    for name, _ in fields:
+        rec[name] = cols[name]
+    h, w = cloud.grid if cloud.organised else (1, len(pts))
+    types = ["U" if name in ("rgb", "label") else "F" for name, _ in fields]
+    header = "\n".join([
+        "# .PCD v0.7 - Point Cloud Data file format (graspkit)", "VERSION 0.7",
+        "FIELDS " + " ".join(n for n, _ in fields), "SIZE " + " ".join("4" for _ in fields),
+        "TYPE " + " ".join(types), "COUNT " + " ".join("1" for _ in fields), f"WIDTH {w}", f"HEIGHT {h}",
+        "VIEWPOINT 0 0 0 1 0 0 0", f"POINTS {len(pts)}", "DATA binary"]) + "\n"
+    return write_bytes(path, header.encode("ascii") + rec.tobytes())
+
+
+__all__ = ["PcdHeader", "PointCloud", "cloud_from_depth", "read_cloud", "read_cloud_file", "read_depth_image",
+           "read_json_file", "read_pcd_header", "write_pcd"]

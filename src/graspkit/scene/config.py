@@ -1,0 +1,146 @@
+"""Configuration of scene perception and tool choice: workspace, support plane, clustering, tools.
+
+Everything a cell changes (the gripper's opening, the cup's size, the workspace box) is here, not
+in the code. A config round-trips through JSON (:meth:`SceneConfig.to_dict` / :func:`load_config`);
+a JSON file may give only the values it changes. Lengths in metres, angles in degrees.
+
+The defaults suit a camera looking down at a floor or a table from 0.5-2 m (e.g. the Kinect
+clouds of PCL): the workspace is a box in the world frame, whose ``z = 0`` is the support plane
+when the camera pose is estimated from the cloud.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+from graspkit.io.errors import DataFormatError
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Pass-through limits in the world frame (metres) plus the sensor's useful range."""
+
+    x: tuple[float, float] = (-1.0, 2.5)
+    y: tuple[float, float] = (-1.5, 1.5)
+    z: tuple[float, float] = (-0.05, 1.0)
+    max_range: float = 3.0  # camera-frame distance beyond which Kinect-class depth is too noisy
+
+
+@dataclass(frozen=True)
+class SupportConfig:
+    """RANSAC removal of the floor / table / bin bottom."""
+
+    distance: float = 0.012  # inlier distance of the plane, and minimal height of object points
+    iterations: int = 300
+    engine: str = "numpy"  # RANSAC: "numpy" (repeatable from the seed) or "open3d" (segment_plane)
+    max_tilt_deg: float = 25.0  # with a known pose, the support's normal is this close to world z
+    attempts: int = 3  # planes tried before giving up on a near-horizontal one
+
+
+@dataclass(frozen=True)
+class ClusterConfig:
+    method: str = "euclidean"  # "euclidean" (KD-tree, PCL's EuclideanClusterExtraction) or "dbscan" (Open3D)
+    voxel: float = 0.005  # voxel size of the working cloud
+    tolerance: float = 0.025  # neighbour distance (Euclidean) / eps (DBSCAN)
+    link_voxel: float = 0.01  # the neighbour graph is built on voxels this large (speed)
+    min_points: int = 30  # voxels: smaller clusters are noise
+    max_points: int = 200_000
+    dbscan_min_points: int = 4
+
+
+@dataclass(frozen=True)
+class PlaneConfig:
+    """Per-object RANSAC plane: the surface a tool approaches."""
+
+    distance: float = 0.006
+    iterations: int = 150
+    engine: str = "numpy"
+
+
+@dataclass(frozen=True)
+class ToolConfig:
+    """The multifunctional tool of paper 001: a parallel gripper and a suction cup."""
+
+    gripper_opening: float = 0.085  # Robotiq 2F-85
+    gripper_clearance: float = 0.01  # free space wanted beside the object when the jaws open
+    gripper_min_height: float = 0.015  # lower objects give the fingers nothing to hold
+    cup_diameter: float = 0.04
+    cup_coverage: float = 0.85  # fraction of the cup's disc the planar patch must cover
+    suction_max_tilt_deg: float = 50.0  # steepest patch the cup can approach
+    prefer: str = "gripper"  # when both tools fit
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    workspace: Workspace = field(default_factory=Workspace)
+    support: SupportConfig = field(default_factory=SupportConfig)
+    cluster: ClusterConfig = field(default_factory=ClusterConfig)
+    plane: PlaneConfig = field(default_factory=PlaneConfig)
+    tool: ToolConfig = field(default_factory=ToolConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def __post_init__(self) -> None:
+        if self.cluster.method not in ("euclidean", "dbscan"):
+            raise ValueError(f"cluster.method must be 'euclidean' or 'dbscan', got {self.cluster.method!r}")
+        for name, engine in (("support", self.support.engine), ("plane", self.plane.engine)):
+            if engine not in ("numpy", "open3d"):
+                raise ValueError(f"{name}.engine must be 'numpy' or 'open3d', got {engine!r}")
+        if self.tool.prefer not in ("gripper", "suction"):
+            raise ValueError(f"tool.prefer must be 'gripper' or 'suction', got {self.tool.prefer!r}")
+        for name in ("x", "y", "z"):
+            lo, hi = getattr(self.workspace, name)
+            if not lo < hi:
+                raise ValueError(f"workspace.{name} must be (low, high) with low < high, got {(lo, hi)}")
+
+
+def _build(cls, data: Any, where: str, path: Path | None):
+    if not isinstance(data, dict):
+        raise DataFormatError(f"expected an object, got {type(data).__name__}", path=path, field=where or None)
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise DataFormatError(f"unknown key(s) {unknown}; known: {sorted(known)}", path=path,
+                              field=f"{where}.{unknown[0]}" if where else unknown[0])
+    kwargs = {}
+    defaults = cls()
+    for name, value in data.items():
+        key = f"{where}.{name}" if where else name
+        default = getattr(defaults, name)
+        if is_dataclass(default):
+            kwargs[name] = _build(type(default), value, key, path)
+        elif isinstance(default, tuple):
+            if not (isinstance(value, (list, tuple)) and len(value) == len(default)
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                raise DataFormatError(f"expected a list of {len(default)} numbers, got {value!r}", path=path, field=key)
+            kwargs[name] = tuple(float(v) for v in value)
+        elif isinstance(default, bool) or isinstance(default, str):
+            if type(value) is not type(default):
+                raise DataFormatError(f"expected a {type(default).__name__}, got {value!r}", path=path, field=key)
+            kwargs[name] = value
+        elif isinstance(default, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or (isinstance(default, int)
+                                                                                  and not isinstance(value, int)):
+                raise DataFormatError(f"expected a {type(default).__name__}, got {value!r}", path=path, field=key)
+            kwargs[name] = type(default)(value)
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        raise DataFormatError(str(exc), path=path, field=where or None) from None
+
+
+def config_from_dict(data: dict[str, Any], path: Path | None = None) -> SceneConfig:
+    """A :class:`SceneConfig` from a (partial) dict; unknown keys and wrong types name their field."""
+    return _build(SceneConfig, data, "", path)
+
+
+def load_config(path: str | Path | None) -> SceneConfig:
+    """Read a (partial) config JSON; ``None`` gives the defaults."""
+    if path is None:
+        return SceneConfig()
+    from graspkit.io.pointcloud import read_json_file
+
+    return config_from_dict(read_json_file(path, "scene config"), Path(path))

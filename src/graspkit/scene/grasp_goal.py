@@ -1,0 +1,77 @@
+"""Per-object plane, grasp goal and PCA dimensions (paper 001 sections 4.1 e and 4.2).
+
+For each object a RANSAC plane is fitted to its points; the goal is the plane's centroid in x and y
+with the height of the plane's highest point (so the tool touches the top instead of pressing into
+the object), the approach follows the plane's normal. The object's dimensions come from PCA of its
+points in the support plane (length, width) and its height above the support: the camera sees the
+top and a little of the sides, so a 3-D PCA would understate the height.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from graspkit.scene.config import PlaneConfig
+from graspkit.scene.segmentation import ransac_plane
+
+_ROBUST = (0.5, 99.5)  #: percentiles taken as extremes, so one stray point does not set a size
+
+
+@dataclass
+class ObjectGeometry:
+    """World-frame geometry of one object (metres)."""
+
+    position: np.ndarray  # (3,) grasp goal: plane centroid x, y; highest point of the plane z
+    normal: np.ndarray  # (3,) unit plane normal, pointing up
+    centroid: np.ndarray  # (3,) of all the object's points
+    top: np.ndarray  # (3,) the object's highest point
+    dimensions: np.ndarray  # (3,) length, width, height (length >= width)
+    axes: np.ndarray  # (2, 3) world directions of length and width (in the support plane)
+    plane: np.ndarray  # (4,) a, b, c, d of the object's plane
+    plane_points: np.ndarray  # (P, 3) the plane's inliers (voxel centroids)
+    n_points: int
+
+
+def plane_basis(normal: np.ndarray) -> np.ndarray:
+    """Two unit vectors ``(2, 3)`` spanning the plane orthogonal to ``normal``."""
+    n = normal / np.linalg.norm(normal)
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(n, a)
+    u /= np.linalg.norm(u)
+    return np.stack([u, np.cross(n, u)])
+
+
+def pca_2d(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Principal directions ``(2, 2)`` (rows, major first) and robust extents ``(2,)`` of ``(N, 2)`` points."""
+    centred = coords - coords.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov(centred.T) if len(coords) > 2 else np.eye(2))
+    dirs = vecs[:, ::-1].T
+    proj = centred @ dirs.T
+    lo, hi = np.percentile(proj, _ROBUST, axis=0)
+    return dirs, hi - lo
+
+
+def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, seed: int = 0) -> ObjectGeometry:
+    """Geometry of one object from its world-frame points ``(N, 3)`` and the support plane ``(4,)``
+    (normal pointing up)."""
+    up = support[:3] / np.linalg.norm(support[:3])
+    plane, inl = ransac_plane(points, cfg.distance, cfg.iterations, seed, cfg.engine) if len(points) >= 3 else (
+        np.array([*up, -(points @ up).mean()]), np.arange(len(points)))
+    if plane[:3] @ up < 0:
+        plane = -plane
+    patch = points[inl]
+    heights = points @ up + support[3]
+    basis = plane_basis(up)
+    dirs2, extents = pca_2d(points @ basis.T)
+    axes = dirs2 @ basis
+    top = points[np.argmax(heights)]
+    patch_top = patch[np.argmax(patch @ up)]
+    c = patch.mean(axis=0)
+    # goal: the patch centroid, lifted along 'up' to the patch's highest point
+    position = c + ((patch_top - c) @ up) * up
+    height = float(np.percentile(heights, _ROBUST[1]))
+    return ObjectGeometry(position=position, normal=plane[:3], centroid=points.mean(axis=0), top=top,
+                          dimensions=np.array([extents[0], extents[1], height]), axes=axes, plane=plane,
+                          plane_points=patch, n_points=len(points))

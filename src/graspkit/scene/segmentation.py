@@ -1,0 +1,150 @@
+"""Support-plane removal and clustering into objects (paper 001 section 4.1, steps c-d).
+
+Both run on the voxel centroids of the workspace (uniform density, a few thousand points), and
+their labels go back to every original point through the voxel index.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from graspkit._deps import open3d
+from graspkit.scene.config import ClusterConfig, SupportConfig
+
+log = logging.getLogger(__name__)
+
+
+def _o3d_cloud(points: np.ndarray):
+    o3d = open3d()
+    return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points, dtype=np.float64)))
+
+
+RANSAC_SAMPLE = 2000  #: RANSAC hypotheses are scored on at most this many points (seeded sample)
+ENGINES = ("numpy", "open3d")
+
+
+def _ransac_numpy(points: np.ndarray, distance: float, iterations: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Best plane ``(a, b, c, d)`` of ``iterations`` seeded 3-point hypotheses, refitted (least squares)
+    to its inliers. All hypotheses are scored at once: ``(N, K)`` distances."""
+    pick = rng.integers(0, len(points), (iterations, 3))
+    a, b, c = points[pick[:, 0]], points[pick[:, 1]], points[pick[:, 2]]
+    n = np.cross(b - a, c - a)
+    norm = np.linalg.norm(n, axis=1)
+    good = norm > 1e-12
+    if not good.any():
+        raise ValueError("degenerate points: every 3-point sample is collinear")
+    n = n[good] / norm[good, None]
+    d = -(n * a[good]).sum(axis=1)
+    p32 = points.astype(np.float32)  # scoring only; the refit below is in float64
+    counts = (np.abs(p32 @ n.T.astype(np.float32) + d.astype(np.float32)) <= distance).sum(axis=0)
+    best = int(np.argmax(counts))
+    plane = np.array([*n[best], d[best]])
+    inl = np.abs(points @ plane[:3] + plane[3]) <= distance
+    if inl.sum() >= 3:  # refit: the normal is the direction of least spread of the inliers
+        q = points[inl]
+        centre = q.mean(axis=0)
+        normal = np.linalg.svd(q - centre, full_matrices=False)[2][-1]
+        plane = np.array([*normal, -normal @ centre])
+    return plane
+
+
+def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int = 0,
+                 engine: str = "numpy") -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC plane ``(a, b, c, d)`` (unit normal) and its inlier indices, for ``(N, 3)`` points.
+
+    ``engine="numpy"`` (default) is repeatable from ``seed``; ``"open3d"`` calls Open3D's
+    ``segment_plane``, which on this machine does not always return the same plane for the same seed
+    (its iterations run in parallel). Large inputs are fitted on a seeded sample of
+    :data:`RANSAC_SAMPLE` points; the inliers are then every point within ``distance`` of the plane.
+    """
+    if len(points) < 3:
+        raise ValueError(f"a plane needs at least 3 points, got {len(points)}")
+    if engine not in ENGINES:
+        raise ValueError(f"RANSAC engine must be one of {ENGINES}, got {engine!r}")
+    pts = np.asarray(points, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    sample = pts[rng.choice(len(pts), RANSAC_SAMPLE, replace=False)] if len(pts) > RANSAC_SAMPLE else pts
+    if engine == "open3d":
+        o3d = open3d()
+        o3d.utility.random.seed(int(seed))
+        model, _ = _o3d_cloud(sample).segment_plane(distance, 3, int(iterations))
+        plane = np.asarray(model, dtype=np.float64)
+    else:
+        plane = _ransac_numpy(sample, distance, int(iterations), rng)
+    plane /= np.linalg.norm(plane[:3])
+    dist = np.abs(pts[:, 0] * plane[0] + pts[:, 1] * plane[1] + pts[:, 2] * plane[2] + plane[3])
+    return plane, np.flatnonzero(dist <= distance)
+
+
+def find_support_plane(points: np.ndarray, cfg: SupportConfig, up: np.ndarray | None = None,
+                       seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The support plane (normal oriented along ``up``, or towards the origin = camera) and its inliers.
+
+    With ``up`` (a known world z), planes tilted more than ``max_tilt_deg`` from it (a bin wall, a
+    big box's side) are skipped and RANSAC is retried on the remaining points.
+    """
+    remaining = np.arange(len(points))
+    for attempt in range(cfg.attempts):
+        if len(remaining) < 3:
+            break
+        plane, inl = ransac_plane(points[remaining], cfg.distance, cfg.iterations, seed + attempt, cfg.engine)
+        if up is None:
+            if plane[3] < 0:  # orient towards the camera at the origin
+                plane = -plane
+            return plane, remaining[inl]
+        if plane[:3] @ up < 0:
+            plane = -plane
+        if plane[:3] @ up >= np.cos(np.deg2rad(cfg.max_tilt_deg)):
+            return plane, remaining[inl]
+        log.debug("plane %s is tilted from the up direction; retrying without its %d points", plane, len(inl))
+        remaining = np.delete(remaining, inl)
+    raise ValueError("no support plane found (no large near-horizontal plane in the workspace)")
+
+
+def euclidean_clusters(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """Connected components of the graph "closer than ``tolerance``" (PCL's Euclidean clustering)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    pairs = cKDTree(points).query_pairs(tolerance, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return labels.astype(np.int64)
+
+
+def dbscan_clusters(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
+    """Open3D DBSCAN labels (``-1`` = noise)."""
+    if len(points) == 0:
+        return np.zeros(0, np.int64)
+    return np.asarray(_o3d_cloud(points).cluster_dbscan(eps, int(min_points)), dtype=np.int64)
+
+
+def cluster_objects(points: np.ndarray, cfg: ClusterConfig) -> np.ndarray:
+    """Labels ``(N,)``: ``0..K-1`` for clusters of ``min_points..max_points`` points, ordered by size
+    (largest first), ``-1`` for the rest.
+
+    The neighbourhood graph is built on ``cfg.link_voxel`` voxels of the points (coarser than the
+    working voxels: at 1 cm a 25 mm neighbourhood holds ~20 voxels instead of ~80), and the labels
+    go back to every point; cluster sizes are counted in the input points.
+    """
+    from graspkit.scene.filters import voxel_downsample
+
+    coarse, inverse = (voxel_downsample(points, cfg.link_voxel) if cfg.link_voxel > cfg.voxel
+                       else (points, np.arange(len(points))))
+    raw = (euclidean_clusters(coarse, cfg.tolerance) if cfg.method == "euclidean"
+           else dbscan_clusters(coarse, cfg.tolerance, cfg.dbscan_min_points))[inverse]
+    out = np.full(len(points), -1, np.int64)
+    if len(raw) == 0:
+        return out
+    ids, counts = np.unique(raw[raw >= 0], return_counts=True)
+    keep = (counts >= cfg.min_points) & (counts <= cfg.max_points)
+    for new, k in enumerate(ids[keep][np.argsort(-counts[keep], kind="stable")]):
+        out[raw == k] = new
+    return out

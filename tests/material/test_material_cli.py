@@ -1,0 +1,80 @@
+"""material simulate -> train -> eval -> predict end to end, and the shipped default model."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from graspkit.cli.main import app
+from graspkit.material.predict import MaterialClassifier
+from graspkit.nn.bundle import packaged_model
+from graspkit.sim.material_images import material_samples
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("material")
+    r = runner.invoke(app, ["--seed", "1", "material", "simulate", "--n", "20", "--out", str(root / "data"), "--json"])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["--seed", "1", "material", "train", str(root / "data"), "--out", str(root / "model"),
+                            "--epochs", "1", "--threads", "1", "--json"])
+    assert r.exit_code == 0, r.output
+    return root, json.loads(r.stdout)
+
+
+def test_train_writes_a_bundle_with_its_split_metrics_and_command(trained):
+    root, metrics = trained
+    cfg = json.loads((root / "model" / "config.json").read_text())
+    assert cfg["architecture"]["name"] == "material.lenet" and cfg["classes"] == ["carton", "plastic"]
+    assert cfg["training"]["split_sizes"] == [12, 4, 4] and cfg["training"]["batch_size"] == 16
+    assert cfg["training"]["lr"] == 0.01 and cfg["preprocessing"]["size"] == 150
+    card = (root / "model" / "card.md").read_text()
+    assert "material simulate --n 20" in card and "material train" in card
+    assert set(metrics["test_per_class"]) == {"carton", "plastic"}
+
+
+def test_eval_reports_per_class_confusion_json_and_png(trained, tmp_path):
+    root, metrics = trained
+    r = runner.invoke(app, ["material", "eval", str(root / "data"), "--model", str(root / "model"), "--split", "test",
+                            "--png", str(tmp_path / "cm.png"), "--out", str(tmp_path / "r.json"), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.stdout)
+    assert rep["n"] == 4 and np.asarray(rep["confusion"]).sum() == 4
+    assert rep["accuracy"] == pytest.approx(metrics["test_accuracy"])  # the same split as training used
+    assert (tmp_path / "cm.png").stat().st_size > 5000
+    assert len(json.loads((tmp_path / "r.json").read_text())["errors"]) == rep["n_errors"]
+
+
+def test_predict_any_size_image(trained, tmp_path):
+    root, _ = trained
+    cv2.imwrite(str(tmp_path / "x.png"), np.full((90, 120, 3), 128, np.uint8))
+    r = runner.invoke(app, ["material", "predict", str(tmp_path / "x.png"), "--model", str(root / "model"), "--json"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.stdout)["results"][0]
+    assert res["material"] in ("carton", "plastic") and sum(res["probabilities"].values()) == pytest.approx(1.0)
+
+
+def test_onnx_backend_gives_the_torch_probabilities():
+    images = [s.image for s in material_samples(4, seed=3)]
+    torch_p = MaterialClassifier.load().probabilities(images)
+    onnx_p = MaterialClassifier.load(backend="onnx", threads=1).probabilities(images)
+    np.testing.assert_allclose(onnx_p, torch_p, atol=1e-4)
+
+
+def test_bad_inputs(tmp_path):
+    r = runner.invoke(app, ["material", "predict", str(tmp_path / "missing.png")])
+    assert r.exit_code == 2 and "no such image file" in " ".join(r.output.split())
+    r = runner.invoke(app, ["material", "eval", str(tmp_path), "--split", "holdout"])
+    assert r.exit_code == 2 and "--split must be" in r.output
+
+
+def test_shipped_default_model_sorts_fresh_simulated_images():
+    clf = MaterialClassifier.load(packaged_model("material-default"))
+    assert clf.classes == ["carton", "plastic"]
+    samples = list(material_samples(60, seed=987_654))  # a seed the training set did not use
+    pred = [r["material"] for r in clf.classify([s.image for s in samples])]
+    assert np.mean([p == s.material for p, s in zip(pred, samples)]) >= 0.9

@@ -1,0 +1,155 @@
+"""The pieces of the scene pipeline against second implementations and hand-computed cases."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import pdist, squareform
+
+from graspkit.io.errors import DataFormatError
+from graspkit.scene import filters
+from graspkit.scene.config import SceneConfig, config_from_dict, load_config
+from graspkit.scene.evaluate import match, point_set_iou
+from graspkit.scene.filters import to_world, voxel_downsample
+from graspkit.scene.pose import load_pose, pose_from_support_plane
+from graspkit.scene.segmentation import euclidean_clusters
+from graspkit.scene.tools import cup_coverage
+
+
+def _voxels_by_dict(points, voxel):
+    origin = points.min(axis=0)
+    groups = {}
+    for p in points:
+        groups.setdefault(tuple(np.floor((p - origin) / voxel).astype(int)), []).append(p)
+    return sorted(tuple(np.round(np.mean(v, axis=0), 9)) for v in groups.values())
+
+
+@pytest.mark.parametrize("dense_cells", [10**9, 1])  # the lookup-table path and the sorting path
+def test_voxel_downsample_matches_a_dictionary_grouping(monkeypatch, dense_cells):
+    monkeypatch.setattr(filters, "DENSE_GRID_CELLS", dense_cells)
+    pts = np.random.default_rng(1).uniform(0, 0.1, (500, 3))
+    cent, inv = voxel_downsample(pts, 0.02)
+    assert sorted(tuple(np.round(c, 9)) for c in cent) == _voxels_by_dict(pts, 0.02)
+    np.testing.assert_allclose(cent[inv].mean(axis=0), pts.mean(axis=0))  # every point maps to its voxel
+
+
+def test_euclidean_clusters_match_brute_force_components():
+    pts = np.random.default_rng(2).uniform(0, 1, (300, 3))
+    labels = euclidean_clusters(pts, 0.1)
+    adj = squareform(pdist(pts)) < 0.1
+    # components by repeated flooding
+    truth = -np.ones(len(pts), int)
+    for start in range(len(pts)):
+        if truth[start] >= 0:
+            continue
+        stack, truth[start] = [start], start
+        while stack:
+            i = stack.pop()
+            for j in np.flatnonzero(adj[i] & (truth < 0)):
+                truth[j] = start
+                stack.append(j)
+    same_pred = labels[:, None] == labels[None, :]
+    same_true = truth[:, None] == truth[None, :]
+    assert (same_pred == same_true).all()
+
+
+def test_to_world_equals_the_matrix_product():
+    from graspkit.geometry.transforms import apply_transform, transform_from_euler
+
+    T = transform_from_euler("xyz", [0.3, -0.2, 1.0], translation=[0.1, 0.2, 0.9])
+    p = np.random.default_rng(3).normal(size=(50, 3))
+    np.testing.assert_allclose(to_world(T, p), apply_transform(T, p), atol=1e-12)
+    np.testing.assert_allclose(to_world(T, p.astype(np.float32)), apply_transform(T, p), atol=1e-5)
+
+
+def test_pose_from_plane_maps_the_plane_to_z0_and_the_camera_above():
+    n = np.array([0.1, -0.7, -0.6])
+    n /= np.linalg.norm(n)
+    plane = np.array([*n, 0.8])  # camera at the origin is 0.8 m from the plane
+    T = pose_from_support_plane(plane)
+    on_plane = -0.8 * n + np.cross(n, [1, 0, 0]) * 0.3
+    assert abs((T[:3, :3] @ on_plane + T[:3, 3])[2]) < 1e-12
+    np.testing.assert_allclose(T[:3, 3][2], 0.8)  # camera height
+    T2 = pose_from_support_plane(-plane)  # either sign of the plane gives the same frame
+    np.testing.assert_allclose(T, T2, atol=1e-12)
+
+
+def test_cup_coverage_of_a_square_patch_by_hand():
+    g = np.arange(0, 0.1 + 1e-9, 0.005)
+    xx, yy = np.meshgrid(g, g)
+    patch = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], 1)
+    up = np.array([0, 0, 1.0])
+    cov = cup_coverage(patch, np.array([[0.05, 0.05, 0], [0.0, 0.0, 0], [0.2, 0.2, 0]]), up, 0.04, 0.005)
+    assert cov[0] == 1.0
+    assert 0.2 < cov[1] < 0.35  # a cup centred on a corner rests on about a quarter of its disc
+    assert cov[2] == 0.0
+
+
+def test_iou_and_matching_by_hand(monkeypatch):
+    from graspkit.scene import evaluate
+
+    truth = np.array([1, 1, 1, 1, 2, 2, 0, 0, 5])
+    pred = np.array([0, 0, 0, -1, 1, 1, 1, -1, 0])
+    valid = np.ones(len(truth), bool)
+    valid[-1] = False  # a point without a return is in neither set
+    monkeypatch.setattr(evaluate, "MIN_TRUTH_POINTS", 1)
+    iou, t_ids, p_ids = point_set_iou(pred, truth, valid)
+    assert t_ids == [1, 2] and p_ids == [0, 1]
+    np.testing.assert_allclose(iou, [[3 / 4, 0], [0, 2 / 3]])
+    monkeypatch.setattr(evaluate, "MIN_TRUTH_POINTS", 3)  # object 2 (2 points) no longer counts
+    assert point_set_iou(pred, truth, valid)[1] == [1]
+    m = match(np.array([[0.75, 0.1], [0.6, 0.55]]))
+    assert m == [(0, 0, 0.75), (1, 1, 0.55)]
+
+
+def test_config_json_is_partial_and_checked(tmp_path):
+    cfg = config_from_dict({"tool": {"gripper_opening": 0.14}, "workspace": {"x": [-0.3, 0.3]}})
+    assert cfg.tool.gripper_opening == 0.14 and cfg.workspace.x == (-0.3, 0.3)
+    assert cfg.tool.cup_diameter == SceneConfig().tool.cup_diameter
+    assert config_from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # round trip through JSON
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps({"tool": {"cup_size": 0.1}}))
+    with pytest.raises(DataFormatError, match=r"c\.json, field 'tool\.cup_size': unknown key"):
+        load_config(p)
+    p.write_text(json.dumps({"workspace": {"z": [1.0, 0.0]}}))
+    with pytest.raises(DataFormatError, match=r"workspace\.z must be \(low, high\)"):
+        load_config(p)
+    p.write_text('{"tool": {"gripper_opening": 0.1,,}}')
+    with pytest.raises(DataFormatError, match=r"c\.json, line 1: invalid JSON"):
+        load_config(p)
+
+
+def test_pose_file_errors(tmp_path):
+    p = tmp_path / "pose.json"
+    p.write_text(json.dumps({"T_world_camera": np.eye(4).tolist()}))
+    np.testing.assert_array_equal(load_pose(p), np.eye(4))
+    p.write_text(json.dumps({"T_world_camera": (2 * np.eye(4)).tolist()}))
+    with pytest.raises(DataFormatError, match=r"pose\.json, field 'T_world_camera'"):
+        load_pose(p)
+    p.write_text(json.dumps({"pose": 1}))
+    with pytest.raises(DataFormatError, match="expected an object with a 4x4 'T_world_camera'"):
+        load_pose(p)
+
+
+@pytest.mark.parametrize("engine", ["numpy", "open3d"])
+def test_ransac_plane_recovers_a_known_plane_among_outliers(engine):
+    from graspkit.scene.segmentation import ransac_plane
+
+    rng = np.random.default_rng(4)
+    n = np.array([0.2, -0.1, 1.0]) / np.linalg.norm([0.2, -0.1, 1.0])
+    basis = np.linalg.svd(n[None])[2][1:]  # two directions in the plane
+    on = rng.uniform(-1, 1, (3000, 2)) @ basis + 0.5 * n + rng.normal(0, 0.001, (3000, 1)) * n
+    off = rng.uniform(-1, 1, (2000, 3))
+    pts = np.vstack([on, off])
+    plane, inl = ransac_plane(pts, 0.005, 200, seed=1, engine=engine)
+    assert abs(abs(plane[:3] @ n) - 1) < 1e-4 and abs(abs(plane[3]) - 0.5) < 1e-3
+    assert np.isin(np.arange(3000), inl).mean() > 0.99 and len(inl) < 3000 + 0.02 * 2000
+
+
+def test_numpy_ransac_is_repeatable_from_its_seed():
+    from graspkit.scene.segmentation import ransac_plane
+
+    pts = np.random.default_rng(5).normal(size=(6000, 3)) * [1, 1, 0.05]
+    a, b = ransac_plane(pts, 0.02, 100, seed=9), ransac_plane(pts, 0.02, 100, seed=9)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
