@@ -110,7 +110,7 @@ def make_table(title: str, headers: list[str], rows: list[list[Any]]) -> Table:
 
 def fail(message: str, code: int = 2) -> None:
     """Stop the command with a one-line error (no traceback) and a non-zero exit code."""
-    console.print(f"[bold red]error:[/] {message}", highlight=False)
+    console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
     raise typer.Exit(code)
 
 

@@ -164,5 +164,5 @@ def packaged_model(name: str) -> Path:
     path = Path(str(files("graspkit") / "models" / name))
     if not (path / CONFIG).is_file():
         raise FileNotFoundError(f"default model {name!r} is not shipped in this installation ({path}); "
-                                f"train it with the command in docs/models.md or pass --model DIR")
+                                f"train it with the command in its model card / the job guide in docs/, or pass --model DIR")
     return path

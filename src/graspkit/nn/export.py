@@ -39,6 +39,7 @@ def export_onnx(model, example: "torch.Tensor", path: str | Path, output_names: 
     with atomic_path(path) as tmp, warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*legacy TorchScript-based ONNX export.*")
         warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"torch\.onnx")
+        warnings.filterwarnings("ignore", message=".*[Cc]onstant folding.*")
         torch.onnx.export(wrapped, (example,), str(tmp), dynamo=False, input_names=[input_name],
                           output_names=list(output_names), dynamic_axes=axes, opset_version=opset)
     log.info("exported %s", path)
