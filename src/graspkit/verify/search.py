@@ -1,0 +1,251 @@
+"""Hyperband model search over exactly the paper's CNN space, with Optuna.
+
+Space (paper 000, section 4.3): 2..5 convolutions, each 32..256 filters (step 32) and max, average
+or no pooling; a dense layer of 10..1000 units (step 10); dropout 0..0.5 (step 0.1); Adam with
+default parameters; binary cross-entropy. Epochs are Hyperband's resource (``HyperbandPruner``,
+``min_resource=1``, ``max_resource=max_epochs``, reduction factor 3); each trial trains with
+:func:`graspkit.nn.train.fit` and reports its validation loss after every epoch.
+
+Sampling: by default each worker queues uniform random draws from the space (as Keras Tuner's
+Hyperband does) that fit the compute budgets below (rejection sampling); ``sampler="tpe"`` lets
+Optuna's TPE propose instead, pruning over-budget proposals.
+
+Compute guard: members whose parameter count exceeds ``max_params`` (or whose multiply-accumulates
+per pair exceed ``max_macs``) are pruned before they are built (recorded as
+``user_attrs["pruned_reason"]``). The space itself is unchanged, but a 5-layer, no-pooling,
+256-filter, 1000-unit member on a 48 x 64 input would need ~800 M weights and ~7 G MACs per pair,
+which no CPU search here can train.
+
+Workers share a study through a storage URL: ``sqlite:///study.db`` or ``postgresql://...``
+(Optuna RDB storage), or ``journal:PATH`` / a ``*.log`` path (Optuna's journal file, safe for
+several processes on one machine). Re-running the same command resumes: the study is loaded and
+trials continue until ``total_trials`` are finished (complete or pruned); a trial that was
+interrupted stays ``RUNNING`` and does not count, so its budget is run again.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspkit.verify.data import PairSet, split_by_sequence
+from graspkit.verify.model import SearchSpace, count_macs, count_parameters, feature_shape
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class SearchSettings:
+    storage: str
+    study_name: str = "verify-cnn"
+    n_trials: int = 10  # trials this worker runs
+    total_trials: int | None = None  # stop when the study holds this many finished trials
+    max_epochs: int = 9
+    batch_size: int = 64
+    max_params: int = 5_000_000
+    max_macs: int | None = None  # prune members costing more multiply-accumulates per pair
+    seed: int = 0
+    worker_id: int = 0
+    max_pairs: int | None = None  # search on at most this many training pairs (a short search)
+    sampler: str = "random"  # random (as Keras Tuner's Hyperband, drawn within the budgets) | tpe
+
+
+def open_storage(url: str):
+    """An Optuna storage from a URL (RDB URL, ``journal:PATH`` or a ``*.log``/``*.journal`` path)."""
+    import optuna
+    from optuna.storages.journal import JournalFileBackend, JournalStorage
+
+    if url.startswith("journal:"):
+        path = url[len("journal:"):]
+    elif url.endswith((".log", ".journal")) and "://" not in url:
+        path = url
+    else:
+        if "://" not in url:
+            raise ValueError(f"storage {url!r}: expected sqlite:///FILE, postgresql://..., journal:PATH or FILE.log")
+        return optuna.storages.RDBStorage(url)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return JournalStorage(JournalFileBackend(path))
+
+
+def suggest_hparams(trial, space: SearchSpace = SearchSpace()) -> dict[str, Any]:
+    """One member of the paper's family, drawn by ``trial`` (Keras Tuner's conditional layout)."""
+    n = trial.suggest_int("conv_layers", *space.conv_layers)
+    f0, f1, fs = space.filters
+    filters = [trial.suggest_int(f"filters_{i}", f0, f1, step=fs) for i in range(n)]
+    pooling = [trial.suggest_categorical(f"pooling_{i}", list(space.poolings)) for i in range(n)]
+    d0, d1, ds = space.dense_units
+    dense = trial.suggest_int("dense_units", d0, d1, step=ds)
+    p0, p1, ps = space.dropout
+    dropout = round(trial.suggest_float("dropout", p0, p1, step=ps), 1)
+    return {"filters": filters, "pooling": pooling, "dense_units": dense, "dropout": dropout}
+
+
+def draw_params(rng: np.random.Generator, space: SearchSpace = SearchSpace()) -> dict[str, Any]:
+    """A uniform draw from the paper's space, as Optuna ``params`` (flat names)."""
+    n = int(rng.integers(space.conv_layers[0], space.conv_layers[1] + 1))
+    f0, f1, fs = space.filters
+    d0, d1, ds = space.dense_units
+    p0, p1, ps = space.dropout
+    params: dict[str, Any] = {"conv_layers": n}
+    for i in range(n):
+        params[f"filters_{i}"] = int(f0 + fs * rng.integers(0, (f1 - f0) // fs + 1))
+    for i in range(n):
+        params[f"pooling_{i}"] = str(space.poolings[int(rng.integers(len(space.poolings)))])
+    params["dense_units"] = int(d0 + ds * rng.integers(0, (d1 - d0) // ds + 1))
+    params["dropout"] = round(p0 + ps * int(rng.integers(0, round((p1 - p0) / ps) + 1)), 1)
+    return params
+
+
+def draw_within_budget(rng: np.random.Generator, grid, max_params: int, max_macs: int | None,
+                       tries: int = 200_000) -> dict[str, Any]:
+    """Uniform draws from the space until one fits the budgets (rejection sampling)."""
+    for _ in range(tries):
+        params = draw_params(rng)
+        hp = hparams_from_params(params)
+        args = (3, grid.height, grid.width, hp["filters"], hp["pooling"], hp["dense_units"])
+        if min(feature_shape(grid.height, grid.width, hp["pooling"])) < 1:
+            continue  # pooled away to nothing on this input size
+        if count_parameters(*args) <= max_params and (not max_macs or count_macs(*args) <= max_macs):
+            return params
+    raise ValueError(f"no member of the space fits {max_params} parameters / {max_macs} MACs in {tries} draws")
+
+
+def hparams_from_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Optuna's flat ``params`` of a trial -> model hyper-parameters."""
+    n = int(params["conv_layers"])
+    return {"filters": [int(params[f"filters_{i}"]) for i in range(n)],
+            "pooling": [str(params[f"pooling_{i}"]) for i in range(n)],
+            "dense_units": int(params["dense_units"]), "dropout": round(float(params["dropout"]), 1)}
+
+
+def run_search(pairs: PairSet, settings: SearchSettings, grid, device="cpu") -> dict[str, Any]:
+    """Run this worker's trials; return the study's best so far (params, value, counts)."""
+    import optuna
+    import torch
+
+    from graspkit.nn.train import fit
+    from graspkit.runtime import seed_everything
+    from graspkit.verify.difference import PairTransform
+    from graspkit.verify.model import build_verify_cnn
+    from graspkit.verify.train import fit_parts, full_hparams
+
+    train_idx, _ = split_by_sequence(pairs.groups, 0.3, settings.seed)  # the test 30 % is never searched on
+    train = pairs.subset(train_idx)
+    fit_idx, val_idx = split_by_sequence(train.groups, 0.15, settings.seed + 1)
+    if settings.max_pairs and len(fit_idx) > settings.max_pairs:
+        fit_idx = np.sort(np.random.default_rng(settings.seed).choice(fit_idx, settings.max_pairs, replace=False))
+    fit_set, val_set = train.subset(fit_idx), train.subset(val_idx)
+    transform = PairTransform(grid=grid).fit(fit_set.raw)
+    x_fit, x_val = transform.standardise(fit_set.raw), transform.standardise(val_set.raw)
+
+    storage = open_storage(settings.storage)
+    if settings.sampler not in ("random", "tpe"):
+        raise ValueError(f"sampler must be 'random' or 'tpe', got {settings.sampler!r}")
+    sampler = optuna.samplers.TPESampler(seed=settings.seed * 1000 + settings.worker_id)
+    pruner = optuna.pruners.HyperbandPruner(min_resource=1, max_resource=settings.max_epochs, reduction_factor=3)
+    study = optuna.create_study(storage=storage, study_name=settings.study_name, direction="minimize",
+                                sampler=sampler, pruner=pruner, load_if_exists=True)
+    finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+
+    def objective(trial) -> float:
+        hp = suggest_hparams(trial)
+        trial.set_user_attr("worker", f"{os.getpid()}:{settings.worker_id}")
+        n_params = count_parameters(3, grid.height, grid.width, hp["filters"], hp["pooling"], hp["dense_units"])
+        trial.set_user_attr("parameters", n_params)
+        macs = count_macs(3, grid.height, grid.width, hp["filters"], hp["pooling"], hp["dense_units"])
+        trial.set_user_attr("macs", macs)
+        if n_params > settings.max_params:
+            trial.set_user_attr("pruned_reason", f"{n_params} parameters > budget {settings.max_params}")
+            raise optuna.TrialPruned()
+        if settings.max_macs and macs > settings.max_macs:
+            trial.set_user_attr("pruned_reason", f"{macs} multiply-accumulates > budget {settings.max_macs}")
+            raise optuna.TrialPruned()
+        if min(feature_shape(grid.height, grid.width, hp["pooling"])) < 1:
+            trial.set_user_attr("pruned_reason", f"pooling {hp['pooling']} shrinks the input to nothing")
+            raise optuna.TrialPruned()
+        seed_everything(settings.seed + trial.number)
+        model = build_verify_cnn(**full_hparams(hp, grid)).to(device)
+        opt = torch.optim.Adam(model.parameters())
+
+        def report(epoch: int, metrics: dict) -> None:
+            trial.report(metrics["val_loss"], epoch + 1)
+            if trial.should_prune():
+                raise optuna.TrialPruned()
+
+        tb, lf, ev = fit_parts(x_fit, fit_set.labels, x_val, val_set.labels, batch_size=settings.batch_size,
+                               seed=settings.seed, augment=True, device=device, on_epoch=report)
+        result = fit(model, opt, tb, lf, ev, epochs=settings.max_epochs, monitor="val_loss", mode="min",
+                     description=f"trial {trial.number}")
+        trial.set_user_attr("val_auc", result.best_metrics.get("val_auc"))
+        return float(result.best_metrics["val_loss"])
+
+    callbacks = [optuna.study.MaxTrialsCallback(settings.total_trials, states=finished)] if settings.total_trials else []
+    already = len(study.get_trials(deepcopy=False, states=finished))
+    if settings.total_trials is not None and already >= settings.total_trials:
+        log.info("study %s already holds %d finished trials", settings.study_name, already)
+    else:
+        if settings.sampler == "random":  # queue this worker's draws; any worker may run a queued trial
+            rng = np.random.default_rng([settings.seed, settings.worker_id, len(study.get_trials(deepcopy=False))])
+            waiting = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.WAITING,)))
+            todo = settings.n_trials if settings.total_trials is None else min(
+                settings.n_trials, settings.total_trials - already - waiting)
+            for _ in range(max(todo, 0)):
+                study.enqueue_trial(draw_within_budget(rng, grid, settings.max_params, settings.max_macs))
+        study.optimize(objective, n_trials=settings.n_trials, callbacks=callbacks, catch=())
+    return study_summary(study)
+
+
+def study_summary(study) -> dict[str, Any]:
+    import optuna
+
+    trials = study.get_trials(deepcopy=False)
+    states = {s.name.lower(): sum(t.state == s for t in trials) for s in optuna.trial.TrialState}
+    out: dict[str, Any] = {"study": study.study_name, "trials": len(trials), "states": states}
+    try:
+        best = study.best_trial
+    except ValueError:
+        return out | {"best": None}
+    out["best"] = {"number": best.number, "val_loss": best.value, "val_auc": best.user_attrs.get("val_auc"),
+                   "parameters": best.user_attrs.get("parameters"), "hparams": hparams_from_params(best.params)}
+    return out
+
+
+def write_best(path: str | Path, summary: dict) -> Path:
+    from graspkit.io.atomic import write_json
+
+    if not summary.get("best"):
+        raise ValueError("the study has no completed trial yet")
+    return write_json(path, summary["best"]["hparams"])
+
+
+def read_hparams(text_or_path: str) -> dict[str, Any]:
+    """Hyper-parameters from a JSON file (as ``search --out`` writes) or an inline JSON object."""
+    from graspkit.io.errors import DataFormatError
+
+    p = Path(text_or_path)
+    src = p.read_text() if p.is_file() else text_or_path
+    try:
+        hp = json.loads(src)
+    except json.JSONDecodeError as exc:
+        raise DataFormatError(f"invalid JSON ({exc.msg})", path=p if p.is_file() else None, line=exc.lineno) from None
+    if not isinstance(hp, dict):
+        raise DataFormatError("expected a JSON object of hyper-parameters", path=p if p.is_file() else None)
+    from graspkit.verify.model import check_hparams
+
+    try:
+        check_hparams(list(hp["filters"]), list(hp["pooling"]), int(hp["dense_units"]), float(hp["dropout"]))
+    except KeyError as exc:
+        raise DataFormatError(f"missing hyper-parameter {exc.args[0]!r}", path=p if p.is_file() else None,
+                              field=str(exc.args[0])) from None
+    return {"filters": list(hp["filters"]), "pooling": list(hp["pooling"]), "dense_units": int(hp["dense_units"]),
+            "dropout": float(hp["dropout"])}
+
+
+__all__ = ["SearchSettings", "hparams_from_params", "open_storage", "read_hparams", "run_search", "study_summary",
+           "draw_params", "draw_within_budget", "suggest_hparams", "write_best"]

@@ -1,0 +1,172 @@
+"""Training a verifier: 70/30 split by sequence, standardisation from the training part, one fit.
+
+The training part is split once more by sequence into fit and validation sequences; validation
+picks the best epoch (lowest BCE) and calibrates the decision threshold, and the 30 % test part is
+touched only once, at the end, un-augmented. Augmentation (training only): a left-right mirror of
+the pair (the container is symmetric about its axis; the arm and parcels appear on either side).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from graspkit.nn.bundle import make_config, save_bundle
+from graspkit.nn.train import FitResult, fit
+from graspkit.verify.data import PairSet, split_by_sequence
+from graspkit.verify.difference import PairTransform
+from graspkit.verify.evaluate import calibrate_threshold, evaluate_scores
+from graspkit.verify.model import ARCHITECTURE, build_verify_cnn
+from graspkit.verify.range_image import RangeGrid
+
+log = logging.getLogger(__name__)
+
+DEFAULT_HPARAMS: dict[str, Any] = {"filters": [32, 64], "pooling": ["max", "max"], "dense_units": 100, "dropout": 0.2}
+
+
+@dataclass
+class TrainSettings:
+    epochs: int = 12
+    batch_size: int = 64
+    lr: float = 1e-3  # Adam's default, as in the paper
+    cosine: bool = True  # anneal the learning rate to 0 over the epochs (steadier batch-norm statistics)
+    seed: int = 0
+    test_fraction: float = 0.3
+    val_fraction: float = 0.15
+    augment: bool = True
+
+
+@dataclass
+class TrainOutcome:
+    model: torch.nn.Module
+    transform: PairTransform
+    fit: FitResult
+    threshold: float
+    calibration: dict
+    test_metrics: dict
+    split: dict = field(default_factory=dict)
+
+
+def full_hparams(hparams: dict, grid: RangeGrid) -> dict:
+    return {"in_channels": 3, "height": grid.height, "width": grid.width, **hparams}
+
+
+def predict_scores(model: torch.nn.Module, x: np.ndarray, batch_size: int = 256, device="cpu") -> np.ndarray:
+    """``p_failure`` ``(N,)`` for standardised inputs ``(N, 3, H, W)``."""
+    model.eval()
+    out = []
+    with torch.no_grad():
+        for i in range(0, len(x), batch_size):
+            xb = torch.from_numpy(np.ascontiguousarray(x[i:i + batch_size])).to(device)
+            out.append(torch.sigmoid(model(xb)).cpu().numpy())
+    return np.concatenate(out) if out else np.zeros(0, np.float32)
+
+
+def fit_parts(x_fit: np.ndarray, y_fit: np.ndarray, x_val: np.ndarray, y_val: np.ndarray, *, batch_size: int,
+              seed: int, augment: bool, device="cpu", on_epoch=None):
+    """``train_batches(epoch)``, ``loss_fn``, ``evaluate`` for :func:`graspkit.nn.train.fit`.
+
+    ``on_epoch(epoch, metrics)`` (optional) is called after each validation, e.g. to report to a
+    pruner (it may raise to stop training).
+    """
+    loss = torch.nn.BCEWithLogitsLoss()
+    xf = torch.from_numpy(x_fit)
+    yf = torch.from_numpy(y_fit.astype(np.float32))
+    xv = np.ascontiguousarray(x_val)
+    epoch_box = [0]
+
+    def train_batches(epoch: int):
+        epoch_box[0] = epoch
+        rng = np.random.default_rng([seed, epoch])
+        order = rng.permutation(len(xf))
+        flips = rng.random(len(xf)) < 0.5 if augment else np.zeros(len(xf), bool)
+        for i in range(0, len(order), batch_size):
+            idx = order[i:i + batch_size]
+            if len(idx) < 2:  # batch norm needs two samples
+                continue
+            xb = xf[idx].clone()
+            f = torch.from_numpy(flips[idx])
+            if f.any():
+                xb[f] = torch.flip(xb[f], dims=[-1])
+            yield xb.to(device), yf[idx].to(device)
+
+    def loss_fn(model, batch):
+        xb, yb = batch
+        return loss(model(xb), yb)
+
+    def evaluate(model):
+        from graspkit.verify.evaluate import roc_auc
+
+        p = predict_scores(model, xv, device=device)
+        pc = np.clip(p, 1e-7, 1 - 1e-7)
+        bce = float(-np.mean(y_val * np.log(pc) + (1 - y_val) * np.log(1 - pc)))
+        metrics = {"val_loss": bce, "val_auc": roc_auc(p, y_val)}
+        if on_epoch is not None:
+            on_epoch(epoch_box[0], metrics)
+        return metrics
+
+    return train_batches, loss_fn, evaluate
+
+
+def train_verifier(pairs: PairSet, grid: RangeGrid, hparams: dict | None = None,
+                   settings: TrainSettings = TrainSettings(), *, device="cpu",
+                   checkpoint_dir: str | Path | None = None, resume: bool = False) -> TrainOutcome:
+    """Split, standardise, fit, calibrate on validation, evaluate once on the held-out 30 %."""
+    from graspkit.runtime import seed_everything
+
+    hp = dict(DEFAULT_HPARAMS if hparams is None else hparams)
+    train_idx, test_idx = split_by_sequence(pairs.groups, settings.test_fraction, settings.seed)
+    train = pairs.subset(train_idx)
+    test = pairs.subset(test_idx)
+    fit_idx, val_idx = split_by_sequence(train.groups, settings.val_fraction, settings.seed + 1)
+    fit_set, val_set = train.subset(fit_idx), train.subset(val_idx)
+    for name, part in (("fit", fit_set), ("validation", val_set), ("test", test)):
+        if len(np.unique(part.labels)) < 2:
+            raise ValueError(f"the {name} part holds only one class ({len(part)} pairs); simulate more sequences")
+    transform = PairTransform(grid=grid).fit(fit_set.raw)
+    seed_everything(settings.seed)
+    model = build_verify_cnn(**full_hparams(hp, grid)).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
+    tb, lf, ev = fit_parts(transform.standardise(fit_set.raw), fit_set.labels, transform.standardise(val_set.raw),
+                           val_set.labels, batch_size=settings.batch_size, seed=settings.seed,
+                           augment=settings.augment, device=device)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=settings.epochs) if settings.cosine else None
+    result = fit(model, opt, tb, lf, ev, epochs=settings.epochs, monitor="val_loss", mode="min",
+                 checkpoint_dir=checkpoint_dir, resume=resume, scheduler=sched, description="verify train")
+    val_scores = predict_scores(model, transform.standardise(val_set.raw), device=device)
+    cal = calibrate_threshold(val_scores, val_set.labels)
+    test_scores = predict_scores(model, transform.standardise(test.raw), device=device)
+    metrics = evaluate_scores(test_scores, test.labels, cal.threshold, test.modes)
+    split = {"sequences": {"fit": int(len(np.unique(fit_set.groups))), "validation": int(len(np.unique(val_set.groups))),
+                           "test": int(len(np.unique(test.groups)))},
+             "pairs": {"fit": len(fit_set), "validation": len(val_set), "test": len(test)},
+             "leakage_free": not (set(train.groups.tolist()) & set(test.groups.tolist()))}
+    return TrainOutcome(model=model, transform=transform, fit=result, threshold=cal.threshold,
+                        calibration=asdict(cal), test_metrics=metrics, split=split)
+
+
+def save_verifier(path: str | Path, outcome: TrainOutcome, hparams: dict, settings: TrainSettings, card: str,
+                  extra_training: dict | None = None) -> Path:
+    """Write the bundle: weights, config (preprocessing, threshold, metrics, training), card."""
+    grid = outcome.transform.grid
+    config = make_config(
+        ARCHITECTURE, full_hparams(hparams, grid), preprocessing=outcome.transform.to_config(),
+        outputs={"p_failure": "sigmoid of the logit; label 1 = failure"}, classes=["success", "failure"],
+        thresholds={"p_failure": outcome.threshold},
+        metrics={"test": _scalars(outcome.test_metrics), "calibration_on_validation": outcome.calibration},
+        training={**asdict(settings), "best_epoch": outcome.fit.best_epoch, "split": outcome.split,
+                  **(extra_training or {})})
+    return save_bundle(path, outcome.model.cpu(), config, card)
+
+
+def _scalars(m: dict) -> dict:
+    return {k: v for k, v in m.items() if k != "per_mode"} | {"per_mode": m.get("per_mode", {})}
+
+
+__all__ = ["DEFAULT_HPARAMS", "TrainOutcome", "TrainSettings", "fit_parts", "predict_scores", "save_verifier",
+           "train_verifier"]

@@ -1,0 +1,76 @@
+"""End to end through the CLI on a tiny simulated set: check, train, eval, predict, convert."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from graspkit.cli.main import app
+from graspkit.io.container_scans import read_state_table, write_scan_file
+
+runner = CliRunner()
+
+
+def run(*args):
+    res = runner.invoke(app, ["--quiet", *map(str, args)])
+    return res
+
+
+def test_train_eval_predict(tiny_data, tmp_path):
+    model = tmp_path / "model"
+    res = run("verify", "train", "--data", tiny_data, "--out", model, "--epochs", "2", "--batch-size", "8", "--json")
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["split"]["leakage_free"] and set(out["test"]) >= {"fn_rate", "fp_rate", "roc_auc", "confusion"}
+    cfg = json.loads((model / "config.json").read_text())
+    assert cfg["preprocessing"]["g_std_mm"] > 0 and 0 <= cfg["thresholds"]["p_failure"] <= 1
+    assert f"verify train --data {tiny_data}" in (model / "card.md").read_text()
+
+    ev = tmp_path / "eval"
+    res = run("verify", "eval", "--data", tiny_data, "--model", model, "--out", ev, "--json")
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.stdout)
+    assert (ev / "roc.png").stat().st_size > 1000 and (ev / "confusion.png").is_file()
+    assert m["pairs"] == sum(map(sum, m["confusion"]["matrix"])) and "criteria_statement" in m
+
+    table = sorted(tiny_data.glob("sequences/*.tsv"))[0]
+    res = run("verify", "predict", table, "--model", model, "--json")
+    assert res.exit_code == 0, res.output
+    rows = [json.loads(line) for line in res.stdout.splitlines()]
+    scans = read_state_table(table)
+    assert [r["before_seq"] for r in rows] == [s.seq_num for s in scans[:-1]]
+    assert all(r["outcome"] == ("failure" if r["p_failure"] >= cfg["thresholds"]["p_failure"] else "success")
+               for r in rows)
+
+    # the same pair from two scan files gives the same answer, also through onnxruntime
+    write_scan_file(tmp_path / "b.scan", scans[0])
+    write_scan_file(tmp_path / "a.scan", scans[1])
+    for extra in ([], ["--onnx"]):
+        res = run("verify", "predict", tmp_path / "b.scan", tmp_path / "a.scan", "--model", model, "--json", *extra)
+        assert res.exit_code == 0, res.output
+        one = json.loads(res.stdout)
+        assert np.isclose(one["p_failure"], rows[0]["p_failure"], atol=1e-5)
+
+
+def test_check_reports_bad_files_only_with_skip_bad(tiny_data, tmp_path):
+    table = sorted(tiny_data.glob("sequences/*.tsv"))[0]
+    folder = tmp_path / "scans"
+    res = run("verify", "convert", table, folder, "--json")
+    assert res.exit_code == 0, res.output
+    files = sorted(folder.glob("*.scan"))
+    text = files[1].read_text()
+    n_points = sum(1 for line in text.splitlines() if not line.startswith("#"))
+    files[1].write_text(text.replace("# n_rows:", "# n_rows: 3\n# x:", 1))
+    res = run("verify", "check", folder)
+    flat = res.output.replace("\n", "")  # the console wraps long lines
+    assert res.exit_code != 0 and files[1].name in flat and "field 'n_rows'" in flat and f"found {n_points}" in flat
+    res = run("verify", "check", folder, "--skip-bad", "--json")
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["skipped"] == 1 and out["states"] == len(files) - 1 and out["counts"]["kept"] == len(files) - 1
+    back = tmp_path / "back.tsv"
+    assert run("verify", "convert", folder, back, "--skip-bad").exit_code == 0
+    orig = {s.seq_num: s for s in read_state_table(table)}
+    assert all(s.equals(orig[s.seq_num]) for s in read_state_table(back))
