@@ -1,0 +1,70 @@
+"""End to end through the CLI on tiny simulated sets: simulate, train, eval --json, predict."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from graspkit.cli.main import app
+
+runner = CliRunner()
+
+
+def _flat(res) -> str:
+    """CLI output with the console's line wrapping undone."""
+    return res.output.replace("\n", "")
+
+
+def _ok(args):
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    return res
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind, pipeline", [("conveyor", "one-stage"), ("supports", "two-stage")])
+def test_simulate_train_eval_predict(tmp_path, kind, pipeline):
+    _ok(["--seed", "3", "points", "simulate", "--kind", kind, "--images", "4", "--out", str(tmp_path / "train")])
+    _ok(["--seed", "4", "points", "simulate", "--kind", kind, "--images", "2", "--out", str(tmp_path / "val")])
+    _ok(["points", "train", "--kind", kind, "--data", str(tmp_path / "train"), "--val", str(tmp_path / "val"),
+         "--out", str(tmp_path / "model"), "--pipeline", pipeline, "--depth", "2", "--filters", "2",
+         "--stage1-depth", "2", "--stage1-filters", "2", "--epochs", "1", "--stage1-epochs", "1", "--steps", "2",
+         "--batch", "2", "--crop", "64"])
+    card = (tmp_path / "model" / "card.md").read_text()
+    assert "points train" in card and "--pipeline " + pipeline in card
+    res = _ok(["points", "eval", "--kind", kind, "--model", str(tmp_path / "model"), "--data", str(tmp_path / "val"),
+               "--json", "--png", str(tmp_path / "cm.png")])
+    doc = json.loads(res.stdout)
+    assert 0.0 <= doc["accuracy"] <= 1.0 and doc["n_images"] == 2
+    assert len(doc["confusion"]["counts"]) == (5 if kind == "conveyor" else 4) and (tmp_path / "cm.png").stat().st_size > 1000
+    if kind == "supports":
+        assert "centre_iou" in doc
+    image = tmp_path / "val" / "images" / "000000.png"
+    res = _ok(["points", "predict", str(image), "--kind", kind, "--model", str(tmp_path / "model"),
+               "--out", str(tmp_path / "pred"), "--json"])
+    pred = json.loads(res.stdout)
+    assert pred["images"][0]["image"] == str(image)
+    assert (tmp_path / "pred" / "000000-overlay.png").is_file()
+    assert json.loads((tmp_path / "pred" / "points.json").read_text()) == pred
+
+
+def test_bad_label_file_is_a_one_line_error(tmp_path):
+    _ok(["points", "simulate", "--kind", "conveyor", "--images", "1", "--out", str(tmp_path / "d")])
+    path = tmp_path / "d" / "labels.json"
+    doc = json.loads(path.read_text())
+    doc["images"][0]["points"][0]["type"] = "spanner"
+    path.write_text(json.dumps(doc))
+    res = runner.invoke(app, ["points", "eval", "--data", str(tmp_path / "d"), "--model", str(tmp_path / "nope")])
+    assert res.exit_code == 2
+    assert "nope" in _flat(res) and "no such model bundle" in _flat(res)
+    (tmp_path / "m").mkdir()
+    res = runner.invoke(app, ["points", "train", "--kind", "conveyor", "--data", str(tmp_path / "d"),
+                              "--val", str(tmp_path / "d"), "--out", str(tmp_path / "m2")])
+    assert res.exit_code == 2
+    out = _flat(res)
+    assert "images[0].points[0].type" in out and "spanner" in out and str(path) in out
+
+
+def test_unknown_kind():
+    res = runner.invoke(app, ["points", "simulate", "--kind", "pallets", "--out", "/tmp/x"])
+    assert res.exit_code == 2 and "conveyor" in _flat(res)
