@@ -28,6 +28,15 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path):
     assert not (tmp_path / "nan.json").exists()
 
 
+def test_atomic_write_gives_the_usual_file_mode(tmp_path):
+    mask = os.umask(0o022)
+    try:
+        path = write_text(tmp_path / "m.txt", "x")
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+
+
 def test_data_format_error_names_the_place():
     e = DataFormatError("expected 10 numbers, found 9", path="scans/a.tsv", line=12, field="distances/mm")
     assert str(e) == "scans/a.tsv, line 12, field 'distances/mm': expected 10 numbers, found 9"
