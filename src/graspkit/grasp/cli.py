@@ -1,6 +1,15 @@
 """`graspkit grasp ...` commands. Heavy imports (torch, open3d) stay inside the commands."""
 
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+from typing import Optional
+
 import typer
+
+from graspkit.cli import common
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
@@ -8,3 +17,167 @@ app = typer.Typer(no_args_is_help=True, add_completion=False)
 @app.callback()
 def grasp() -> None:
     """Where should a parallel gripper grasp? Antipodal grasps from RGB-D (paper 004)."""
+
+
+def _command_line() -> str:
+    return "graspkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+@app.command()
+def simulate(
+    scenes: int = typer.Option(100, "--scenes", min=1, help="Number of tabletop scenes to render."),
+    out: Path = typer.Option(..., "--out", help="Folder to write the Jacquard-format files to."),
+    start: int = typer.Option(0, help="Index of the first scene (scene i depends only on the seed and i)."),
+    size: int = typer.Option(320, help="Image width and height in pixels."),
+    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+) -> None:
+    """Render RGB-D tabletop scenes (YCB + procedural objects) with antipodal ground-truth grasps."""
+    from graspkit.sim.tabletop import SceneConfig, write_scenes
+
+    s = common.settings()
+    with common.user_errors(), common.progress():
+        files = write_scenes(out, scenes, seed=s.seed, config=SceneConfig(size=size), start=start)
+        from graspkit.io.atomic import write_json
+
+        write_json(out / "simulation.json", {"command": _command_line(), "seed": s.seed, "scenes": scenes,
+                                             "start": start, "size": size})
+    summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
+    common.emit(summary, json_out, lambda: common.make_table("simulated scenes", ["key", "value"],
+                                                             [[k, v] for k, v in summary.items()]))
+
+
+@app.command()
+def train(
+    data: list[Path] = typer.Option(..., "--data", help="Dataset folder (repeatable)."),
+    out: Path = typer.Option(..., "--out", help="Folder for the trained model bundle."),
+    format: str = typer.Option("jacquard", "--format", help="cornell | jacquard"),
+    depth: str = typer.Option("stereo", help="Jacquard depth to train on: perfect | stereo."),
+    split_by: str = typer.Option("object", help="image | object: how the 8:1:1 split is made."),
+    variant: str = typer.Option("lean", help="grconvnet | improved | lean"),
+    channels: Optional[int] = typer.Option(None, help="Override the variant's base channel count."),
+    epochs: int = typer.Option(10, min=1),
+    batch_size: int = typer.Option(8, min=1),
+    lr: float = typer.Option(1e-3),
+    schedule: str = typer.Option("cosine", help="cosine | none: learning-rate schedule over the epochs."),
+    input_size: int = typer.Option(224),
+    train_size: int = typer.Option(128, help="Side of the augmented training windows (input scale)."),
+    max_train: Optional[int] = typer.Option(None, help="Use at most this many training samples."),
+    checkpoints: Optional[Path] = typer.Option(None, help="Checkpoint folder (default: OUT/checkpoints)."),
+    resume: bool = typer.Option(False, help="Continue from the last checkpoint."),
+    threads: Optional[int] = typer.Option(None, help="Torch CPU threads."),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """Train a grasp network (Smooth L1, RAdam) keeping the best epoch by validation accuracy."""
+    from graspkit.grasp.augment import Augmentation
+    from graspkit.grasp.train import TrainConfig
+    from graspkit.grasp.train import train as run_train
+    from graspkit.runtime import torch_threads
+
+    s = common.settings()
+    cfg = TrainConfig(data=[str(d) for d in data], format=format, depth=depth, split_by=split_by, seed=s.seed,
+                      variant=variant, channels=channels, epochs=epochs, batch_size=batch_size, lr=lr, schedule=schedule,
+                      input_size=input_size, max_train=max_train, device=s.device,
+                      augmentation=Augmentation(train_size=train_size))
+    with common.user_errors(), common.progress(), torch_threads(threads):
+        res = run_train(cfg, out, checkpoint_dir=checkpoints or out / "checkpoints", resume=resume,
+                        command=_command_line())
+    summary = {"bundle": str(res.bundle), "best_epoch": res.best_epoch, **res.metrics,
+               "parameters": res.parameters, "minutes": round(res.seconds / 60, 2)}
+    common.emit(summary, json_out, lambda: common.make_table("grasp training", ["key", "value"],
+                                                             [[k, v] for k, v in summary.items()]))
+
+
+@app.command("eval")
+def eval_cmd(
+    path: Path = typer.Argument(..., help="Dataset folder, laid out as the dataset is (flat or nested)."),
+    format: str = typer.Option(..., "--format", help="cornell | jacquard"),
+    split: str = typer.Option("all", "--split", help="all | train | val | test"),
+    split_by: str = typer.Option("object", help="image | object (for --split other than all)."),
+    model: Optional[Path] = typer.Option(None, "--model", help="Model bundle folder (default: the shipped model)."),
+    depth: str = typer.Option("perfect", help="Jacquard depth: perfect | stereo."),
+    protocol: str = typer.Option("fixed", help="fixed (labels unseen) | label-centred (GR-ConvNet's Cornell crop)."),
+    crop: Optional[float] = typer.Option(None, help="Override the bundle's crop (fraction of the shorter side)."),
+    backend: str = typer.Option("torch", help="torch | onnx"),
+    vis: Optional[Path] = typer.Option(None, "--vis", help="Save a PNG per image (maps and rectangles) here."),
+    per_image: bool = typer.Option(False, help="Include per-image results in the JSON."),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """Rectangle-metric accuracy (IoU > 0.25, angle < 30°) of the top grasp per image."""
+    from graspkit.grasp.evaluate import evaluate
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.sample import find_samples
+    from graspkit.grasp.splits import select
+
+    s = common.settings()
+    with common.user_errors(), common.progress():
+        refs = select(find_samples(path, format, depth=depth), split, split_by, s.seed)
+        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device))
+        res = evaluate(predictor, refs, protocol=protocol, crop_fraction=crop, vis_dir=vis)
+    out = res.to_dict()
+    if not per_image:
+        out.pop("per_image")
+    out.update(format=format, split=split, split_by=split_by, backend=backend)
+    common.emit(out, json_out, lambda: common.make_table(
+        f"grasp eval ({format}, {split}, protocol {protocol})", ["metric", "value"],
+        [["accuracy", res.accuracy], ["images", res.n], ["ms per image", res.ms_per_image],
+         ["ms forward", res.ms_forward]]))
+
+
+@app.command()
+def predict(
+    rgb: Path = typer.Argument(..., help="RGB image (PNG/JPEG)."),
+    depth: Path = typer.Argument(..., help="Depth: float tiff (m), 16-bit PNG (mm) or .npy (m)."),
+    intrinsics: Optional[Path] = typer.Option(None, help="Camera intrinsics JSON (fx, fy, cx, cy, width, height)."),
+    camera_pose: Optional[Path] = typer.Option(None, help="T_robot_camera JSON (4x4)."),
+    model: Optional[Path] = typer.Option(None, "--model"),
+    top_k: int = typer.Option(5, min=1),
+    backend: str = typer.Option("torch", help="torch | onnx"),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """The best grasps of one RGB-D image (pixels; robot frame with --intrinsics and --camera-pose)."""
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.predict import predict_files
+
+    s = common.settings()
+    with common.user_errors():
+        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device))
+        out = predict_files(predictor, rgb, depth, intrinsics, camera_pose, top_k=top_k)
+    common.emit(out, json_out, lambda: common.make_table(
+        "grasps (image pixels)", ["#", "x", "y", "angle (deg)", "opening", "quality"],
+        [[i, g["x"], g["y"], float(__import__("math").degrees(g["angle"])), g["opening"], g["quality"]]
+         for i, g in enumerate(out["image"])]))
+
+
+@app.command()
+def export(
+    onnx: bool = typer.Option(False, "--onnx", help="Export to ONNX (the only format so far)."),
+    model: Optional[Path] = typer.Option(None, "--model"),
+    out: Optional[Path] = typer.Option(None, "--out", help="ONNX file (default: model.onnx in the bundle)."),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """Export a grasp bundle for onnxruntime (``--backend onnx`` in eval and predict)."""
+    from graspkit.grasp.export import export_bundle_onnx
+
+    if not onnx:
+        common.fail("choose an export format: --onnx")
+    with common.user_errors():
+        path = export_bundle_onnx(model, out)
+    common.emit({"onnx": str(path)}, json_out)
+
+
+@app.command()
+def info(json_out: bool = typer.Option(False, "--json")) -> None:
+    """Parameter counts and hyper-parameters of the model variants."""
+    from graspkit.grasp.model import PRESETS, build_grasp_net, count_parameters
+
+    rows = [{"variant": name, "parameters": count_parameters(build_grasp_net(**p)), **p} for name, p in PRESETS.items()]
+    common.emit(rows, json_out, lambda: common.make_table("grasp model variants", ["variant", "parameters", "channels",
+                                                                                  "blocks", "stem_stride"],
+                                                          [[r["variant"], r["parameters"], r["channels"], r["blocks"],
+                                                            r["stem_stride"]] for r in rows]))
+
+
+def _device(device: str) -> str:
+    from graspkit.runtime import resolve_device
+
+    return str(resolve_device(device))

@@ -1,0 +1,76 @@
+"""The rectangle metric over a dataset, read as it is (no augmentation, labels unseen before predicting).
+
+Protocols:
+
+- ``fixed`` (default): the bundle's centred crop; the labels are used only to score.
+- ``label-centred``: GR-ConvNet's Cornell protocol, a crop of ``input_size`` pixels at the image's
+  own scale (unless ``crop_fraction`` is given) centred on the mean of the ground-truth grasp
+  centres, i.e. the labels choose the crop. Offered only to compare with
+  published numbers; it is not a test of a grasp detector.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.geometry import top_grasp_correct
+from graspkit.grasp.inference import GraspPredictor
+from graspkit.runtime import track
+
+log = logging.getLogger(__name__)
+
+PROTOCOLS = ("fixed", "label-centred")
+
+
+@dataclass
+class EvalResult:
+    accuracy: float
+    n: int
+    ms_per_image: float  # preprocessing + forward + extraction, mean
+    ms_forward: float
+    protocol: str
+    per_image: list[dict] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"accuracy": self.accuracy, "n": self.n, "ms_per_image": self.ms_per_image,
+                "ms_forward": self.ms_forward, "protocol": self.protocol, "per_image": self.per_image}
+
+
+def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_fraction: float | None = None,
+             vis_dir: str | Path | None = None) -> EvalResult:
+    """Top-1 rectangle-metric accuracy of ``predictor`` over sample references (or samples)."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
+    results, t_total, t_fwd = [], [], []
+    for ref in track(refs, "evaluate"):
+        sample = ref.load() if hasattr(ref, "load") else ref
+        if len(sample.grasps) == 0:
+            log.warning("%s has no valid ground-truth grasp; skipped", sample.name)
+            continue
+        H, W = sample.depth.shape
+        centre, crop = None, crop_fraction
+        if protocol == "label-centred":
+            centre = (float(sample.grasps.x.mean()), float(sample.grasps.y.mean()))
+            if crop is None:
+                crop = predictor.transform.input_size / min(H, W)
+        frame = predictor.transform.frame(H, W, centre=centre, crop_fraction=crop)
+        pred = predictor.predict(sample.rgb, sample.depth, frame)
+        ok = top_grasp_correct(pred.grasps, sample.grasps)
+        t_total.append(pred.ms_total)
+        t_fwd.append(pred.ms_forward)
+        best = pred.grasps[0] if len(pred.grasps) else None
+        results.append({"name": sample.name, "object_id": sample.object_id, "correct": ok,
+                        "grasp": None if best is None else {k: float(getattr(best, k)[0]) for k in
+                                                            ("x", "y", "angle", "opening", "jaw", "quality")}})
+        if vis_dir is not None:
+            from graspkit.grasp.visualise import save_prediction_figure
+
+            save_prediction_figure(Path(vis_dir) / f"{sample.name}.png", sample, pred, ok)
+    n = len(results)
+    acc = float(np.mean([r["correct"] for r in results])) if n else 0.0
+    return EvalResult(accuracy=acc, n=n, ms_per_image=float(np.mean(t_total)) if n else 0.0,
+                      ms_forward=float(np.mean(t_fwd)) if n else 0.0, protocol=protocol, per_image=results)

@@ -1,0 +1,57 @@
+"""From the network's maps to grasps: smoothed quality peaks, angle ½·atan2(sin, cos), rescaled width."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from graspkit.geometry import Grasps
+
+
+@dataclass(frozen=True)
+class ExtractionSettings:
+    """GR-ConvNet's settings: Gaussian sigma 2 on quality, ``peak_local_max(min_distance=20,
+    threshold_abs=0.2)``; ``fallback`` takes the global maximum when no peak clears the threshold."""
+
+    sigma: float = 2.0
+    width_sigma: float = 1.0
+    min_distance: int = 20
+    threshold: float = 0.2
+    top_k: int = 5
+    fallback: bool = True
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ExtractionSettings":
+        return cls(**d)
+
+
+def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: float,
+                   settings: ExtractionSettings = ExtractionSettings()) -> Grasps:
+    """Grasps in input pixels from maps ``{"quality", "cos", "sin", "width"}`` each ``(S, S)``.
+
+    ``width_scale`` is the factor stored in the bundle's preprocessing (opening = width * scale);
+    the jaw of each grasp is ``opening * jaw_ratio``. Sorted by quality, at most ``top_k``.
+    """
+    from scipy.ndimage import gaussian_filter
+    from skimage.feature import peak_local_max
+
+    q = gaussian_filter(np.asarray(maps["quality"], np.float64), settings.sigma)
+    w = np.asarray(maps["width"], np.float64)
+    if settings.width_sigma:
+        w = gaussian_filter(w, settings.width_sigma)
+    angle = 0.5 * np.arctan2(np.asarray(maps["sin"], np.float64), np.asarray(maps["cos"], np.float64))
+    peaks = peak_local_max(q, min_distance=settings.min_distance, threshold_abs=settings.threshold,
+                           num_peaks=settings.top_k, exclude_border=False)
+    if len(peaks) == 0 and settings.fallback:
+        peaks = np.array([np.unravel_index(int(np.argmax(q)), q.shape)])
+    if len(peaks) == 0:
+        return Grasps.empty()
+    r, c = peaks[:, 0], peaks[:, 1]
+    opening = np.maximum(w[r, c] * width_scale, 1.0)
+    g = Grasps.from_arrays(c.astype(np.float64), r.astype(np.float64), angle[r, c], opening,
+                           np.maximum(opening * jaw_ratio, 1.0), q[r, c])
+    return g.sorted_by_quality()

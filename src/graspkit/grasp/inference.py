@@ -1,0 +1,111 @@
+"""Running a grasp model bundle on images: the same preprocessing and extraction everywhere.
+
+:class:`GraspPredictor` wraps a bundle (torch) or its ONNX export (onnxruntime) behind one call,
+``predict(rgb, depth) -> Grasps`` in the original image's pixels.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.geometry import Grasps
+from graspkit.grasp.extract import ExtractionSettings, extract_grasps
+from graspkit.grasp.model import OUTPUTS
+from graspkit.grasp.transform import Frame, GraspTransform
+
+log = logging.getLogger(__name__)
+
+DEFAULT_MODEL = "grasp-default"
+ONNX_FILE = "model.onnx"
+BACKENDS = ("torch", "onnx")
+
+
+def resolve_model_dir(model: str | Path | None) -> Path:
+    """``--model DIR`` or the default model shipped in the package."""
+    from graspkit.nn.bundle import packaged_model
+
+    return Path(model) if model else packaged_model(DEFAULT_MODEL)
+
+
+@dataclass
+class Prediction:
+    grasps: Grasps  # original image pixels, best first
+    maps: dict[str, np.ndarray]  # (S, S) each, network-input pixels
+    frame: Frame
+    ms_forward: float
+    ms_total: float
+
+
+@dataclass
+class GraspPredictor:
+    """A loaded grasp model: ``backend`` ``torch`` (the bundle) or ``onnx`` (``model.onnx`` beside it)."""
+
+    transform: GraspTransform
+    extraction: ExtractionSettings
+    run: object  # callable: (B, C, S, S) float32 array -> dict of (B, 1, S, S) arrays
+    config: dict = field(default_factory=dict)
+    backend: str = "torch"
+
+    @classmethod
+    def load(cls, model: str | Path | None = None, backend: str = "torch", device: str = "cpu",
+             onnx_path: str | Path | None = None, threads: int | None = None) -> "GraspPredictor":
+        import json
+
+        from graspkit.io.errors import DataFormatError
+
+        folder = resolve_model_dir(model)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if backend == "torch":
+            import torch
+
+            from graspkit.nn.bundle import load_bundle
+
+            bundle = load_bundle(folder, device)
+            config, net = bundle.config, bundle.model
+            dev = next(net.parameters()).device
+
+            def run(x: np.ndarray) -> dict[str, np.ndarray]:
+                with torch.no_grad():
+                    out = net(torch.from_numpy(x).to(dev))
+                return {k: v.cpu().numpy() for k, v in out.items()}
+        else:
+            from graspkit.nn.export import OnnxModel
+
+            cfg_path = folder / "config.json"
+            if not cfg_path.is_file():
+                raise DataFormatError("missing config.json", path=folder)
+            config = json.loads(cfg_path.read_text())
+            path = Path(onnx_path) if onnx_path else folder / ONNX_FILE
+            if not path.is_file():
+                raise FileNotFoundError(f"{path}: no ONNX export; run `graspkit grasp export --onnx --model {folder}`")
+            run = OnnxModel(path, threads=threads)
+        try:
+            transform = GraspTransform.from_dict(config["preprocessing"])
+            extraction = ExtractionSettings.from_dict(config.get("extraction", {}))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DataFormatError(f"not a grasp model config ({exc})", path=folder / "config.json",
+                                  field="preprocessing") from None
+        return cls(transform=transform, extraction=extraction, run=run, config=config, backend=backend)
+
+    def predict(self, rgb: np.ndarray, depth: np.ndarray, frame: Frame | None = None,
+                top_k: int | None = None) -> Prediction:
+        """Best grasps of one RGB ``(H, W, 3)`` uint8 + depth ``(H, W)`` metres image."""
+        from dataclasses import replace
+
+        t0 = time.perf_counter()
+        x, frame = self.transform.prepare(rgb, depth, frame)
+        t1 = time.perf_counter()
+        out = self.run(x[None])
+        t2 = time.perf_counter()
+        maps = {k: np.asarray(out[k])[0, 0] for k in OUTPUTS}
+        settings = self.extraction if top_k is None else replace(self.extraction, top_k=top_k)
+        g_in = extract_grasps(maps, self.transform.width_scale, self.transform.jaw_ratio, settings)
+        grasps = frame.inverse().map_grasps(g_in)
+        t3 = time.perf_counter()
+        return Prediction(grasps=grasps, maps=maps, frame=frame, ms_forward=(t2 - t1) * 1e3, ms_total=(t3 - t0) * 1e3)

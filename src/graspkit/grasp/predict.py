@@ -1,0 +1,95 @@
+"""``graspkit grasp predict``: grasps of one RGB-D image, in pixels and (given a camera) in the robot frame."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.io.errors import DataFormatError
+
+
+def read_rgb(path: str | Path) -> np.ndarray:
+    import cv2
+
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise DataFormatError("cannot read an RGB image", path=path)
+    return np.ascontiguousarray(bgr[:, :, ::-1])
+
+
+def read_depth(path: str | Path) -> np.ndarray:
+    """Depth in metres from a float tiff (metres), a 16-bit PNG (millimetres) or a ``.npy`` array (metres)."""
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such depth image")
+    if path.suffix.lower() == ".npy":
+        try:
+            d = np.load(path, allow_pickle=False)
+        except ValueError as exc:
+            raise DataFormatError(f"not a plain numeric .npy array ({exc})", path=path) from None
+    else:
+        d = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if d is None:
+            raise DataFormatError("cannot read a depth image", path=path)
+        if d.dtype == np.uint16:
+            d = d.astype(np.float32) / 1000.0
+    if d.ndim != 2:
+        raise DataFormatError(f"expected a single-channel depth image, got shape {d.shape}", path=path)
+    d = d.astype(np.float32)
+    d[~np.isfinite(d) | (d < 0)] = 0.0
+    return d
+
+
+def read_pose(path: str | Path) -> np.ndarray:
+    """``T_robot_camera`` from JSON: a 4x4 list, or an object with key ``T_robot_camera``."""
+    from graspkit.geometry import check_rigid
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DataFormatError(f"invalid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+    if isinstance(data, dict):
+        if "T_robot_camera" not in data:
+            raise DataFormatError("expected a 4x4 matrix or an object with 'T_robot_camera'", path=path,
+                                  field="T_robot_camera")
+        data = data["T_robot_camera"]
+    try:
+        return check_rigid(np.asarray(data, dtype=np.float64), "T_robot_camera")
+    except (ValueError, TypeError) as exc:
+        raise DataFormatError(str(exc), path=path, field="T_robot_camera") from None
+
+
+def predict_files(predictor, rgb_path, depth_path, intrinsics=None, camera_pose=None, top_k: int = 5) -> dict:
+    """Grasps of one image pair as a JSON-able dict (``image`` list; ``robot`` list when intrinsics are given)."""
+    from graspkit.geometry import PinholeCamera, image_to_robot_grasps
+
+    rgb, depth = read_rgb(rgb_path), read_depth(depth_path)
+    if rgb.shape[:2] != depth.shape:
+        raise DataFormatError(f"depth is {depth.shape[1]}x{depth.shape[0]} but the image is "
+                              f"{rgb.shape[1]}x{rgb.shape[0]}", path=depth_path)
+    pred = predictor.predict(rgb, depth, top_k=top_k)
+    g = pred.grasps
+    out: dict = {"image": [{"x": float(g.x[i]), "y": float(g.y[i]), "angle": float(g.angle[i]),
+                            "opening": float(g.opening[i]), "jaw": float(g.jaw[i]), "quality": float(g.quality[i])}
+                           for i in range(len(g))],
+                 "ms": round(pred.ms_total, 2)}
+    if camera_pose is not None and intrinsics is None:
+        raise ValueError("--camera-pose needs --intrinsics to lift grasps into 3-D")
+    if intrinsics is not None:
+        cam = PinholeCamera.load(intrinsics)
+        T = read_pose(camera_pose) if camera_pose is not None else None
+        keep = [i for i in range(len(g)) if _has_depth(depth, g.x[i], g.y[i])]
+        robot = image_to_robot_grasps(g[keep], depth, cam, T) if keep else None
+        out["frame"] = "robot" if T is not None else "camera"
+        out["robot"] = robot.to_records() if robot is not None else []
+    return out
+
+
+def _has_depth(depth: np.ndarray, x: float, y: float) -> bool:
+    r, c = int(round(y)), int(round(x))
+    return 0 <= r < depth.shape[0] and 0 <= c < depth.shape[1] and depth[r, c] > 0

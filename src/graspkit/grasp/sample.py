@@ -1,0 +1,77 @@
+"""The one sample type of the grasp job, and loading a dataset folder by format name."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from graspkit.geometry import Grasps
+
+FORMATS = ("cornell", "jacquard")
+
+
+@dataclass
+class GraspSample:
+    """One RGB-D image with its ground-truth grasps, in the image's own pixel coordinates.
+
+    ``rgb`` ``(H, W, 3)`` uint8; ``depth`` ``(H, W)`` float32 metres, 0 = no data; ``grasps``
+    positive grasps; ``object_id`` names the object (object-wise splits group by it);
+    ``mask`` ``(H, W)`` bool object mask when the dataset has one.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    grasps: Grasps
+    object_id: str
+    name: str
+    source: str = ""
+    mask: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.rgb.ndim != 3 or self.rgb.shape[2] != 3:
+            raise ValueError(f"{self.name}: rgb must be (H, W, 3), got {self.rgb.shape}")
+        if self.depth.shape != self.rgb.shape[:2]:
+            raise ValueError(f"{self.name}: depth {self.depth.shape} and rgb {self.rgb.shape[:2]} differ in size")
+
+
+@dataclass(frozen=True)
+class SampleRef:
+    """A sample on disk, loadable on demand (datasets are too big to hold in memory)."""
+
+    format: str
+    files: object  # CornellFiles | JacquardFiles
+    name: str
+    object_id: str
+    depth: str = "perfect"
+
+    def load(self) -> GraspSample:
+        if self.format == "cornell":
+            from graspkit.io.cornell import read_cornell
+
+            return read_cornell(self.files)  # type: ignore[arg-type]
+        from graspkit.io.jacquard import read_jacquard
+
+        return read_jacquard(self.files, depth=self.depth)  # type: ignore[arg-type]
+
+
+def find_samples(root: str | Path, format: str, depth: str = "perfect") -> list[SampleRef]:
+    """All samples of a dataset folder (flat or nested) in a stable order.
+
+    Cornell has no object ids in its image files, so each image is its own object there (an
+    object-wise split of Cornell then equals an image-wise one; the log says so).
+    """
+    if format == "cornell":
+        from graspkit.io.cornell import find_cornell
+
+        refs = [SampleRef("cornell", f, f.name, f.name) for f in find_cornell(root)]
+    elif format == "jacquard":
+        from graspkit.io.jacquard import find_jacquard
+
+        refs = [SampleRef("jacquard", f, f.name, f.object_id, depth) for f in find_jacquard(root)]
+    else:
+        raise ValueError(f"format must be one of {FORMATS}, got {format!r}")
+    if not refs:
+        raise FileNotFoundError(f"{root}: no {format} samples found (looked in sub-folders too)")
+    return refs

@@ -1,0 +1,46 @@
+"""Ground-truth maps the network learns: quality, cos 2θ, sin 2θ and width, per pixel.
+
+Each ground-truth grasp paints the centre third of its rectangle (along the opening, full jaw
+size) as GG-CNN and GR-ConvNet do: quality 1 there, the grasp's angle and scaled width. Where
+grasps overlap, the one with the smallest opening wins (grasps are painted widest first): a pixel
+then carries the angle and width of one grasp, instead of a box's short-side angle with a width
+averaged over its long-side and diagonal grasps, which made the trained net open too wide.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from graspkit.geometry import Grasps
+
+MAP_NAMES = ("quality", "cos", "sin", "width")
+
+
+def grasp_maps(grasps: Grasps, size: int, width_scale: float) -> np.ndarray:
+    """Maps ``(4, size, size)`` float32 (quality, cos 2θ, sin 2θ, width/width_scale clipped to [0, 1])."""
+    import cv2
+
+    maps = np.zeros((4, size, size), dtype=np.float32)
+    if len(grasps) == 0:
+        return maps
+    compact = Grasps.from_arrays(grasps.x, grasps.y, grasps.angle, grasps.opening / 3, grasps.jaw)
+    corners = compact.corners()
+    inside = ((corners[..., 0] > -size) & (corners[..., 0] < 2 * size)
+              & (corners[..., 1] > -size) & (corners[..., 1] < 2 * size)).all(axis=1)
+    cos2, sin2 = np.cos(2 * grasps.angle), np.sin(2 * grasps.angle)
+    width = np.clip(grasps.opening / width_scale, 0.0, 1.0)
+    lo_all = np.clip(np.floor(corners.min(axis=1)).astype(int), 0, size)
+    hi_all = np.clip(np.ceil(corners.max(axis=1)).astype(int) + 1, 0, size)
+    local = np.round((corners - lo_all[:, None, :]) * 16).astype(np.int32)
+    drawable = inside & np.all(hi_all > lo_all, axis=1)
+    order = np.argsort(-grasps.opening, kind="stable")
+    todo = [int(i) for i in order if drawable[i]]
+    for i in todo:
+        # draw into the rectangle's bounding box only (Jacquard views carry 100+ grasps)
+        (x0, y0), (x1, y1) = lo_all[i].tolist(), hi_all[i].tolist()
+        mask = np.zeros((y1 - y0, x1 - x0), dtype=np.uint8)
+        cv2.fillConvexPoly(mask, local[i], 1, lineType=cv2.LINE_8, shift=4)
+        m = mask.view(bool)
+        for k, v in enumerate((1.0, cos2[i], sin2[i], width[i])):
+            maps[k, y0:y1, x0:x1][m] = v
+    return maps

@@ -1,0 +1,211 @@
+"""The one preprocessing of the grasp job, stored in every model bundle.
+
+Train, evaluate and predict all call :class:`GraspTransform`; nothing else turns images into
+network input, so no scale factor can differ between them (GR-ConvNet's width is scaled by 150 in
+evaluation but by S/2 in training; here it is ``width_scale``, saved with the weights).
+
+Pipeline for one RGB-D image ``(H, W)``:
+
+1. an affine map from the image to the ``input_size`` square: by default a centred square crop
+   of side ``crop_fraction * min(H, W)`` resized (no labels involved); augmentation composes a
+   random rotation / zoom / shift onto it;
+2. depth -> height above the dominant far plane (fitted robustly in inverse depth, where a plane is
+   exactly affine in pixel coordinates), times ``depth_scale``, clipped to [-1, 1]; missing depth = 0;
+3. RGB -> [0, 1], minus the image's per-channel mean, divided by its standard deviation (plus
+   ``rgb_eps``), which removes most of the colour and exposure differences between cameras.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from graspkit.geometry import Grasps
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The affine map from original image pixels to network-input pixels: ``p_in = A @ [x, y, 1]``."""
+
+    A: np.ndarray  # (2, 3)
+    size: int
+
+    @property
+    def scale(self) -> float:
+        """Length scale (input pixels per image pixel); the map is a similarity."""
+        return float(np.sqrt(abs(np.linalg.det(self.A[:, :2]))))
+
+    @property
+    def rotation(self) -> float:
+        """Rotation of the map, radians, in graspkit's angle convention (counter-clockwise on screen)."""
+        return float(np.arctan2(-self.A[1, 0], self.A[0, 0]))
+
+    def inverse(self) -> "Frame":
+        M = np.vstack([self.A, [0, 0, 1]])
+        return Frame(np.linalg.inv(M)[:2], self.size)
+
+    def map_grasps(self, g: Grasps) -> Grasps:
+        """Grasps from the source pixels of this map to its target pixels."""
+        if len(g) == 0:
+            return g
+        xy = np.stack([g.x, g.y, np.ones(len(g))], axis=1) @ self.A.T
+        s = self.scale
+        return Grasps.from_arrays(xy[:, 0], xy[:, 1], g.angle + self.rotation, g.opening * s, g.jaw * s, g.quality)
+
+
+def similarity(cx: float, cy: float, scale: float, angle: float, tx: float, ty: float) -> np.ndarray:
+    """``(2, 3)`` map: about ``(cx, cy)`` rotate by ``angle`` (radians, counter-clockwise on screen) and
+    scale by ``scale``, then put that point at ``(tx, ty)``."""
+    c, s = np.cos(angle) * scale, np.sin(angle) * scale
+    # on screen (y down) a counter-clockwise rotation by a is [[c, s], [-s, c]]
+    R = np.array([[c, s], [-s, c]])
+    t = np.array([tx, ty]) - R @ np.array([cx, cy])
+    return np.hstack([R, t[:, None]])
+
+
+@dataclass(frozen=True)
+class GraspTransform:
+    """Preprocessing parameters; ``to_dict`` / ``from_dict`` store them in ``config["preprocessing"]``."""
+
+    input_size: int = 224
+    crop_fraction: float = 1.0
+    depth_scale: float = 10.0  # 1 input unit = 10 cm of height
+    rgb_eps: float = 0.05
+    width_scale: float = 112.0  # width map = opening in input pixels / width_scale
+    jaw_ratio: float = 0.5  # jaw size of predicted grasps = opening * jaw_ratio (GG-CNN / GR-ConvNet)
+    channels: tuple[str, ...] = ("depth", "r", "g", "b")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["channels"] = list(self.channels)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "GraspTransform":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"preprocessing: unknown keys {sorted(unknown)}")
+        d = dict(d)
+        if "channels" in d:
+            d["channels"] = tuple(d["channels"])
+        return cls(**d)
+
+    def frame(self, height: int, width: int, centre: tuple[float, float] | None = None,
+              crop_fraction: float | None = None) -> Frame:
+        """The crop-and-resize map of an ``height x width`` image (centred unless ``centre`` is given)."""
+        side = (self.crop_fraction if crop_fraction is None else crop_fraction) * min(height, width)
+        if centre is None:
+            cx, cy = (width - 1) / 2, (height - 1) / 2
+        else:  # keep the crop inside the image where possible
+            cx = float(np.clip(centre[0], side / 2 - 0.5, width - side / 2 - 0.5)) if side <= width else (width - 1) / 2
+            cy = float(np.clip(centre[1], side / 2 - 0.5, height - side / 2 - 0.5)) if side <= height else (height - 1) / 2
+        c = (self.input_size - 1) / 2
+        return Frame(similarity(cx, cy, self.input_size / side, 0.0, c, c), self.input_size)
+
+    def warp(self, rgb: np.ndarray, depth: np.ndarray, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        """RGB ``(S, S, 3)`` uint8 and depth ``(S, S)`` float32 (NaN = no data) in input pixels."""
+        import cv2
+
+        S = frame.size
+        d = np.where(np.isfinite(depth) & (depth > 0), depth, np.nan).astype(np.float32)
+        interp = cv2.INTER_AREA if frame.scale < 0.5 else cv2.INTER_LINEAR
+        if np.allclose(frame.A[:, :2], np.diag(np.diag(frame.A[:, :2]))) and interp == cv2.INTER_AREA:
+            # pure crop + shrink: resize with area averaging (no aliasing); NaNs spread like linear
+            return self._crop_resize(rgb, d, frame)
+        rgb_w = cv2.warpAffine(rgb, frame.A, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        d_w = cv2.warpAffine(d, frame.A, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                             borderValue=float("nan"))
+        return rgb_w, d_w
+
+    @staticmethod
+    def _crop_resize(rgb: np.ndarray, depth: np.ndarray, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        import cv2
+
+        S = frame.size
+        inv = frame.inverse().A
+        x0, y0 = inv @ np.array([-0.5, -0.5, 1.0])
+        x1, y1 = inv @ np.array([S - 0.5, S - 0.5, 1.0])
+        H, W = depth.shape
+        pad = int(np.ceil(max(0.0, -x0, -y0, x1 - W, y1 - H))) + 1
+        r = cv2.copyMakeBorder(rgb, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+        d = cv2.copyMakeBorder(depth, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=float("nan"))
+        xs0, ys0 = int(round(x0 + 0.5)) + pad, int(round(y0 + 0.5)) + pad
+        xs1, ys1 = int(round(x1 + 0.5)) + pad, int(round(y1 + 0.5)) + pad
+        rc, dc = r[ys0:ys1, xs0:xs1], d[ys0:ys1, xs0:xs1]
+        return (cv2.resize(rc, (S, S), interpolation=cv2.INTER_AREA),
+                cv2.resize(dc, (S, S), interpolation=cv2.INTER_AREA))
+
+    def normalise(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Warped RGB ``(S, S, 3)`` uint8 + depth ``(S, S)`` (NaN = none) -> network input ``(4, S, S)`` float32."""
+        height = height_above_plane(depth)
+        d = np.clip(height * self.depth_scale, -1.0, 1.0)
+        x = rgb.astype(np.float32) / 255.0
+        x = x - x.reshape(-1, 3).mean(axis=0)
+        x = x / (float(x.std()) + self.rgb_eps)
+        out = {"depth": d, "r": x[..., 0], "g": x[..., 1], "b": x[..., 2]}
+        return np.stack([out[c] for c in self.channels]).astype(np.float32)
+
+    def prepare(self, rgb: np.ndarray, depth: np.ndarray, frame: Frame | None = None) -> tuple[np.ndarray, Frame]:
+        """Full-size RGB ``(H, W, 3)`` uint8 and depth ``(H, W)`` metres -> input ``(C, S, S)`` and its frame."""
+        if frame is None:
+            frame = self.frame(*depth.shape)
+        rgb_w, d_w = self.warp(rgb, depth, frame)
+        return self.normalise(rgb_w, d_w), frame
+
+
+def _surface_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1)
+
+
+def height_above_plane(depth: np.ndarray, tolerance: float = 0.008, hypotheses: int = 96, stride: int = 4,
+                       below: float = 0.03) -> np.ndarray:
+    """Height (metres, towards the camera) of each pixel above the dominant surface (the table); NaN -> 0.
+
+    The table is fitted by RANSAC in inverse depth as a quadratic in pixel coordinates: a plane is
+    exactly affine there for z-depth images, and the quadratic terms absorb the curvature of range
+    images (Cornell's tiffs hold distance from the camera, not z). The surface with most points
+    within ``tolerance`` metres wins and is refined by least squares on them. Hypotheses come from a generator seeded
+    by the image size, so the result is deterministic. Pixels more than ``below`` metres behind the
+    plane (walls or floor beyond the table) carry no information about the objects: height 0.
+    """
+    H, W = depth.shape
+    valid = np.isfinite(depth) & (depth > 0)
+    out = np.zeros((H, W), dtype=np.float32)
+    if valid.sum() < 10:
+        return out
+    ys, xs = np.mgrid[0:H:stride, 0:W:stride]
+    keep = valid[::stride, ::stride]
+    if keep.sum() < 10:
+        ys, xs = np.mgrid[0:H, 0:W]
+        keep = valid
+        z = depth[keep].astype(np.float64)
+    else:
+        z = depth[::stride, ::stride][keep].astype(np.float64)
+    X = _surface_features(xs[keep] / W - 0.5, ys[keep] / H - 0.5)
+    inv = 1.0 / z
+    rng = np.random.default_rng([H, W])
+    best, best_count = None, -1
+    for _ in range(hypotheses):
+        idx = rng.choice(len(z), X.shape[1], replace=False)
+        try:
+            coef = np.linalg.solve(X[idx], inv[idx])
+        except np.linalg.LinAlgError:
+            continue
+        pred = X @ coef
+        inl = (pred > 1e-6) & (np.abs(1.0 / np.maximum(pred, 1e-6) - z) < tolerance)
+        count = int(inl.sum())
+        if count > best_count:
+            best, best_count = inl, count
+    coef = np.array([float(np.median(inv)), 0, 0, 0, 0, 0])
+    for _ in range(3):  # refine on the inliers
+        if best is None or best.sum() < X.shape[1]:
+            break
+        coef, *_ = np.linalg.lstsq(X[best], inv[best], rcond=None)
+        best = np.abs(1.0 / np.maximum(X @ coef, 1e-6) - z) < tolerance
+    gy, gx = np.mgrid[0:H, 0:W]
+    plane = 1.0 / np.maximum(_surface_features(gx / W - 0.5, gy / H - 0.5) @ coef, 1e-6)
+    h = plane[valid] - depth[valid]
+    out[valid] = np.where(h < -below, 0.0, h).astype(np.float32)
+    return out

@@ -1,0 +1,137 @@
+"""End to end through the CLI on tiny simulated data: simulate, train (and resume), eval, export, predict."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from graspkit.cli.main import app
+
+runner = CliRunner()
+
+TINY = ["--input-size", "64", "--train-size", "32", "--channels", "4", "--threads", "1"]
+
+
+def _run(*args: str):
+    return runner.invoke(app, [*args])
+
+
+def _flat(text: str) -> str:
+    """CLI output with Rich's line wrapping undone."""
+    return " ".join(text.split())
+
+
+@pytest.fixture(scope="module")
+def tiny_model(sim_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("grasp-model")
+    r = _run("--seed", "1", "grasp", "train", "--data", str(sim_dir), "--out", str(out / "m"), "--epochs", "1",
+             "--split-by", "image", *TINY, "--json")
+    assert r.exit_code == 0, r.output
+    return out / "m", json.loads(r.stdout)
+
+
+def test_simulate_writes_jacquard_files(tmp_path):
+    r = _run("--seed", "2", "grasp", "simulate", "--scenes", "2", "--size", "64", "--out", str(tmp_path), "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["scenes"] == 2
+    from graspkit.io.jacquard import find_jacquard, read_jacquard
+
+    files = find_jacquard(tmp_path)
+    assert len(files) == 2
+    s = read_jacquard(files[0], depth="stereo")
+    assert s.rgb.shape == (64, 64, 3) and len(s.grasps) > 0
+
+
+def test_train_resume_and_bundle(tiny_model, sim_dir):
+    folder, summary = tiny_model
+    assert summary["best_epoch"] == 1 and 0.0 <= summary["val_accuracy"] <= 1.0
+    config = json.loads((folder / "config.json").read_text())
+    assert config["preprocessing"]["width_scale"] == 32.0  # input_size / 2, stored once
+    assert config["training"]["batch_size"] == 8 and config["training"]["lr"] == 1e-3
+    assert "graspkit" in (folder / "card.md").read_text()
+    # resume: a second epoch continues from the checkpoint of the first
+    r = _run("--seed", "1", "grasp", "train", "--data", str(sim_dir), "--out", str(folder), "--epochs", "2",
+             "--split-by", "image", *TINY, "--resume", "--json")
+    assert r.exit_code == 0, r.output
+    history = json.loads((folder / "config.json").read_text())["training"]["history"]
+    assert [h["epoch"] for h in history] == [1, 2]
+
+
+def test_eval_json_and_vis(tiny_model, sim_dir, tmp_path):
+    folder, _ = tiny_model
+    r = _run("grasp", "eval", str(sim_dir), "--format", "jacquard", "--split", "test", "--split-by", "image",
+             "--model", str(folder), "--vis", str(tmp_path / "vis"), "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert {"accuracy", "n", "ms_per_image"} <= set(out) and out["protocol"] == "fixed"
+    assert out["n"] >= 1 and len(list((tmp_path / "vis").glob("*.png"))) == out["n"]
+
+
+def test_onnx_gives_the_same_grasps_as_torch(tiny_model, sim_dir, tmp_path):
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.sample import find_samples
+
+    folder, _ = tiny_model
+    r = _run("grasp", "export", "--onnx", "--model", str(folder), "--out", str(tmp_path / "m.onnx"), "--json")
+    assert r.exit_code == 0, r.output
+    pt = GraspPredictor.load(folder)
+    ox = GraspPredictor.load(folder, backend="onnx", onnx_path=tmp_path / "m.onnx")
+    for ref in find_samples(sim_dir, "jacquard")[:3]:
+        s = ref.load()
+        a, b = pt.predict(s.rgb, s.depth), ox.predict(s.rgb, s.depth)
+        for k in a.maps:
+            np.testing.assert_allclose(a.maps[k], b.maps[k], atol=1e-4)
+        np.testing.assert_allclose(a.grasps.x, b.grasps.x)
+        np.testing.assert_allclose(a.grasps.angle, b.grasps.angle, atol=1e-4)
+        np.testing.assert_allclose(a.grasps.opening, b.grasps.opening, rtol=1e-4)
+
+
+def test_predict_image_and_robot_frame(tiny_model, sim_dir, tmp_path):
+    from graspkit.geometry import PinholeCamera, Grasps, image_to_robot_grasps
+    from graspkit.io.jacquard import find_jacquard
+
+    folder, _ = tiny_model
+    f = find_jacquard(sim_dir)[0]
+    cam = json.loads(f.path("camera.json").read_text())
+    (tmp_path / "K.json").write_text(json.dumps({k: cam[k] for k in ("fx", "fy", "cx", "cy", "width", "height")}))
+    (tmp_path / "pose.json").write_text(json.dumps({"T_robot_camera": cam["T_world_camera"]}))
+    r = _run("grasp", "predict", str(f.path("RGB.png")), str(f.path("perfect_depth.tiff")), "--model", str(folder),
+             "--intrinsics", str(tmp_path / "K.json"), "--camera-pose", str(tmp_path / "pose.json"), "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["frame"] == "robot" and 1 <= len(out["image"]) <= 5
+    # the robot-frame record of the best grasp is the geometry core's lifting of the image grasp
+    import cv2
+
+    depth = cv2.imread(str(f.path("perfect_depth.tiff")), cv2.IMREAD_UNCHANGED)
+    g0 = out["image"][0]
+    if depth[round(g0["y"]), round(g0["x"])] > 0:
+        g = Grasps.from_arrays([g0["x"]], [g0["y"]], [g0["angle"]], [g0["opening"]], [g0["jaw"]], [g0["quality"]])
+        ref = image_to_robot_grasps(g, depth, PinholeCamera.load(tmp_path / "K.json"), np.array(cam["T_world_camera"]))
+        np.testing.assert_allclose(out["robot"][0]["position"], ref.position[0], atol=1e-9)
+        assert -0.05 < ref.position[0][2] < 0.3  # on (or just above) the simulated table at z = 0
+
+
+def test_bad_inputs_give_one_line_errors(tiny_model, tmp_path):
+    folder, _ = tiny_model
+    (tmp_path / "pose.json").write_text('{"T_robot_camera": [[1, 0], [0, 1]]}')
+    rgb = tmp_path / "rgb.png"
+    import cv2
+
+    cv2.imwrite(str(rgb), np.zeros((64, 64, 3), np.uint8))
+    np.save(tmp_path / "d.npy", np.full((64, 64), 0.5, np.float32))
+    (tmp_path / "K.json").write_text('{"fx": 50, "fy": 50, "cx": 32, "cy": 32, "width": 64}')
+    r = _run("grasp", "predict", str(rgb), str(tmp_path / "d.npy"), "--model", str(folder),
+             "--intrinsics", str(tmp_path / "K.json"), "--json")
+    assert r.exit_code != 0 and "K.json" in _flat(r.output) and "height" in _flat(r.output)
+    (tmp_path / "K.json").write_text('{"fx": 50, "fy": 50, "cx": 32, "cy": 32, "width": 64, "height": 64}')
+    r = _run("grasp", "predict", str(rgb), str(tmp_path / "d.npy"), "--model", str(folder),
+             "--intrinsics", str(tmp_path / "K.json"), "--camera-pose", str(tmp_path / "pose.json"), "--json")
+    assert r.exit_code != 0 and "pose.json" in _flat(r.output) and "T_robot_camera" in _flat(r.output)
+    r = _run("grasp", "eval", str(tmp_path), "--format", "cornell", "--model", str(folder))
+    assert r.exit_code != 0 and "no cornell samples" in _flat(r.output)
+    r = _run("grasp", "eval", str(tmp_path), "--format", "pascal", "--model", str(folder))
+    assert r.exit_code != 0 and "format must be one of" in _flat(r.output)

@@ -1,0 +1,113 @@
+"""The grasp network family, its loss, and the tabletop simulator's geometric ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from graspkit.grasp.losses import grasp_loss
+from graspkit.grasp.model import OUTPUTS, PRESETS, GraspNet, build_grasp_net, count_parameters, preset
+
+
+@pytest.mark.parametrize("name,low,high", [("grconvnet", 1.85e6, 1.95e6), ("improved", 1.95e6, 2.05e6)])
+def test_paper_parameter_counts(name, low, high):
+    # paper 004 table 1: GR-ConvNet 1,900,900; proposed 1,992,862 (32 channels)
+    n = count_parameters(build_grasp_net(**preset(name)))
+    assert low < n < high
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_variants_are_one_definition_with_named_outputs(name):
+    net = build_grasp_net(**preset(name, channels=4, blocks=1)).eval()
+    assert type(net) is GraspNet
+    out = net(torch.randn(2, 4, 32, 48))
+    assert set(out) == set(OUTPUTS)
+    assert all(v.shape == (2, 1, 32, 48) for v in out.values())
+    with pytest.raises(ValueError, match="divisible"):
+        net(torch.randn(1, 4, 30, 30))
+
+
+def test_improved_differs_from_baseline_where_the_paper_says():
+    base, imp = (build_grasp_net(**preset(n)) for n in ("grconvnet", "improved"))
+    names = lambda m: {type(x).__name__ for x in m.modules()}  # noqa: E731
+    assert "Dropout" in names(base) and "Dropout" not in names(imp)
+    assert {"SqueezeExcite", "SpatialChannelSE", "DecoderBlock"} <= names(imp)
+    assert not ({"SqueezeExcite", "DecoderBlock"} & names(base))
+
+
+def test_smooth_l1_beta_1_by_hand():
+    target = torch.zeros(1, 4, 1, 2)
+    pred = {k: torch.zeros(1, 1, 1, 2) for k in OUTPUTS}
+    pred["quality"] = torch.tensor([[[[0.5, 3.0]]]])  # 0.5*0.25 = 0.125 ; 3 - 0.5 = 2.5 -> mean 1.3125
+    parts = grasp_loss(pred, target)
+    assert parts["quality"].item() == pytest.approx(1.3125)
+    assert parts["loss"].item() == pytest.approx(1.3125)
+
+
+def _box_scene(size=(0.04, 0.10, 0.05)):
+    from graspkit.sim.raycast import MeshScene
+    from graspkit.sim.tabletop import table_mesh
+    from graspkit._deps import open3d
+
+    o3d = open3d()
+    box = o3d.geometry.TriangleMesh.create_box(*size)
+    v = np.asarray(box.vertices) - [size[0] / 2, size[1] / 2, 0]
+    scene = MeshScene()
+    scene.add(*table_mesh())
+    obj = scene.add(v, np.asarray(box.triangles))
+    return scene, obj, v
+
+
+def test_antipodal_grasps_of_a_box_close_across_its_faces():
+    from graspkit.sim.tabletop import Gripper, antipodal_grasps
+
+    g = Gripper()
+    scene, obj, v = _box_scene()
+    w = antipodal_grasps(scene, obj, v, g, np.random.default_rng(0))
+    n = len(w["opening"])
+    assert n > 50
+    d = w["direction"]
+    # friction cone: closing direction within atan(mu) of a face normal (x or y axis)
+    cone = np.arctan(g.mu)
+    ax = np.minimum(np.arccos(np.clip(np.abs(d[:, 0]), 0, 1)), np.arccos(np.clip(np.abs(d[:, 1]), 0, 1)))
+    assert np.all(ax <= cone + 1e-6)
+    # the 10 cm side does not fit a 12 cm gripper with clearance in most directions; the jaws span the
+    # width actually between the contacts plus 2 x clearance
+    across_x = np.abs(d[:, 0]) > np.cos(cone)
+    width_x = 0.04 / np.abs(d[across_x, 0])
+    extra = w["opening"][across_x] - width_x
+    assert np.all(extra >= 2 * g.clearance[0] - 1e-3) and np.all(extra <= 2 * g.clearance[1] + 1e-3)
+    # contacts below the top, above the fingertip clearance
+    assert np.all(w["height"] < 0.05) and np.all(w["height"] >= g.tip_clearance)
+    # centres on the box
+    assert np.all(np.abs(w["centre"][:, 0]) <= 0.02 + 1e-3) and np.all(np.abs(w["centre"][:, 1]) <= 0.05 + 1e-3)
+
+
+def test_no_grasps_when_the_object_is_too_wide_or_too_flat():
+    from graspkit.sim.tabletop import Gripper, antipodal_grasps
+
+    scene, obj, v = _box_scene((0.16, 0.16, 0.05))  # wider than the 12 cm opening both ways
+    assert len(antipodal_grasps(scene, obj, v, Gripper(), np.random.default_rng(0))["opening"]) == 0
+    scene, obj, v = _box_scene((0.04, 0.10, 0.004))  # lower than the fingertip clearance
+    assert len(antipodal_grasps(scene, obj, v, Gripper(), np.random.default_rng(0))["opening"]) == 0
+
+
+def test_scenes_are_deterministic_and_grasps_lie_on_the_object():
+    from graspkit.sim.tabletop import SceneConfig, render_scene
+
+    cfg = SceneConfig(size=96)
+    a, b, c = render_scene(4, 7, cfg), render_scene(4, 7, cfg), render_scene(5, 7, cfg)
+    np.testing.assert_array_equal(a.rgb, b.rgb)
+    np.testing.assert_array_equal(a.stereo_depth, b.stereo_depth)
+    np.testing.assert_array_equal(a.grasps.x, b.grasps.x)
+    assert not np.array_equal(a.rgb, c.rgb)
+    for s in (a, c):
+        assert s.rgb.shape == (96, 96, 3) and s.mask.any()
+        r, col = np.rint(s.grasps.y).astype(int), np.rint(s.grasps.x).astype(int)
+        assert s.mask[np.clip(r, 0, 95), np.clip(col, 0, 95)].mean() > 0.8
+        # stereo depth: noisy where valid, holes marked 0, never where perfect depth is 0 and stereo is not
+        valid = s.stereo_depth > 0
+        assert 0.0 < 1 - valid.mean() < 0.5
+        diff = np.abs(s.stereo_depth[valid] - s.perfect_depth[valid])
+        assert 0 < diff.mean() < 0.01

@@ -1,0 +1,184 @@
+"""Splits, the preprocessing transform, augmentation consistency, target maps and extraction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from graspkit.geometry import Grasps, top_grasp_correct
+from graspkit.grasp.augment import Augmentation, augmented_input
+from graspkit.grasp.extract import ExtractionSettings, extract_grasps
+from graspkit.grasp.sample import GraspSample
+from graspkit.grasp.splits import split
+from graspkit.grasp.targets import grasp_maps
+from graspkit.grasp.transform import GraspTransform, height_above_plane
+
+
+@dataclass(frozen=True)
+class Item:
+    name: str
+    object_id: str
+
+
+ITEMS = [Item(f"{v}_{o}", f"obj{o:02d}") for o in range(30) for v in range(4)]
+
+
+def test_object_split_holds_out_whole_objects_8_1_1():
+    parts = split(ITEMS, "object", seed=1)
+    objs = {k: {it.object_id for it in v} for k, v in parts.items()}
+    assert not (objs["train"] & objs["test"]) and not (objs["train"] & objs["val"]) and not (objs["val"] & objs["test"])
+    assert [len(objs[k]) for k in ("train", "val", "test")] == [24, 3, 3]
+    assert sum(len(v) for v in parts.values()) == len(ITEMS)
+
+
+def test_image_split_mixes_objects_and_is_reproducible():
+    a, b, c = split(ITEMS, "image", seed=5), split(ITEMS, "image", seed=5), split(ITEMS, "image", seed=6)
+    assert a == b and a != c
+    assert [len(a[k]) for k in ("train", "val", "test")] == [96, 12, 12]
+    # image-wise: test objects are (mostly) also seen in training
+    assert {it.object_id for it in a["test"]} & {it.object_id for it in a["train"]}
+    with pytest.raises(ValueError, match="split kind"):
+        split(ITEMS, "scene")
+
+
+def test_plane_fit_recovers_box_height_on_tilted_table():
+    # inverse depth of a tilted plane is affine in pixels; a box 5 cm nearer sits on it
+    H = W = 120
+    ys, xs = np.mgrid[0:H, 0:W]
+    depth = 1.0 / (0.9 + 0.3 * xs / W + 0.2 * ys / H)
+    box = (np.abs(xs - 60) < 20) & (np.abs(ys - 50) < 15)
+    depth = np.where(box, depth - 0.05, depth)
+    depth[5:8, 5:8] = np.nan  # missing data -> height 0
+    h = height_above_plane(depth)
+    assert np.abs(h[box] - 0.05).max() < 1e-4
+    assert np.abs(h[~box]).max() < 1e-4
+
+
+def _bar_sample(angle: float = 0.0) -> GraspSample:
+    """A 20 px wide vertical bar in a 160x200 image; the grasp closes across it (along x)."""
+    H, W = 160, 200
+    rgb = np.full((H, W, 3), 200, np.uint8)
+    depth = np.full((H, W), 0.8, np.float32)
+    rgb[:, 90:110] = 30
+    depth[:, 90:110] = 0.75
+    g = Grasps.from_arrays([100.0], [80.0], [angle], [40.0], [12.0])
+    return GraspSample(rgb=rgb, depth=depth, grasps=g, object_id="bar", name="bar")
+
+
+def test_augmentation_moves_grasps_with_the_image():
+    t = GraspTransform(input_size=96)
+    sample = _bar_sample()
+    aug = Augmentation(depth_noise=0.0, depth_dropout=0.0)
+    for seed in range(6):
+        x, g, size = augmented_input(t, aug, sample, np.random.default_rng(seed))
+        assert x.shape == (4, 96, 96) and size == 96
+        a, b = g.jaw_points()
+        centre = np.array([g.x[0], g.y[0]])
+        if not (0 <= centre[0] < 95 and 0 <= centre[1] < 95):
+            continue
+        # the grasp centre lies on the bar (height 5 cm -> 0.5 after scaling), the open jaws beside it
+        assert x[0, int(round(centre[1])), int(round(centre[0]))] == pytest.approx(0.5, abs=0.06)
+        for p in (a[0], b[0]):
+            if 0 <= p[0] < 95 and 0 <= p[1] < 95:
+                assert abs(x[0, int(round(p[1])), int(round(p[0]))]) < 0.06
+
+
+def test_grasp_maps_and_extraction_invert_each_other():
+    g = Grasps.from_arrays([40.0], [30.0], [0.6], [30.0], [12.0])
+    m = grasp_maps(g, 64, width_scale=32.0)
+    assert m[0, 30, 40] == 1.0 and m[0, 0, 0] == 0.0
+    assert m[1, 30, 40] == pytest.approx(np.cos(1.2), abs=1e-6) and m[2, 30, 40] == pytest.approx(np.sin(1.2), abs=1e-6)
+    assert m[3, 30, 40] == pytest.approx(30.0 / 32.0)
+    # the painted region is the centre third of the opening: 10 px along the closing line
+    d = np.array([np.cos(0.6), -np.sin(0.6)])
+    assert m[0, int(round(30 + 3 * d[1])), int(round(40 + 3 * d[0]))] == 1.0
+    assert m[0, int(round(30 + 9 * d[1])), int(round(40 + 9 * d[0]))] == 0.0
+    maps = dict(zip(("quality", "cos", "sin", "width"), m))
+    out = extract_grasps(maps, width_scale=32.0, jaw_ratio=0.5, settings=ExtractionSettings(sigma=1.0))
+    assert out.angle[0] == pytest.approx(0.6, abs=1e-6)
+    assert out.opening[0] == pytest.approx(30.0, rel=0.05) and out.jaw[0] == pytest.approx(out.opening[0] / 2)
+    assert abs(out.x[0] - 40) <= 2 and abs(out.y[0] - 30) <= 2
+
+
+def test_extraction_top_k_and_threshold():
+    q = np.zeros((64, 64))
+    q[10, 10], q[50, 40] = 1.0, 0.6
+    from scipy.ndimage import gaussian_filter
+
+    q = gaussian_filter(q, 3) / gaussian_filter(q, 3).max()
+    maps = {"quality": q, "cos": np.ones_like(q), "sin": np.zeros_like(q), "width": np.full_like(q, 0.5)}
+    g = extract_grasps(maps, 20.0, 0.5, ExtractionSettings(sigma=0.5, min_distance=5, threshold=0.2, top_k=5))
+    assert len(g) == 2 and (g.x[0], g.y[0]) == (10, 10) and (g.x[1], g.y[1]) == (40, 50)
+    assert g.quality[0] > g.quality[1] and np.all(g.angle == 0)
+    flat = {**maps, "quality": np.zeros_like(q)}
+    assert len(extract_grasps(flat, 20.0, 0.5, ExtractionSettings(fallback=False))) == 0
+    assert len(extract_grasps(flat, 20.0, 0.5, ExtractionSettings(fallback=True))) == 1
+
+
+def test_oracle_maps_score_perfectly_through_the_full_pipeline():
+    """Maps painted from the true grasps, run through transform -> extraction -> back-mapping, are correct."""
+    from graspkit.grasp.evaluate import evaluate
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.model import OUTPUTS
+
+    t = GraspTransform(input_size=96, crop_fraction=0.9)
+    samples = [_bar_sample(a) for a in (0.0, 0.4, -1.0, 1.5)]
+    for s in samples:
+        frame = t.frame(*s.depth.shape)
+        m = grasp_maps(frame.map_grasps(s.grasps), 96, t.width_scale)
+        pred = GraspPredictor(transform=t, extraction=ExtractionSettings(sigma=1.0),
+                              run=lambda x, m=m: {k: m[i][None, None] for i, k in enumerate(OUTPUTS)})
+        res = evaluate(pred, [s])
+        assert res.accuracy == 1.0 and res.n == 1
+        p = pred.predict(s.rgb, s.depth).grasps
+        assert top_grasp_correct(p, s.grasps)
+        assert p.opening[0] == pytest.approx(40.0, rel=0.1)
+
+
+def test_transform_round_trips_through_config():
+    t = GraspTransform(input_size=128, crop_fraction=0.7, width_scale=64.0)
+    assert GraspTransform.from_dict(t.to_dict()) == t
+    with pytest.raises(ValueError, match="unknown keys"):
+        GraspTransform.from_dict({**t.to_dict(), "zoom": 2})
+
+
+def test_overlapping_grasps_the_narrowest_wins():
+    # two grasps through the same centre: across (20 px) and along (50 px) a bar, listed either way
+    across = Grasps.from_arrays([32.0], [32.0], [0.0], [20.0], [10.0])
+    along = Grasps.from_arrays([32.0], [32.0], [np.pi / 2], [50.0], [10.0])
+    for first, second in ((across, along), (along, across)):
+        both = Grasps.from_arrays(np.r_[first.x, second.x], np.r_[first.y, second.y],
+                                  np.r_[first.angle, second.angle], np.r_[first.opening, second.opening],
+                                  np.r_[first.jaw, second.jaw])
+        m = grasp_maps(both, 64, width_scale=64.0)
+        assert m[3, 32, 32] == pytest.approx(20.0 / 64.0)
+        assert m[1, 32, 32] == pytest.approx(1.0)  # cos 2*0
+
+
+def test_fixed_protocol_ignores_labels_label_centred_uses_them():
+    """A grasp near the image edge: the fixed centred crop cannot see it, the label-centred crop can."""
+    from graspkit.grasp.evaluate import evaluate
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.model import OUTPUTS
+
+    s = _bar_sample()
+    s.grasps = Grasps.from_arrays([185.0], [20.0], [0.0], [20.0], [8.0])  # top-right corner
+    t = GraspTransform(input_size=64, crop_fraction=0.4)
+    seen = []
+
+    class Oracle(GraspPredictor):
+        """Paints the true grasp into the maps of whatever crop it is given (0 when outside)."""
+
+        def predict(self, rgb, depth, frame=None, top_k=None):
+            seen.append(frame.inverse().map_grasps(Grasps.from_arrays([31.5], [31.5], [0.0], [1.0], [1.0])).x[0])
+            m = grasp_maps(frame.map_grasps(s.grasps), 64, t.width_scale)
+            self.run = lambda x: {k: m[i][None, None] for i, k in enumerate(OUTPUTS)}
+            return super().predict(rgb, depth, frame, top_k)
+
+    p = Oracle(transform=t, extraction=ExtractionSettings(sigma=1.0, fallback=False), run=None)
+    assert evaluate(p, [s], protocol="fixed").accuracy == 0.0
+    assert seen[-1] == pytest.approx(99.5)  # centred on the image, whatever the labels say
+    assert evaluate(p, [s], protocol="label-centred", crop_fraction=0.4).accuracy == 1.0
+    assert seen[-1] > 150  # moved towards the label
