@@ -4,8 +4,8 @@
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/verify_accuracy.py --data /tmp/verify-data/heldout [--model DIR]
 
 Targets (issue 3): on >= 2,000 pairs FN <= 2 %, FP <= 0.5 %, ROC AUC >= 0.995, per failure mode.
-The training set of the default model used seed 0, sequences 0..159; this set uses seed 7 and
-sequence indices from 5000, so no wall, sequence or scan is shared. Prints JSON.
+The training sets of the default models used seed 0 (sequences 0..319) and seed 11 (sequences
+0..519); this set uses seed 7 and sequence indices from 5000, so no wall, sequence or scan is shared. Prints JSON.
 """
 
 from __future__ import annotations

@@ -74,3 +74,17 @@ def test_check_reports_bad_files_only_with_skip_bad(tiny_data, tmp_path):
     assert run("verify", "convert", folder, back, "--skip-bad").exit_code == 0
     orig = {s.seq_num: s for s in read_state_table(table)}
     assert all(s.equals(orig[s.seq_num]) for s in read_state_table(back))
+
+
+def test_simulate_p_arm_sets_the_arm_nuisance_rate(tmp_path):
+    from graspkit.io.container_scans import read_pick_labels
+
+    out = tmp_path / "arm"
+    res = run("verify", "simulate", "--sequences", 1, "--picks-min", 2, "--picks-max", 2, "--p-arm", 1.0,
+              "--out", out, "--json")
+    assert res.exit_code == 0, res.output
+    labels = read_pick_labels(out / "labels.csv")
+    assert len(labels) == 2 and all({"arm_before", "arm_after"} <= set(lab.mode.split("+")) for lab in labels)
+    assert json.loads(res.stdout)["config"]["p_arm"] == 1.0
+    res = run("verify", "simulate", "--sequences", 1, "--p-arm", 1.5, "--out", tmp_path / "bad")
+    assert res.exit_code != 0 and "--p-arm" in res.output.replace("\n", "")
