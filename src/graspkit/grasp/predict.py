@@ -20,28 +20,11 @@ def read_rgb(path: str | Path) -> np.ndarray:
 
 
 def read_depth(path: str | Path) -> np.ndarray:
-    """Depth in metres from a float tiff (metres), a 16-bit PNG (millimetres) or a ``.npy`` array (metres)."""
-    import cv2
+    """Depth in metres (0 = no data) from a float tiff (metres), a 16-bit PNG (millimetres) or a
+    ``.npy`` array (metres): the point-cloud reader's depth loader, as float32."""
+    from graspkit.io.pointcloud import read_depth_image
 
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such depth image")
-    if path.suffix.lower() == ".npy":
-        try:
-            d = np.load(path, allow_pickle=False)
-        except ValueError as exc:
-            raise DataFormatError(f"not a plain numeric .npy array ({exc})", path=path) from None
-    else:
-        d = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if d is None:
-            raise DataFormatError("cannot read a depth image", path=path)
-        if d.dtype == np.uint16:
-            d = d.astype(np.float32) / 1000.0
-    if d.ndim != 2:
-        raise DataFormatError(f"expected a single-channel depth image, got shape {d.shape}", path=path)
-    d = d.astype(np.float32)
-    d[~np.isfinite(d) | (d < 0)] = 0.0
-    return d
+    return read_depth_image(path).astype(np.float32)
 
 
 def read_pose(path: str | Path) -> np.ndarray:
