@@ -64,7 +64,7 @@ def test_edged_table_top_is_flat_at_zero_within_reach_and_ends_beyond_it():
 def test_dressing_keeps_the_objects_of_each_scene_and_changes_the_images():
     from graspkit.sim.tabletop import SceneConfig, render_scene
 
-    plain = SceneConfig(size=64, facing_board_probability=0.0, table_edge_probability=0.0, thin_probability=0.0)
+    plain = SceneConfig(size=64).undressed()
     dressed = SceneConfig(size=64, facing_board_probability=1.0, table_edge_probability=1.0, thin_probability=0.0)
     changed = 0
     for i in range(3):  # a sphere, a foam brick, a can (a ring's grasp centres can miss its thin rim)

@@ -29,6 +29,8 @@ def simulate(
     out: Path = typer.Option(..., "--out", help="Folder to write the Jacquard-format files to."),
     start: int = typer.Option(0, help="Index of the first scene (scene i depends only on the seed and i)."),
     size: int = typer.Option(320, help="Image width and height in pixels."),
+    dressing: bool = typer.Option(True, help="Facing boards, table edges, clutter, thin objects, exposure "
+                                  "(--no-dressing: the first simulator's scenes)."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary."),
 ) -> None:
     """Render RGB-D tabletop scenes (YCB + procedural objects) with antipodal ground-truth grasps."""
@@ -36,11 +38,12 @@ def simulate(
 
     s = common.settings()
     with common.user_errors(), common.progress():
-        files = write_scenes(out, scenes, seed=s.seed, config=SceneConfig(size=size), start=start)
+        config = SceneConfig(size=size) if dressing else SceneConfig(size=size).undressed()
+        files = write_scenes(out, scenes, seed=s.seed, config=config, start=start)
         from graspkit.io.atomic import write_json
 
         write_json(out / "simulation.json", {"command": _command_line(), "seed": s.seed, "scenes": scenes,
-                                             "start": start, "size": size})
+                                             "start": start, "size": size, "dressing": dressing})
     summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
     common.emit(summary, json_out, lambda: common.make_table("simulated scenes", ["key", "value"],
                                                              [[k, v] for k, v in summary.items()]))

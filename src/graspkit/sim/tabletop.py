@@ -69,8 +69,17 @@ class SceneConfig:
     table_edge_probability: float = 0.4  # the table ends in the view, a floor lies below it
     thin_probability: float = 0.4  # boxes and plates flattened to 8-25 mm (remotes, phones)
     clutter: bool = True  # coloured patches on the floor and background beyond the table
+    exposure_jitter: bool = True  # random exposure, white balance and gamma per image
+    board_colours: bool = True  # boards mostly white or grey (else: the table's colour)
     max_grasps: int = 150
     gripper: Gripper = field(default_factory=Gripper)
+
+    def undressed(self) -> "SceneConfig":
+        """The same scenes without any dressing: exactly the scenes of the first simulator version."""
+        from dataclasses import replace
+
+        return replace(self, facing_board_probability=0.0, table_edge_probability=0.0, thin_probability=0.0,
+                       clutter=False, exposure_jitter=False, board_colours=False)
 
 
 @dataclass
@@ -448,7 +457,7 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
                          dtype=np.float64) * rng.uniform(0.8, 1.05)
     obj_rgb = rng.uniform(20, 235, size=3)
     albedo = np.where(mask[..., None], obj_rgb, table_rgb)
-    for k in others:  # boards: mostly white or grey, sometimes any colour
+    for k in others if cfg.board_colours else ():  # boards: mostly white or grey, sometimes any colour
         tone = dress.uniform(200, 255) * dress.uniform(0.94, 1.0, 3) if dress.random() < 0.7 else dress.uniform(30, 240, 3)
         albedo[r.ids == k] = tone
     if floor >= 0:
@@ -475,8 +484,9 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
     rgb = _shade(albedo, r.normals, view, light, lit)
     rgb += rng.normal(0, 2.5, size=rgb.shape)
     # camera exposure, white balance and gamma
-    rgb = 255.0 * (np.clip(rgb, 0, 255) / 255.0) ** dress.uniform(0.8, 1.25)
-    rgb *= dress.uniform(0.75, 1.2) * dress.uniform(0.92, 1.08, 3)
+    if cfg.exposure_jitter:
+        rgb = 255.0 * (np.clip(rgb, 0, 255) / 255.0) ** dress.uniform(0.8, 1.25)
+        rgb *= dress.uniform(0.75, 1.2) * dress.uniform(0.92, 1.08, 3)
     # no-hit pixels: the (dimmer) background with its clutter patches, or plain dark grey
     rgb = np.where(valid[..., None], rgb, albedo * dress.uniform(0.4, 0.9) if cfg.clutter else 30.0)
     rgb = np.clip(rgb, 0, 255).astype(np.uint8)
