@@ -46,6 +46,7 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
     results, t_total, t_fwd = [], [], []
+    warmed = False
     for ref in track(refs, "evaluate"):
         sample = ref.load() if hasattr(ref, "load") else ref
         if len(sample.grasps) == 0:
@@ -58,6 +59,9 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
             if crop is None:
                 crop = predictor.transform.input_size / min(H, W)
         frame = predictor.transform.frame(H, W, centre=centre, crop_fraction=crop)
+        if not warmed:  # the first calls pay for allocator and kernel set-up: keep them out of the mean
+            predictor.predict(sample.rgb, sample.depth, frame)
+            warmed = True
         pred = predictor.predict(sample.rgb, sample.depth, frame)
         ok = top_grasp_correct(pred.grasps, sample.grasps)
         t_total.append(pred.ms_total)

@@ -98,8 +98,13 @@ class GraspPredictor:
         """Best grasps of one RGB ``(H, W, 3)`` uint8 + depth ``(H, W)`` metres image."""
         from dataclasses import replace
 
+        from threadpoolctl import threadpool_limits
+
         t0 = time.perf_counter()
-        x, frame = self.transform.prepare(rgb, depth, frame)
+        # NumPy's BLAS threads keep spinning after the table fit and steal the cores the network
+        # needs next (measured: ~100 ms forwards instead of ~20 ms); the fit is small, one thread is enough
+        with threadpool_limits(limits=1, user_api="blas"):
+            x, frame = self.transform.prepare(rgb, depth, frame)
         t1 = time.perf_counter()
         out = self.run(x[None])
         t2 = time.perf_counter()
