@@ -54,8 +54,6 @@ class GraspPredictor:
     @classmethod
     def load(cls, model: str | Path | None = None, backend: str = "torch", device: str = "cpu",
              onnx_path: str | Path | None = None, threads: int | None = None) -> "GraspPredictor":
-        import json
-
         from graspkit.io.errors import DataFormatError
 
         folder = resolve_model_dir(model)
@@ -75,12 +73,10 @@ class GraspPredictor:
                     out = net(torch.from_numpy(x).to(dev))
                 return {k: v.cpu().numpy() for k, v in out.items()}
         else:
+            from graspkit.nn.bundle import read_config
             from graspkit.nn.export import OnnxModel
 
-            cfg_path = folder / "config.json"
-            if not cfg_path.is_file():
-                raise DataFormatError("missing config.json", path=folder)
-            config = json.loads(cfg_path.read_text())
+            config = read_config(folder)
             path = Path(onnx_path) if onnx_path else folder / ONNX_FILE
             if not path.is_file():
                 raise FileNotFoundError(f"{path}: no ONNX export; run `graspkit grasp export --onnx --model {folder}`")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -31,11 +30,10 @@ def read_pose(path: str | Path) -> np.ndarray:
     """``T_robot_camera`` from JSON: a 4x4 list, or an object with key ``T_robot_camera``."""
     from graspkit.geometry import check_rigid
 
+    from graspkit.io.jsonfile import read_json_file
+
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DataFormatError(f"invalid JSON ({exc.msg})", path=path, line=exc.lineno) from None
+    data = read_json_file(path, "camera pose file")
     if isinstance(data, dict):
         if "T_robot_camera" not in data:
             raise DataFormatError("expected a 4x4 matrix or an object with 'T_robot_camera'", path=path,

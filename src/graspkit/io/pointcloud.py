@@ -21,7 +21,6 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -304,22 +303,6 @@ def read_cloud(path: str | Path, intrinsics: str | Path | PinholeCamera | None =
                           f"or a depth image ({', '.join(DEPTH_SUFFIXES)})", path=path)
 
 
-def read_json_file(path: str | Path, what: str) -> Any:
-    """Parse a JSON companion file of a cloud (camera pose, scene description, config).
-
-    A missing file is a ``FileNotFoundError`` naming ``what``; bad JSON a ``DataFormatError`` with its line.
-    """
-    import json
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such {what}")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DataFormatError(f"invalid JSON ({exc.msg})", path=path, line=exc.lineno) from None
-
-
 # ---------------------------------------------------------------------------------------------------
 # writer
 
@@ -350,4 +333,4 @@ def write_pcd(path: str | Path, cloud: PointCloud) -> Path:
 
 
 __all__ = ["PcdHeader", "PointCloud", "cloud_from_depth", "read_cloud", "read_cloud_file", "read_depth_image",
-           "read_json_file", "read_pcd_header", "write_pcd"]
+           "read_pcd_header", "write_pcd"]

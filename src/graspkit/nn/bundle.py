@@ -15,15 +15,15 @@ which :func:`load_bundle` imports (only inside ``graspkit``) before looking the 
 from __future__ import annotations
 
 import importlib
-import json
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from graspkit.io.atomic import atomic_path, write_json, write_text
 from graspkit.io.errors import DataFormatError
+from graspkit.io.jsonfile import read_json_file
 
 if TYPE_CHECKING:
     import torch
@@ -125,11 +125,7 @@ def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundl
     for name in (WEIGHTS, CONFIG):
         if not (path / name).is_file():
             raise DataFormatError(f"missing {name}; a bundle holds {WEIGHTS}, {CONFIG} and {CARD}", path=path)
-    try:
-        config = json.loads((path / CONFIG).read_text())
-    except json.JSONDecodeError as exc:
-        raise DataFormatError(f"invalid JSON ({exc.msg})", path=path / CONFIG, line=exc.lineno) from None
-    _check_config(config, path / CONFIG)
+    config = read_config(path)
     arch = config["architecture"]
     model = build_model(arch["name"], arch.get("module"), **arch.get("hparams", {}))
     try:
@@ -144,6 +140,16 @@ def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundl
     model.to(device).eval()
     card = (path / CARD).read_text() if (path / CARD).is_file() else ""
     return Bundle(model=model, config=config, path=path, card=card)
+
+
+def read_config(path: str | Path) -> dict[str, Any]:
+    """The checked ``config.json`` of a bundle folder, without loading weights (e.g. for ONNX runs)."""
+    where = Path(path) / CONFIG
+    if not where.is_file():
+        raise DataFormatError(f"missing {CONFIG}; a bundle holds {WEIGHTS}, {CONFIG} and {CARD}", path=path)
+    config = read_json_file(where, "model config")
+    _check_config(config, where)
+    return config
 
 
 def _check_config(config: dict[str, Any], where: Path) -> None:

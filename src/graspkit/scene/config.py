@@ -141,6 +141,6 @@ def load_config(path: str | Path | None) -> SceneConfig:
     """Read a (partial) config JSON; ``None`` gives the defaults."""
     if path is None:
         return SceneConfig()
-    from graspkit.io.pointcloud import read_json_file
+    from graspkit.io.jsonfile import read_json_file
 
     return config_from_dict(read_json_file(path, "scene config"), Path(path))

@@ -15,7 +15,7 @@ import numpy as np
 
 from graspkit.geometry.transforms import check_rigid
 from graspkit.io.errors import DataFormatError
-from graspkit.io.pointcloud import read_json_file
+from graspkit.io.jsonfile import read_json_file
 
 
 def load_pose(path: str | Path) -> np.ndarray:

@@ -28,7 +28,8 @@ from graspkit._deps import open3d
 from graspkit.geometry.camera import PinholeCamera
 from graspkit.geometry.transforms import apply_transform, make_transform
 from graspkit.io.atomic import atomic_path, write_json
-from graspkit.io.pointcloud import PointCloud, cloud_from_depth, read_json_file, write_pcd
+from graspkit.io.jsonfile import read_json_file
+from graspkit.io.pointcloud import PointCloud, cloud_from_depth, write_pcd
 from graspkit.sim.raycast import MeshScene, camera_looking_at
 
 log = logging.getLogger(__name__)
