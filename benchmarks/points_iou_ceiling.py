@@ -78,7 +78,7 @@ def redrawn_iou(maps: np.ndarray, targets: np.ndarray, labels, classes, stride: 
     errs = []
     for i in range(len(maps)):
         dets = locate(maps[i], radius, threshold, stride)
-        pairs, _, extra = match(dets, labels[i], classes, stride, DEFAULT_TOLERANCE)
+        pairs, _, extra = match(dets, labels[i], classes, DEFAULT_TOLERANCE)
         drawn = []
         for li, di in pairs:
             lab, det = labels[i][li], dets[di]

@@ -39,3 +39,18 @@ def test_shift_beyond_tolerance_is_a_miss_and_a_false_peak():
     assert ev.confusion.tolist() == [[0, 0, 1], [0, 0, 0], [1, 0, 0]]
     ev2 = evaluate_maps(_maps(pred)[None], _maps(labels)[None], [labels], CLASSES, 4, 2, tolerance=2.5)
     assert ev2.accuracy == 1.0
+
+
+def test_tolerance_is_on_the_72_map_whatever_the_output_stride():
+    """A full-resolution (stride 1) model is judged on paper 002's map (4 input px a pixel), as a
+    stride-4 model is: 5 input px off (1.25 map px) is found, 7 px (1.75 map px) is not."""
+    labels = [LabelledPoint(20.5, 20.5, "a"), LabelledPoint(44.5, 44.5, "b")]
+    pred = [LabelledPoint(25.5, 20.5, "a"), LabelledPoint(44.5, 51.5, "b")]
+    found = {}
+    for stride in (1, 4):
+        def maps(points, stride=stride):
+            return render_schematic(points, CLASSES, (64, 64), stride, 8.0)[None]
+
+        ev = evaluate_maps(maps(pred), maps(labels), [labels], CLASSES, stride, 8.0 / stride)
+        found[stride] = ev.confusion.tolist()
+    assert found[1] == found[4] == [[1, 0, 0], [0, 0, 1], [0, 1, 0]]

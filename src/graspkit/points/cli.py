@@ -85,6 +85,8 @@ def train(
     crop: int = typer.Option(128, help="Training crop size in input pixels."),
     lr: float = typer.Option(3e-3, help="Adam learning rate (cosine schedule)."),
     peak_threshold: float = typer.Option(0.5, help="Locator peak threshold stored in the bundle."),
+    output_stride: int = typer.Option(4, help="Input pixels per output pixel: 4 = paper 002's reduced U-Net "
+                                              "(288 -> 72), 1 = paper 003's full-resolution U-Net."),
     threads: int = typer.Option(1, help="torch CPU threads."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Checkpoint folder (enables --resume)."),
     resume: bool = typer.Option(False, help="Continue from --checkpoint-dir."),
@@ -101,13 +103,14 @@ def train(
     s = TrainSettings(pipeline=pipeline, depth=depth, filters=filters, stage1_depth=stage1_depth,
                       stage1_filters=stage1_filters, epochs=epochs, stage1_epochs=stage1_epochs, steps=steps,
                       batch=batch, crop=crop, lr=lr, seed=settings().seed,
-                      peak_threshold=peak_threshold)
+                      peak_threshold=peak_threshold, output_stride=output_stride)
     command = (f"OMP_NUM_THREADS={threads} graspkit --seed {s.seed} points train --kind {kind} --data {data} "
                f"--val {val} --out {out} --pipeline {pipeline} --depth {depth} --filters {filters} "
                + (f"--stage1-depth {stage1_depth} --stage1-filters {stage1_filters} --stage1-epochs {stage1_epochs} "
                   if pipeline == "two-stage" else "")
                + f"--epochs {epochs} --steps {steps} --batch {batch} --crop {crop} --lr {lr} --threads {threads}"
-               + (f" --peak-threshold {peak_threshold}" if peak_threshold != 0.5 else ""))
+               + (f" --peak-threshold {peak_threshold}" if peak_threshold != 0.5 else "")
+               + (f" --output-stride {output_stride}" if output_stride != 4 else ""))
     with user_errors(), progress():
         res = run(kind, data, val, out, s, checkpoint_dir=checkpoint_dir, resume=resume, command=command)
     rows = [[k, v] for k, v in res.items() if not isinstance(v, dict)]
@@ -119,8 +122,8 @@ def evaluate(
     data: Path = typer.Option(..., help="Labelled set to evaluate on (read un-augmented)."),
     kind: str = MODEL_KIND,
     model: Optional[Path] = MODEL_DIR,
-    tolerance: float = typer.Option(1.5, help="Match radius in output-map pixels (1.5 = the labelled pixel "
-                                               "or its 8 neighbours)."),
+    tolerance: float = typer.Option(1.5, help="Match radius in pixels of paper 002's 72 x 72 map (4 input "
+                                               "pixels each; 1.5 = the labelled pixel or its 8 neighbours)."),
     threshold: Optional[float] = PEAK_THRESHOLD,
     png: Optional[Path] = typer.Option(None, help="Write the confusion matrix as a PNG here."),
     limit: Optional[int] = typer.Option(None, help="Evaluate only the first N images."),

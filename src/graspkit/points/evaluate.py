@@ -1,8 +1,10 @@
 """Evaluation of paper 002 (confusion matrix per type plus free space) and paper 003 (IoU).
 
 A labelled grasp point counts as found with type ``t`` when the locator puts a peak of channel
-``t`` within ``tolerance`` output-map pixels of it (default 1.5: the labelled output pixel or one
-of its 8 neighbours, i.e. "falls on the labelled grasp point on the 72 x 72 map"). Peaks and
+``t`` within ``tolerance`` pixels of paper 002's 72 x 72 map of it (``MAP_STRIDE`` = 4 input pixels
+each; default 1.5: the labelled map pixel or one of its 8 neighbours, i.e. "falls on the labelled
+grasp point on the 72 x 72 map"). The tolerance is measured on that map whatever the model's own
+output stride, so a finer-output model is held to the same criterion, not a stricter one. Peaks and
 labels are paired one to one, right-type pairs first, then by distance. Unpaired labels land in
 the "free space predicted" column; unpaired peaks in the "free space actual" row.
 
@@ -21,11 +23,11 @@ import numpy as np
 
 from graspkit.io.point_labels import LabelledPoint
 from graspkit.points.locator import Detection, locate
-from graspkit.points.targets import input_to_output
 
 log = logging.getLogger(__name__)
 
-DEFAULT_TOLERANCE = 1.5   # output-map pixels
+DEFAULT_TOLERANCE = 1.5   # pixels of the 72 x 72 map of paper 002
+MAP_STRIDE = 4            # input pixels per pixel of that map (288 / 72)
 DEFAULT_IOU_LEVEL = 0.5
 
 
@@ -80,7 +82,7 @@ class Evaluation:
             "iou": self.iou,
             "iou_mean_per_image": float(np.mean(self.image_ious)) if self.image_ious else None,
             "mean_error_px": float(np.mean(self.errors_px)) if self.errors_px else None,
-            "tolerance_output_px": self.tolerance,
+            "tolerance_map_px": self.tolerance,
             "threshold": self.threshold,
         }
         if self.centre_iou is not None:
@@ -88,16 +90,15 @@ class Evaluation:
         return out
 
 
-def match(detections: list[Detection], labels: list[LabelledPoint], classes: list[str], stride: int,
-          tolerance: float) -> tuple[list[tuple[int, int]], list[int], list[int]]:
-    """Pair detections with labels (within ``tolerance`` output px): (pairs, unmatched labels, unmatched dets)."""
+def match(detections: list[Detection], labels: list[LabelledPoint], classes: list[str],
+          tolerance: float = DEFAULT_TOLERANCE) -> tuple[list[tuple[int, int]], list[int], list[int]]:
+    """Pair detections with labels (within ``tolerance`` pixels of the 72 x 72 map, i.e.
+    ``tolerance * MAP_STRIDE`` input px): (pairs, unmatched labels, unmatched detections)."""
     index = {c: k for k, c in enumerate(classes)}
     cands = []
     for li, lab in enumerate(labels):
-        lu, lv = input_to_output(lab.x, stride), input_to_output(lab.y, stride)
         for di, det in enumerate(detections):
-            du, dv = input_to_output(det.x, stride), input_to_output(det.y, stride)
-            d = float(np.hypot(du - lu, dv - lv))
+            d = float(np.hypot(det.x - lab.x, det.y - lab.y)) / MAP_STRIDE
             if d <= tolerance:
                 cands.append((det.type != index[lab.type], d, li, di))
     cands.sort()
@@ -123,7 +124,7 @@ def evaluate_maps(pred: np.ndarray, targets: np.ndarray, labels: list[list[Label
     index = {c: i for i, c in enumerate(classes)}
     for i in range(len(pred)):
         dets = locate(pred[i], radius, threshold, stride)
-        pairs, miss, extra = match(dets, labels[i], classes, stride, tolerance)
+        pairs, miss, extra = match(dets, labels[i], classes, tolerance)
         for li, di in pairs:
             t = index[labels[i][li].type]
             ev.confusion[t, dets[di].type] += 1

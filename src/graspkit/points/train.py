@@ -44,21 +44,23 @@ class TrainSettings:
     positive_weight: float = 4.0
     background_prob: float = 0.6
     peak_threshold: float = 0.5  # locator threshold stored in the bundle (validation uses it too)
+    output_stride: int = 4     # input px per output px: 4 = paper 002's reduced U-Net, 1 = paper 003's full one
 
 
-def default_transform(kind: str) -> PointTransform:
-    """The transform of each scenario (classes, channels, radii) from its simulator."""
+def default_transform(kind: str, stride: int = 4) -> PointTransform:
+    """The transform of each scenario (classes, channels, radii) from its simulator, with the
+    network's output ``stride``."""
     if kind == "conveyor":
         from graspkit.sim import conveyor
 
         return PointTransform(classes=list(conveyor.OBJECT_TYPES), channels="rgb", mean=[0.45, 0.42, 0.38],
-                              std=[0.25, 0.25, 0.25], radius=conveyor.GRASP_RADIUS)
+                              std=[0.25, 0.25, 0.25], radius=conveyor.GRASP_RADIUS, stride=stride)
     if kind == "supports":
         from graspkit.sim import supports
 
         return PointTransform(classes=list(supports.SIZE_NAMES), channels="gray", mean=[0.35], std=[0.25],
                               radius=supports.grasp_radius("medium"), centre_classes=list(supports.SIZE_NAMES),
-                              centre_radius=supports.cog_radius(3500.0))
+                              centre_radius=supports.cog_radius(3500.0), stride=stride)
     raise ValueError(f"kind must be 'conveyor' or 'supports', got {kind!r}")
 
 
@@ -143,7 +145,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
     if s.pipeline not in PIPELINES:
         raise ValueError(f"pipeline must be one of {PIPELINES}, got {s.pipeline!r}")
     seed_everything(s.seed)
-    t = default_transform(kind)
+    t = default_transform(kind, s.output_stride)
     t0 = time.perf_counter()
     train_set, val_set = load_set(train_dir, t), load_set(val_dir, t)
     if s.pipeline == "two-stage" and (train_set.centres is None or val_set.centres is None):
