@@ -13,7 +13,7 @@ from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 from graspkit.grasp.sample import GraspSample
 from graspkit.grasp.splits import split
 from graspkit.grasp.targets import grasp_maps
-from graspkit.grasp.transform import GraspTransform, height_above_plane
+from graspkit.grasp.transform import GraspTransform, fit_table, height_above_plane, workspace_mask
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,43 @@ def test_plane_fit_recovers_box_height_on_tilted_table():
     h = height_above_plane(depth)
     assert np.abs(h[box] - 0.05).max() < 1e-4
     assert np.abs(h[~box]).max() < 1e-4
+
+
+def _table_and_wall_scene():
+    """A 120 x 120 depth image: a tilted table filling the lower 80 rows, a box standing on it, and
+    above the table's far edge a wall 0.4 m nearer to the camera than the table would be there."""
+    H = W = 120
+    ys, xs = np.mgrid[0:H, 0:W]
+    table = 1.0 / (0.9 + 0.3 * xs / W + 0.2 * ys / H)
+    box = (np.abs(xs - 60) < 12) & (np.abs(ys - 80) < 10)
+    wall = ys < 40
+    depth = np.where(wall, table - 0.4, np.where(box, table - 0.05, table))
+    return depth, box, wall
+
+
+def test_table_support_and_workspace_keep_the_table_and_drop_the_wall():
+    depth, box, wall = _table_and_wall_scene()
+    fit = fit_table(depth)
+    assert fit.support[~wall & ~box].all() and not fit.support[wall | box].any()
+    ws = workspace_mask(fit.support)
+    assert ws[box].all()                      # objects on the table lie inside its hull
+    assert not ws[:38].any()                  # the wall (2 rows of slack for the hull's edge) does not
+    assert workspace_mask(np.zeros_like(fit.support)) is None   # no table found: no restriction
+
+
+def test_extraction_ignores_a_stronger_peak_outside_the_workspace():
+    from graspkit.grasp.extract import ExtractionSettings, extract_grasps
+
+    S = 96
+    q = np.zeros((S, S))
+    q[20, 70], q[60, 30] = 1.0, 0.6          # the stronger peak lies beyond the table
+    maps = {"quality": q * 50, "cos": np.ones((S, S)), "sin": np.zeros((S, S)), "width": np.full((S, S), 0.2)}
+    ws = np.zeros((S, S), bool)
+    ws[40:, :] = True
+    plain = extract_grasps(maps, 100.0, 0.5, ExtractionSettings(sigma=1.0))
+    kept = extract_grasps(maps, 100.0, 0.5, ExtractionSettings(sigma=1.0), workspace=ws)
+    assert (plain.x[0], plain.y[0]) == (70, 20)
+    assert (kept.x[0], kept.y[0]) == (30, 60) and np.all(kept.y >= 40)
 
 
 def _bar_sample(angle: float = 0.0) -> GraspSample:

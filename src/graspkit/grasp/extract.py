@@ -12,7 +12,9 @@ from graspkit.geometry import Grasps
 @dataclass(frozen=True)
 class ExtractionSettings:
     """GR-ConvNet's settings: Gaussian sigma 2 on quality, ``peak_local_max(min_distance=20,
-    threshold_abs=0.2)``; ``fallback`` takes the global maximum when no peak clears the threshold."""
+    threshold_abs=0.2)``; ``fallback`` takes the global maximum when no peak clears the threshold.
+    ``workspace`` (graspkit's addition) keeps the peaks on the table: walls, floor and clutter beyond
+    its edge never get a grasp."""
 
     sigma: float = 2.0
     width_sigma: float = 1.0
@@ -20,6 +22,7 @@ class ExtractionSettings:
     threshold: float = 0.2
     top_k: int = 5
     fallback: bool = True
+    workspace: bool = True  # peaks only inside the convex hull of the table (transform.workspace_mask)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -30,8 +33,11 @@ class ExtractionSettings:
 
 
 def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: float,
-                   settings: ExtractionSettings = ExtractionSettings()) -> Grasps:
+                   settings: ExtractionSettings = ExtractionSettings(), workspace: np.ndarray | None = None) -> Grasps:
     """Grasps in input pixels from maps ``{"quality", "cos", "sin", "width"}`` each ``(S, S)``.
+
+    ``workspace`` (bool ``(S, S)``, optional): peaks are looked for only there (quality 0 elsewhere,
+    after the smoothing, so the map inside is unchanged).
 
     ``width_scale`` is the factor stored in the bundle's preprocessing (opening = width * scale);
     the jaw of each grasp is ``opening * jaw_ratio``. Sorted by quality, at most ``top_k``.
@@ -40,6 +46,8 @@ def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: f
     from skimage.feature import peak_local_max
 
     q = gaussian_filter(np.asarray(maps["quality"], np.float64), settings.sigma)
+    if workspace is not None:
+        q = np.where(workspace, q, 0.0)
     w = np.asarray(maps["width"], np.float64)
     if settings.width_sigma:
         w = gaussian_filter(w, settings.width_sigma)

@@ -16,7 +16,7 @@ import numpy as np
 from graspkit.geometry import Grasps
 from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 from graspkit.grasp.model import OUTPUTS
-from graspkit.grasp.transform import Frame, GraspTransform
+from graspkit.grasp.transform import Frame, GraspTransform, workspace_mask
 
 log = logging.getLogger(__name__)
 
@@ -100,13 +100,14 @@ class GraspPredictor:
         # NumPy's BLAS threads keep spinning after the table fit and steal the cores the network
         # needs next (measured: ~100 ms forwards instead of ~20 ms); the fit is small, one thread is enough
         with threadpool_limits(limits=1, user_api="blas"):
-            x, frame = self.transform.prepare(rgb, depth, frame)
+            x, frame, table = self.transform.prepare_with_table(rgb, depth, frame)
+            workspace = workspace_mask(table.support) if self.extraction.workspace else None
         t1 = time.perf_counter()
         out = self.run(x[None])
         t2 = time.perf_counter()
         maps = {k: np.asarray(out[k])[0, 0] for k in OUTPUTS}
         settings = self.extraction if top_k is None else replace(self.extraction, top_k=top_k)
-        g_in = extract_grasps(maps, self.transform.width_scale, self.transform.jaw_ratio, settings)
+        g_in = extract_grasps(maps, self.transform.width_scale, self.transform.jaw_ratio, settings, workspace)
         grasps = frame.inverse().map_grasps(g_in)
         t3 = time.perf_counter()
         return Prediction(grasps=grasps, maps=maps, frame=frame, ms_forward=(t2 - t1) * 1e3, ms_total=(t3 - t0) * 1e3)

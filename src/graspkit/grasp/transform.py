@@ -137,9 +137,11 @@ class GraspTransform:
         return (cv2.resize(rc, (S, S), interpolation=cv2.INTER_AREA),
                 cv2.resize(dc, (S, S), interpolation=cv2.INTER_AREA))
 
-    def normalise(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """Warped RGB ``(S, S, 3)`` uint8 + depth ``(S, S)`` (NaN = none) -> network input ``(4, S, S)`` float32."""
-        height = height_above_plane(depth)
+    def normalise(self, rgb: np.ndarray, depth: np.ndarray, table: TableFit | None = None) -> np.ndarray:
+        """Warped RGB ``(S, S, 3)`` uint8 + depth ``(S, S)`` (NaN = none) -> network input ``(4, S, S)`` float32.
+
+        ``table``: the fit of this very depth image, when the caller already has it."""
+        height = (table if table is not None else fit_table(depth)).height
         d = np.clip(height * self.depth_scale, -1.0, 1.0)
         x = rgb.astype(np.float32) / 255.0
         x = x - x.reshape(-1, 3).mean(axis=0)
@@ -149,19 +151,40 @@ class GraspTransform:
 
     def prepare(self, rgb: np.ndarray, depth: np.ndarray, frame: Frame | None = None) -> tuple[np.ndarray, Frame]:
         """Full-size RGB ``(H, W, 3)`` uint8 and depth ``(H, W)`` metres -> input ``(C, S, S)`` and its frame."""
+        x, frame, _ = self.prepare_with_table(rgb, depth, frame)
+        return x, frame
+
+    def prepare_with_table(self, rgb: np.ndarray, depth: np.ndarray,
+                           frame: Frame | None = None) -> tuple[np.ndarray, Frame, TableFit]:
+        """As :meth:`prepare`, plus the table fit of the warped depth (input pixels)."""
         if frame is None:
             frame = self.frame(*depth.shape)
         rgb_w, d_w = self.warp(rgb, depth, frame)
-        return self.normalise(rgb_w, d_w), frame
+        table = fit_table(d_w)
+        return self.normalise(rgb_w, d_w, table), frame, table
 
 
 def _surface_features(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1)
 
 
-def height_above_plane(depth: np.ndarray, tolerance: float = 0.008, hypotheses: int = 96, stride: int = 4,
-                       below: float = 0.03) -> np.ndarray:
-    """Height (metres, towards the camera) of each pixel above the dominant surface (the table); NaN -> 0.
+@dataclass(frozen=True)
+class TableFit:
+    """The dominant surface of a depth image: ``height`` (metres above it, float32, 0 where unknown
+    or behind it) and ``support`` (bool: valid pixels lying on it, within the fit's tolerance)."""
+
+    height: np.ndarray
+    support: np.ndarray
+
+
+def height_above_plane(depth: np.ndarray, **kwargs) -> np.ndarray:
+    """Height (metres, towards the camera) of each pixel above the dominant surface; see :func:`fit_table`."""
+    return fit_table(depth, **kwargs).height
+
+
+def fit_table(depth: np.ndarray, tolerance: float = 0.008, hypotheses: int = 96, stride: int = 4,
+              below: float = 0.03) -> TableFit:
+    """Fit the dominant surface (the table) of a depth image ``(H, W)`` metres; NaN = no data.
 
     The table is fitted by RANSAC in inverse depth as a quadratic in pixel coordinates: a plane is
     exactly affine there for z-depth images, and the quadratic terms absorb the curvature of range
@@ -174,7 +197,7 @@ def height_above_plane(depth: np.ndarray, tolerance: float = 0.008, hypotheses: 
     valid = np.isfinite(depth) & (depth > 0)
     out = np.zeros((H, W), dtype=np.float32)
     if valid.sum() < 10:
-        return out
+        return TableFit(out, np.zeros((H, W), bool))
     ys, xs = np.mgrid[0:H:stride, 0:W:stride]
     keep = valid[::stride, ::stride]
     if keep.sum() < 10:
@@ -208,4 +231,28 @@ def height_above_plane(depth: np.ndarray, tolerance: float = 0.008, hypotheses: 
     plane = 1.0 / np.maximum(_surface_features(gx / W - 0.5, gy / H - 0.5) @ coef, 1e-6)
     h = plane[valid] - depth[valid]
     out[valid] = np.where(h < -below, 0.0, h).astype(np.float32)
-    return out
+    support = np.zeros((H, W), bool)
+    support[valid] = np.abs(h) < tolerance
+    return TableFit(out, support)
+
+
+def workspace_mask(support: np.ndarray, min_fraction: float = 0.05, min_piece: float = 0.1) -> np.ndarray | None:
+    """Where grasps may lie: the convex hull of the table's support.
+
+    The support's large pieces count (each at least ``min_piece`` of the largest: an object lying
+    across the table splits it in two), specks that merely happen to lie on the fitted surface do
+    not. Objects standing on the table fall inside the hull; floor, walls and clutter beyond the
+    table edge fall outside. ``None`` (no restriction) when the support covers less than
+    ``min_fraction`` of the image, i.e. no table was found.
+    """
+    import cv2
+
+    if support.mean() < min_fraction:
+        return None
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(support.astype(np.uint8), connectivity=8)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    pieces = 1 + np.flatnonzero(areas >= min_piece * areas.max())
+    pts = cv2.findNonZero(np.isin(labels, pieces).astype(np.uint8))
+    mask = np.zeros(support.shape, np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(pts), 1)
+    return mask.astype(bool)
