@@ -54,6 +54,25 @@ def test_train_eval_predict(tiny_data, tmp_path):
         assert np.isclose(one["p_failure"], rows[0]["p_failure"], atol=1e-5)
 
 
+def test_context_model_trains_and_predicts_through_torch_and_onnx(tiny_data, tmp_path):
+    model = tmp_path / "ctx"
+    res = run("verify", "train", "--data", tiny_data, "--out", model, "--epochs", "1", "--batch-size", "8",
+              "--context", "--json")
+    assert res.exit_code == 0, res.output
+    cfg = json.loads((model / "config.json").read_text())
+    assert cfg["preprocessing"]["input_shape"][0] == 4 and cfg["architecture"]["hparams"]["in_channels"] == 4
+    assert cfg["preprocessing"]["r_std_mm"] > 0 and "--context" in (model / "card.md").read_text()
+    scans = read_state_table(sorted(tiny_data.glob("sequences/*.tsv"))[0])
+    write_scan_file(tmp_path / "b.scan", scans[0])
+    write_scan_file(tmp_path / "a.scan", scans[1])
+    p = []
+    for extra in ([], ["--onnx"]):
+        res = run("verify", "predict", tmp_path / "b.scan", tmp_path / "a.scan", "--model", model, "--json", *extra)
+        assert res.exit_code == 0, res.output
+        p.append(json.loads(res.stdout)["p_failure"])
+    assert np.isclose(p[0], p[1], atol=1e-5)
+
+
 def test_check_reports_bad_files_only_with_skip_bad(tiny_data, tmp_path):
     table = sorted(tiny_data.glob("sequences/*.tsv"))[0]
     folder = tmp_path / "scans"

@@ -27,7 +27,7 @@ def test_rejected_states_drop_their_pairs_with_the_reason(tiny_data, tmp_path):
     assert info.pairs_dropped.get("not_evaluable", 0) == unlabelled
     assert len(pairs) == info.pairs_kept == len(labels) - len(touching) - unlabelled
     assert bad not in pairs.before_seq and bad not in pairs.after_seq
-    assert pairs.raw.shape[1:] == (3, 12, 16) and set(np.unique(pairs.labels)) <= {0, 1}
+    assert pairs.raw.shape[1:] == (4, 12, 16) and set(np.unique(pairs.labels)) <= {0, 1}
 
 
 def test_split_by_sequence_never_shares_a_sequence():

@@ -98,15 +98,41 @@ def test_difference_sign_removed_positive_fallen_negative():
 
 def test_transform_standardises_and_round_trips_through_config():
     rng = np.random.default_rng(1)
-    raws = rng.normal(50.0, 200.0, (20, 3, 6, 8)).astype(np.float32)
+    raws = rng.normal(50.0, 200.0, (20, 4, 6, 8)).astype(np.float32)
+    raws[:, 1:3] = rng.random((20, 2, 6, 8)) < 0.8           # validity masks
+    raws[:, 3] = np.where(raws[:, 1] > 0, rng.uniform(1000, 4000, (20, 6, 8)), 0.0)
     t = PairTransform(grid=RangeGrid(width=8, height=6)).fit(raws)
     assert t.g_mean == pytest.approx(raws[:, 0].astype(np.float64).mean())
     assert t.g_std == pytest.approx(raws[:, 0].astype(np.float64).std())
     x = t.standardise(raws)
+    assert x.shape == (20, 3, 6, 8)                            # the paper's input: G and the masks only
     assert abs(x[:, 0].mean()) < 1e-5 and x[:, 0].std() == pytest.approx(1.0, abs=1e-4)
-    assert np.array_equal(x[:, 1:], raws[:, 1:])
+    assert np.array_equal(x[:, 1:], raws[:, 1:3])
     t2 = PairTransform.from_config(t.to_config())
     assert t2 == t and t.to_config()["input_shape"] == [3, 6, 8]
+    with pytest.raises(ValueError, match="4 channels"):
+        t.standardise(raws[:, :3])
+
+
+def test_context_transform_adds_the_standardised_before_range_where_valid():
+    rng = np.random.default_rng(2)
+    raws = np.zeros((10, 4, 6, 8), np.float32)
+    raws[:, 0] = rng.normal(0, 300, (10, 6, 8))
+    raws[:, 1] = rng.random((10, 6, 8)) < 0.7
+    raws[:, 2] = 1
+    raws[:, 3] = np.where(raws[:, 1] > 0, rng.uniform(1000, 4000, (10, 6, 8)), 0.0)
+    t = PairTransform(grid=RangeGrid(width=8, height=6), context=True).fit(raws)
+    valid = raws[:, 1] > 0
+    assert t.r_mean == pytest.approx(raws[:, 3][valid].astype(np.float64).mean())
+    x = t.standardise(raws)
+    assert x.shape == (10, 4, 6, 8)
+    assert np.all(x[:, 3][~valid] == 0)                       # no return: 0, not a distance
+    assert abs(x[:, 3][valid].mean()) < 1e-4 and x[:, 3][valid].std() == pytest.approx(1.0, abs=1e-3)
+    cfg = t.to_config()
+    assert cfg["channels"][-1] == "range_before_std" and cfg["input_shape"] == [4, 6, 8]
+    assert PairTransform.from_config(cfg) == t
+    with pytest.raises(ValueError, match="channels"):
+        PairTransform.from_config({**cfg, "channels": ["difference_std"]})
 
 
 def test_rectilinear_shortcut_equals_the_kd_tree():

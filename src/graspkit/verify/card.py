@@ -17,9 +17,12 @@ def model_card(outcome, hparams: dict, settings, load_info: dict, command: str, 
         "# verify model: grasp-outcome verification from before/after container scans (paper 000)",
         "",
         f"Architecture `verify.cnn` ({n_params:,} parameters): filters {hparams['filters']}, pooling "
-        f"{hparams['pooling']}, dense {hparams['dense_units']}, dropout {hparams['dropout']}. Input: 3 x "
+        f"{hparams['pooling']}, dense {hparams['dense_units']}, dropout {hparams['dropout']}. Input: "
+        f"{len(outcome.transform.channels)} x "
         f"{outcome.transform.grid.height} x {outcome.transform.grid.width} (standardised difference G = after - before, "
-        f"mean {outcome.transform.g_mean:.2f} mm, std {outcome.transform.g_std:.2f} mm; validity masks before/after).",
+        f"mean {outcome.transform.g_mean:.2f} mm, std {outcome.transform.g_std:.2f} mm; validity masks before/after"
+        + (f"; before range, mean {outcome.transform.r_mean:.0f} mm, std {outcome.transform.r_std:.0f} mm"
+           if outcome.transform.context else "") + ").",
         "",
         "## Data",
         "",

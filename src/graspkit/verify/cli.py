@@ -146,6 +146,8 @@ def train(
     width: int = typer.Option(64, help="Range-image width (yaw cells)."),
     height: int = typer.Option(48, help="Range-image height (pitch cells)."),
     skip_bad: bool = typer.Option(False, "--skip-bad", help="Skip unreadable table lines (counted)."),
+    context: bool = typer.Option(False, "--context/--no-context",
+                                 help="Also feed the before range image (4 channels; the paper uses G only)."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Keep resumable checkpoints here."),
     resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir."),
     json_out: bool = typer.Option(False, "--json"),
@@ -164,7 +166,8 @@ def train(
         hp = read_hparams(hparams) if hparams else dict(DEFAULT_HPARAMS)
         grid = _grid(width, height)
         pairs, info = load_many(data, grid, skip_bad=skip_bad)
-        settings = TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, seed=s.seed, cosine=cosine)
+        settings = TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, seed=s.seed, cosine=cosine,
+                                 context=context)
         outcome = train_verifier(pairs, grid, hp, settings, device=resolve_device(s.device),
                                  checkpoint_dir=checkpoint_dir, resume=resume)
         args = ["graspkit", "--seed", str(s.seed), "verify", "train", *[a for d in data for a in ("--data", str(d))],
@@ -177,6 +180,8 @@ def train(
             args.append("--constant-lr")
         if lr != 1e-3:
             args += ["--lr", repr(lr)]
+        if context:
+            args.append("--context")
         command = " ".join(shlex.quote(a) for a in args)
         card = model_card(outcome, hp, settings, info.to_dict(), command, ", ".join(map(str, data)))
         save_verifier(out, outcome, hp, settings, card, {"data": [str(d) for d in data], "load": info.to_dict(),

@@ -18,7 +18,7 @@ import numpy as np
 from graspkit.io.container_scans import ContainerScan, ReadReport, read_pick_labels, read_state_table
 from graspkit.io.errors import DataFormatError
 from graspkit.runtime import track
-from graspkit.verify.difference import raw_pair
+from graspkit.verify.difference import RAW_CHANNELS, raw_pair
 from graspkit.verify.filtering import FilterConfig, rejection_reason
 from graspkit.verify.range_image import RangeGrid, project_scan
 
@@ -27,7 +27,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class PairSet:
-    """``raw`` ``(N, 3, H, W)`` float32 (G in mm, valid before, valid after), ``labels`` ``(N,)``
+    """``raw`` ``(N, 4, H, W)`` float32 (G in mm, valid before, valid after, before range in mm), ``labels`` ``(N,)``
     int (0 success, 1 failure), ``modes`` (simulated outcome + nuisances), ``groups`` (sequence)."""
 
     raw: np.ndarray
@@ -119,7 +119,7 @@ def load_pairs(folder: str | Path, grid: RangeGrid, *, skip_bad: bool = False,
     for seq in track(needed, "projecting scans"):
         images[seq] = project_scan(states[seq][0], grid)
     h, w = grid.shape
-    raw = np.empty((len(keep), 3, h, w), np.float32)
+    raw = np.empty((len(keep), len(RAW_CHANNELS), h, w), np.float32)
     for i, lab in enumerate(keep):
         raw[i] = raw_pair(images[lab.before_seq], images[lab.after_seq])
     pairs = PairSet(raw=raw, labels=np.array([lab.label for lab in keep], np.int64),

@@ -39,6 +39,7 @@ class TrainSettings:
     test_fraction: float = 0.3
     val_fraction: float = 0.15
     augment: bool = True
+    context: bool = False  # add the before range image as a fourth input channel (difference.PairTransform)
 
 
 @dataclass
@@ -52,12 +53,12 @@ class TrainOutcome:
     split: dict = field(default_factory=dict)
 
 
-def full_hparams(hparams: dict, grid: RangeGrid) -> dict:
-    return {"in_channels": 3, "height": grid.height, "width": grid.width, **hparams}
+def full_hparams(hparams: dict, grid: RangeGrid, in_channels: int = 3) -> dict:
+    return {"in_channels": in_channels, "height": grid.height, "width": grid.width, **hparams}
 
 
 def predict_scores(model: torch.nn.Module, x: np.ndarray, batch_size: int = 256, device="cpu") -> np.ndarray:
-    """``p_failure`` ``(N,)`` for standardised inputs ``(N, 3, H, W)``."""
+    """``p_failure`` ``(N,)`` for standardised inputs ``(N, C, H, W)``."""
     model.eval()
     out = []
     with torch.no_grad():
@@ -128,9 +129,9 @@ def train_verifier(pairs: PairSet, grid: RangeGrid, hparams: dict | None = None,
     for name, part in (("fit", fit_set), ("validation", val_set), ("test", test)):
         if len(np.unique(part.labels)) < 2:
             raise ValueError(f"the {name} part holds only one class ({len(part)} pairs); simulate more sequences")
-    transform = PairTransform(grid=grid).fit(fit_set.raw)
+    transform = PairTransform(grid=grid, context=settings.context).fit(fit_set.raw)
     seed_everything(settings.seed)
-    model = build_verify_cnn(**full_hparams(hp, grid)).to(device)
+    model = build_verify_cnn(**full_hparams(hp, grid, len(transform.channels))).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     tb, lf, ev = fit_parts(transform.standardise(fit_set.raw), fit_set.labels, transform.standardise(val_set.raw),
                            val_set.labels, batch_size=settings.batch_size, seed=settings.seed,
@@ -155,7 +156,7 @@ def save_verifier(path: str | Path, outcome: TrainOutcome, hparams: dict, settin
     """Write the bundle: weights, config (preprocessing, threshold, metrics, training), card."""
     grid = outcome.transform.grid
     config = make_config(
-        ARCHITECTURE, full_hparams(hparams, grid), preprocessing=outcome.transform.to_config(),
+        ARCHITECTURE, full_hparams(hparams, grid, len(outcome.transform.channels)), preprocessing=outcome.transform.to_config(),
         outputs={"p_failure": "sigmoid of the logit; label 1 = failure"}, classes=["success", "failure"],
         thresholds={"p_failure": outcome.threshold},
         metrics={"test": _scalars(outcome.test_metrics), "calibration_on_validation": outcome.calibration},
