@@ -11,7 +11,7 @@ def _pair_figure(before, after, g, title: str):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.0))
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), layout="constrained")
     for ax, img, name in ((axes[0], before, "before (range, mm)"), (axes[1], after, "after (range, mm)")):
         im = ax.imshow(np.where(img.valid, img.range_mm, np.nan), cmap="viridis", vmin=0, vmax=8000)
         ax.set_title(name)
