@@ -13,7 +13,7 @@ from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 from graspkit.grasp.sample import GraspSample
 from graspkit.grasp.splits import split
 from graspkit.grasp.targets import grasp_maps
-from graspkit.grasp.transform import GraspTransform, fit_table, height_above_plane, workspace_mask
+from graspkit.grasp.transform import GraspTransform, fit_table, workspace_mask
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ def test_plane_fit_recovers_box_height_on_tilted_table():
     box = (np.abs(xs - 60) < 20) & (np.abs(ys - 50) < 15)
     depth = np.where(box, depth - 0.05, depth)
     depth[5:8, 5:8] = np.nan  # missing data -> height 0
-    h = height_above_plane(depth)
+    h = fit_table(depth).height
     assert np.abs(h[box] - 0.05).max() < 1e-4
     assert np.abs(h[~box]).max() < 1e-4
 

@@ -177,11 +177,6 @@ class TableFit:
     support: np.ndarray
 
 
-def height_above_plane(depth: np.ndarray, **kwargs) -> np.ndarray:
-    """Height (metres, towards the camera) of each pixel above the dominant surface; see :func:`fit_table`."""
-    return fit_table(depth, **kwargs).height
-
-
 def fit_table(depth: np.ndarray, tolerance: float = 0.008, hypotheses: int = 96, stride: int = 4,
               below: float = 0.03) -> TableFit:
     """Fit the dominant surface (the table) of a depth image ``(H, W)`` metres; NaN = no data.

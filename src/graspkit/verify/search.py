@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from graspkit.verify.data import PairSet, split_by_sequence
+from graspkit.verify.difference import CHANNELS, PairTransform
 from graspkit.verify.model import SearchSpace, count_macs, count_parameters, feature_shape
 
 log = logging.getLogger(__name__)
@@ -108,7 +109,8 @@ def draw_within_budget(rng: np.random.Generator, grid, max_params: int, max_macs
     for _ in range(tries):
         params = draw_params(rng)
         hp = hparams_from_params(params)
-        args = (3, grid.height, grid.width, hp["filters"], hp["pooling"], hp["dense_units"])
+        args = (len(CHANNELS), grid.height, grid.width,  # the search runs on the paper's input
+                hp["filters"], hp["pooling"], hp["dense_units"])
         if min(feature_shape(grid.height, grid.width, hp["pooling"])) < 1:
             continue  # pooled away to nothing on this input size
         if count_parameters(*args) <= max_params and (not max_macs or count_macs(*args) <= max_macs):
@@ -131,7 +133,6 @@ def run_search(pairs: PairSet, settings: SearchSettings, grid, device="cpu") -> 
 
     from graspkit.nn.train import fit
     from graspkit.runtime import seed_everything
-    from graspkit.verify.difference import PairTransform
     from graspkit.verify.model import build_verify_cnn
     from graspkit.verify.train import fit_parts, full_hparams
 
@@ -170,7 +171,7 @@ def run_search(pairs: PairSet, settings: SearchSettings, grid, device="cpu") -> 
             trial.set_user_attr("pruned_reason", f"pooling {hp['pooling']} shrinks the input to nothing")
             raise optuna.TrialPruned()
         seed_everything(settings.seed + trial.number)
-        model = build_verify_cnn(**full_hparams(hp, grid)).to(device)
+        model = build_verify_cnn(**full_hparams(hp, grid, len(transform.channels))).to(device)
         opt = torch.optim.Adam(model.parameters())
 
         def report(epoch: int, metrics: dict) -> None:

@@ -53,7 +53,7 @@ class TrainOutcome:
     split: dict = field(default_factory=dict)
 
 
-def full_hparams(hparams: dict, grid: RangeGrid, in_channels: int = 3) -> dict:
+def full_hparams(hparams: dict, grid: RangeGrid, in_channels: int) -> dict:
     return {"in_channels": in_channels, "height": grid.height, "width": grid.width, **hparams}
 
 
