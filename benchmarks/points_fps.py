@@ -1,9 +1,11 @@
 """Frames per second of the full points detector (network + locator) on 288 x 288 images.
 
-Usage: .venv/bin/python benchmarks/points_fps.py [--model DIR] [--frames 200] [--json]
-Times eager torch and onnxruntime (1 and 2 threads) on simulated conveyor images, by wall clock
-and by the process's CPU time (the machine is shared, so wall clock is noisy);
-the locator (scipy maximum filter) is included in every frame. Target: >= 40 FPS on this CPU.
+Usage: .venv/bin/python benchmarks/points_fps.py [--kind conveyor|supports] [--model DIR] [--views N]
+       [--frames 200] [--json]
+Times eager torch and onnxruntime (1 and 2 threads) on simulated images of the kind, by wall clock
+and by the process's CPU time (the machine is shared, so wall clock is noisy); the locator (scipy
+maximum filter) and the model's test-time views (inference.views, or --views) are included in every
+frame. Target: >= 40 FPS on this CPU.
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ import numpy as np
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--model", default=None, help="bundle folder (default: the shipped conveyor model)")
+    ap.add_argument("--kind", default="conveyor", choices=["conveyor", "supports"])
+    ap.add_argument("--model", default=None, help="bundle folder (default: the shipped model of --kind)")
+    ap.add_argument("--views", type=int, default=None, help="test-time views (default: the model's)")
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -28,20 +32,25 @@ def main() -> None:
 
     from graspkit.nn.export import export_onnx
     from graspkit.points.predict import Predictor
-    from graspkit.sim import conveyor
+    from graspkit.sim import conveyor, supports
 
     rng = np.random.default_rng(123)
-    images = [conveyor.render_scene(rng, conveyor.SURFACES[i % 5])[0] for i in range(16)]
+    if args.kind == "conveyor":
+        images = [conveyor.render_scene(rng, conveyor.SURFACES[i % 5])[0] for i in range(16)]
+    else:
+        images = [supports.render_supports(rng)[0] for _ in range(16)]
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        base = Predictor.load(args.model, "conveyor")
+        base = Predictor.load(args.model, args.kind, views=args.views)
         onnx_path = Path(tmp) / "points.onnx"
         x0 = torch.from_numpy(base.transform.normalise(images[0][None]))
-        export_onnx(base.model, x0, onnx_path, output_names=["heatmap"])
+        with torch.no_grad():
+            outputs = [k for k in base.model(x0) if k != "logits"]
+        export_onnx(base.model, x0, onnx_path, output_names=outputs)
         for name, threads, onnx in [("torch, 1 thread", 1, None), ("torch, 2 threads", 2, None),
                                     ("onnxruntime, 1 thread", 1, onnx_path), ("onnxruntime, 2 threads", 2, onnx_path)]:
             torch.set_num_threads(threads)
-            pred = Predictor(base.bundle, threads=threads, onnx_path=onnx)
+            pred = Predictor(base.bundle, threads=threads, onnx_path=onnx, views=base.views)
             for img in images[:5]:
                 pred.predict(img)  # warm up
             t0, c0 = time.perf_counter(), time.process_time()
@@ -56,7 +65,8 @@ def main() -> None:
                              "points_per_frame": n_points / args.frames}
         params = sum(p.numel() for p in base.model.parameters())
     doc = {"benchmark": "points detector FPS (288x288, network + locator)", "frames": args.frames,
-           "parameters": params, "model": str(base.bundle.path), "results": results, "target_fps": 40,
+           "parameters": params, "model": str(base.bundle.path), "kind": args.kind, "views": base.views,
+           "results": results, "target_fps": 40,
            "best_fps": max(r["fps"] for r in results.values())}
     if args.json:
         print(json.dumps(doc, indent=2))

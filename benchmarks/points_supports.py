@@ -1,10 +1,11 @@
 """Supports (paper 003): centre-of-gravity IoU, grasp-point IoU, two-stage vs one-stage.
 
-Usage: .venv/bin/python benchmarks/points_supports.py --one-stage DIR [--two-stage DIR] [--scenes 200] [--json]
+Usage: .venv/bin/python benchmarks/points_supports.py --one-stage DIR [--two-stage DIR] [--views N] [--scenes 200] [--json]
 Simulates held-out support scenes (seed never used for training), each with its original
 background and with the three replaced backgrounds of paper 003 (light, dark, black), and
 evaluates the two-stage model (default: the shipped points-supports) and a one-stage model
-trained on the same data (the command is in docs/points.md). Targets: IoU >= 0.90 for both.
+trained on the same data (the command is in docs/points.md), each with its own test-time views
+(inference.views in its config) unless --views says otherwise. Targets: IoU >= 0.90 for both.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=200)
     ap.add_argument("--seed", type=int, default=9101)
     ap.add_argument("--data", default=None, help="keep the held-out set here (reused if it exists)")
+    ap.add_argument("--views", type=int, default=None, help="test-time views for every model (default: each model's)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -33,9 +35,9 @@ def main() -> None:
 
     models = {}
     if not args.skip_two_stage:
-        models["two-stage"] = Predictor.load(args.two_stage, "supports")
+        models["two-stage"] = Predictor.load(args.two_stage, "supports", views=args.views)
     if args.one_stage:
-        models["one-stage"] = Predictor.load(args.one_stage, "supports")
+        models["one-stage"] = Predictor.load(args.one_stage, "supports", views=args.views)
     out = {"benchmark": "supports IoU (paper 003)", "scenes": args.scenes, "models": {}}
     with tempfile.TemporaryDirectory() as tmp_dir:
         tmp = Path(args.data) if args.data else Path(tmp_dir)
@@ -60,6 +62,7 @@ def main() -> None:
             res["by_background"] = by_bg
             res["parameters"] = sum(p.numel() for p in pred.model.parameters())
             res["model"] = str(pred.bundle.path)
+            res["views"] = pred.views
             res.pop("confusion")
             out["models"][name] = res
     if "one-stage" in out["models"] and "two-stage" in out["models"]:
@@ -71,7 +74,7 @@ def main() -> None:
     else:
         for name, r in out["models"].items():
             print(f"{name}: grasp IoU {r['iou']:.4f}, centre IoU {r.get('centre_iou', float('nan')):.4f}, "
-                  f"accuracy {r['accuracy']:.4f}, {r['parameters']:,} parameters")
+                  f"accuracy {r['accuracy']:.4f}, {r['parameters']:,} parameters, {r['views']} view(s)")
             for bg, v in r["by_background"].items():
                 print(f"   {bg:8s} grasp IoU {v['grasp_iou']:.4f}  accuracy {v['accuracy']:.4f}  centre IoU {v['centre_iou']}")
 

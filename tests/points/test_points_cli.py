@@ -22,20 +22,22 @@ def _ok(args):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind, pipeline", [("conveyor", "one-stage"), ("supports", "two-stage")])
-def test_simulate_train_eval_predict(tmp_path, kind, pipeline):
+@pytest.mark.parametrize("kind, pipeline, views", [("conveyor", "one-stage", "1"), ("supports", "two-stage", "4")])
+def test_simulate_train_eval_predict(tmp_path, kind, pipeline, views):
     _ok(["--seed", "3", "points", "simulate", "--kind", kind, "--images", "4", "--out", str(tmp_path / "train")])
     _ok(["--seed", "4", "points", "simulate", "--kind", kind, "--images", "2", "--out", str(tmp_path / "val")])
     _ok(["points", "train", "--kind", kind, "--data", str(tmp_path / "train"), "--val", str(tmp_path / "val"),
          "--out", str(tmp_path / "model"), "--pipeline", pipeline, "--depth", "2", "--filters", "2",
          "--stage1-depth", "2", "--stage1-filters", "2", "--epochs", "1", "--stage1-epochs", "1", "--steps", "2",
-         "--batch", "2", "--crop", "64"])
+         "--batch", "2", "--crop", "64", "--views", views])
     card = (tmp_path / "model" / "card.md").read_text()
     assert "points train" in card and "--pipeline " + pipeline in card
+    config = json.loads((tmp_path / "model" / "config.json").read_text())
+    assert config["inference"] == {"views": int(views)} and (("--views " + views) in card) == (views != "1")
     res = _ok(["points", "eval", "--kind", kind, "--model", str(tmp_path / "model"), "--data", str(tmp_path / "val"),
                "--json", "--png", str(tmp_path / "cm.png")])
     doc = json.loads(res.stdout)
-    assert 0.0 <= doc["accuracy"] <= 1.0 and doc["n_images"] == 2
+    assert 0.0 <= doc["accuracy"] <= 1.0 and doc["n_images"] == 2 and doc["views"] == int(views)
     assert len(doc["confusion"]["counts"]) == (5 if kind == "conveyor" else 4) and (tmp_path / "cm.png").stat().st_size > 1000
     if kind == "supports":
         assert "centre_iou" in doc
@@ -63,6 +65,12 @@ def test_bad_label_file_is_a_one_line_error(tmp_path):
     assert res.exit_code == 2
     out = _flat(res)
     assert "images[0].points[0].type" in out and "spanner" in out and str(path) in out
+
+
+def test_bad_views_are_refused(tmp_path):
+    _ok(["points", "simulate", "--kind", "conveyor", "--images", "1", "--out", str(tmp_path / "d")])
+    res = runner.invoke(app, ["points", "eval", "--data", str(tmp_path / "d"), "--views", "3"])
+    assert res.exit_code == 2 and "views must be one of [1, 4, 8]" in _flat(res)
 
 
 def test_unknown_kind():

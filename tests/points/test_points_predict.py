@@ -1,12 +1,15 @@
 """Prediction maps located points back to the caller's image pixels, whatever its size."""
 
 import numpy as np
+import pytest
 import torch
 
+from graspkit.io.errors import DataFormatError
 from graspkit.io.point_labels import LabelledPoint
 from graspkit.nn.bundle import Bundle
 from graspkit.points.dataset import PointTransform
-from graspkit.points.predict import Predictor, overlay
+from graspkit.points.model import ScalableUNet
+from graspkit.points.predict import Predictor, overlay, view_average
 from graspkit.points.targets import render_schematic
 
 
@@ -41,3 +44,57 @@ def test_scale_points_is_the_inverse():
     t = PointTransform(classes=["a"], input_size=64)
     p = t.scale_points([LabelledPoint(87.5, 83.5, "a", 16.0)], 64 / 256, 64 / 128)[0]
     assert (p.x, p.y) == (21.5, 41.5)
+
+
+def _net_maps(net):
+    def run(x):
+        with torch.no_grad():
+            return {"heatmap": net(torch.from_numpy(x))["heatmap"].numpy()}
+    return run
+
+
+def test_view_average_is_the_mean_of_the_turned_back_views():
+    torch.manual_seed(0)
+    net = ScalableUNet(in_channels=1, out_channels=2, depth=2, filters=3, output_stride=4).eval()
+    x = np.random.default_rng(0).normal(size=(2, 1, 32, 32)).astype(np.float32)
+    t = torch.from_numpy(x)
+    # second implementation, in torch: view = mirror(turn(x)), output turned back by the inverse
+    expected = []
+    for mirror in (False, True):
+        for k in range(4):
+            v = torch.rot90(t, k, dims=(2, 3))
+            v = torch.flip(v, dims=(3,)) if mirror else v
+            with torch.no_grad():
+                out = net(v)["heatmap"]
+            out = torch.flip(out, dims=(3,)) if mirror else out
+            expected.append(torch.rot90(out, -k, dims=(2, 3)).numpy())
+    got4 = view_average(_net_maps(net), x, 4)["heatmap"]
+    got8 = view_average(_net_maps(net), x, 8)["heatmap"]
+    np.testing.assert_allclose(got4, np.mean(expected[:4], axis=0), rtol=1e-5, atol=0)
+    np.testing.assert_allclose(got8, np.mean(expected, axis=0), rtol=1e-5, atol=0)
+    single = view_average(_net_maps(net), x, 1)["heatmap"]
+    assert not np.allclose(single, got4, rtol=1e-3, atol=0)  # the network is not symmetric: the views differ
+
+
+def test_view_average_leaves_an_equivariant_map_alone():
+    """Per-pixel work then 4 x 4 average pooling commutes with the turns and mirrors of a 32 x 32
+    image: averaging the views must give back exactly the single-view map (a wrong inverse turn
+    would not)."""
+
+    def run(x):
+        sq = (x ** 2).sum(1, keepdims=True)
+        return {"heatmap": sq.reshape(len(x), 1, 8, 4, 8, 4).mean(axis=(3, 5))}
+
+    x = np.random.default_rng(1).random((3, 2, 32, 32)).astype(np.float32)
+    for views in (4, 8):
+        np.testing.assert_allclose(view_average(run, x, views)["heatmap"], run(x)["heatmap"], rtol=1e-5)
+
+
+def test_views_come_from_the_bundle_and_are_checked():
+    t = PointTransform(classes=["a"], input_size=64, channels="gray", mean=[0.5], std=[0.25], radius=8.0)
+    maps = render_schematic([LabelledPoint(21.5, 41.5, "a", 8.0)], t.classes, (64, 64), 4, 8.0)
+    config = {"preprocessing": t.to_config(), "thresholds": {"peak": 0.5}, "inference": {"views": 4}}
+    assert Predictor(Bundle(model=_Fixed(maps), config=config)).views == 4
+    assert Predictor(Bundle(model=_Fixed(maps), config=config), views=1).views == 1
+    with pytest.raises(DataFormatError, match="inference.views"):
+        Predictor(Bundle(model=_Fixed(maps), config={**config, "inference": {"views": 2}}))

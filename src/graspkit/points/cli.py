@@ -14,6 +14,8 @@ KIND_HELP = "conveyor (paper 002: four object types, RGB) or supports (paper 003
 MODEL_KIND = typer.Option("conveyor", help="Which default model when --model is not given. " + KIND_HELP)
 MODEL_DIR = typer.Option(None, help="Model bundle folder (default: the shipped model of --kind).")
 PEAK_THRESHOLD = typer.Option(None, help="Peak threshold of the locator (default: the model's).")
+VIEWS = typer.Option(None, help="Test-time views averaged: 1 (the image), 4 (its quarter turns) or 8 (and their "
+                                "mirror images); default: the model's (inference.views).")
 
 
 @app.callback()
@@ -32,13 +34,13 @@ def _check_kind(kind: str) -> None:
         fail(f"--kind must be 'conveyor' or 'supports', got {kind!r}")
 
 
-def _predictor(model: Path | None, kind: str, threshold: float | None):
+def _predictor(model: Path | None, kind: str, threshold: float | None, views: int | None = None):
     """The model of ``--model`` (or the shipped one of ``--kind``) on the CLI's device."""
     from graspkit.cli.common import settings
     from graspkit.points.predict import Predictor
     from graspkit.runtime import resolve_device
 
-    pred = Predictor.load(model, kind, device=str(resolve_device(settings().device)))
+    pred = Predictor.load(model, kind, device=str(resolve_device(settings().device)), views=views)
     if threshold is not None:
         pred.threshold = threshold
     return pred
@@ -87,6 +89,8 @@ def train(
     peak_threshold: float = typer.Option(0.5, help="Locator peak threshold stored in the bundle."),
     output_stride: int = typer.Option(4, help="Input pixels per output pixel: 4 = paper 002's reduced U-Net "
                                               "(288 -> 72), 1 = paper 003's full-resolution U-Net."),
+    views: int = typer.Option(1, help="Test-time views stored in the model (1, 4 quarter turns, 8 with mirror "
+                                      "images); its final metrics use them."),
     threads: int = typer.Option(1, help="torch CPU threads."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Checkpoint folder (enables --resume)."),
     resume: bool = typer.Option(False, help="Continue from --checkpoint-dir."),
@@ -103,14 +107,15 @@ def train(
     s = TrainSettings(pipeline=pipeline, depth=depth, filters=filters, stage1_depth=stage1_depth,
                       stage1_filters=stage1_filters, epochs=epochs, stage1_epochs=stage1_epochs, steps=steps,
                       batch=batch, crop=crop, lr=lr, seed=settings().seed,
-                      peak_threshold=peak_threshold, output_stride=output_stride)
+                      peak_threshold=peak_threshold, output_stride=output_stride, views=views)
     command = (f"OMP_NUM_THREADS={threads} graspkit --seed {s.seed} points train --kind {kind} --data {data} "
                f"--val {val} --out {out} --pipeline {pipeline} --depth {depth} --filters {filters} "
                + (f"--stage1-depth {stage1_depth} --stage1-filters {stage1_filters} --stage1-epochs {stage1_epochs} "
                   if pipeline == "two-stage" else "")
                + f"--epochs {epochs} --steps {steps} --batch {batch} --crop {crop} --lr {lr} --threads {threads}"
                + (f" --peak-threshold {peak_threshold}" if peak_threshold != 0.5 else "")
-               + (f" --output-stride {output_stride}" if output_stride != 4 else ""))
+               + (f" --output-stride {output_stride}" if output_stride != 4 else "")
+               + (f" --views {views}" if views != 1 else ""))
     with user_errors(), progress():
         res = run(kind, data, val, out, s, checkpoint_dir=checkpoint_dir, resume=resume, command=command)
     rows = [[k, v] for k, v in res.items() if not isinstance(v, dict)]
@@ -125,6 +130,7 @@ def evaluate(
     tolerance: float = typer.Option(1.5, help="Match radius in pixels of paper 002's 72 x 72 map (4 input "
                                                "pixels each; 1.5 = the labelled pixel or its 8 neighbours)."),
     threshold: Optional[float] = PEAK_THRESHOLD,
+    views: Optional[int] = VIEWS,
     png: Optional[Path] = typer.Option(None, help="Write the confusion matrix as a PNG here."),
     limit: Optional[int] = typer.Option(None, help="Evaluate only the first N images."),
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
@@ -138,14 +144,14 @@ def evaluate(
         from graspkit.points.evaluate import confusion_figure, confusion_table, evaluate_maps
         from graspkit.report import save_figure
 
-        pred = _predictor(model, kind, threshold)
+        pred = _predictor(model, kind, threshold, views)
         t = pred.transform
         data_set = load_set(data, t, limit=limit)
         maps = pred.maps(t.normalise(data_set.images))
         ev = evaluate_maps(maps["heatmap"], data_set.grasp, data_set.points, t.classes, t.stride,
                            pred.locator_radius, pred.threshold, tolerance,
                            centre_pred=maps.get("cog"), centre_targets=data_set.centres)
-        result = {**ev.to_json(), "model": str(pred.bundle.path), "data": str(data)}
+        result = {**ev.to_json(), "model": str(pred.bundle.path), "data": str(data), "views": pred.views}
         if png is not None:
             save_figure(confusion_figure(ev, f"{Path(str(pred.bundle.path)).name} on {data.name}"), png)
             result["png"] = str(png)
@@ -169,6 +175,7 @@ def predict(
     model: Optional[Path] = MODEL_DIR,
     out: Optional[Path] = typer.Option(None, help="Folder for points.json and <image>-overlay.png."),
     threshold: Optional[float] = PEAK_THRESHOLD,
+    views: Optional[int] = VIEWS,
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Grasp points (x, y in image pixels, type, score) of each image, with an overlay PNG."""
@@ -180,7 +187,7 @@ def predict(
         from graspkit.points.predict import overlay
         from graspkit.report import save_figure
 
-        pred = _predictor(model, kind, threshold)
+        pred = _predictor(model, kind, threshold, views)
         results = []
         for path in images:
             img = pred.transform.read_image(path)

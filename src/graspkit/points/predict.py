@@ -7,6 +7,7 @@ so that eval, predict and the demo run exactly the same preprocessing.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,41 @@ from graspkit.points.locator import Detection, locate
 log = logging.getLogger(__name__)
 
 DEFAULT_MODELS = {"conveyor": "points-conveyor", "supports": "points-supports"}
+VIEWS = (1, 4, 8)
+
+
+def check_views(views: Any, where: str = "views") -> int:
+    """``views`` as an int in :data:`VIEWS`, else a ValueError naming ``where``."""
+    if isinstance(views, bool) or not isinstance(views, int) or views not in VIEWS:
+        raise ValueError(f"{where} must be one of {list(VIEWS)} (1 = the image as it is, 4 = its quarter turns, "
+                         f"8 = the quarter turns and their mirror images), got {views!r}")
+    return views
+
+
+def view_average(run: Callable[[np.ndarray], dict[str, np.ndarray]], x: np.ndarray,
+                 views: int = 1) -> dict[str, np.ndarray]:
+    """Test-time augmentation: the mean of ``run`` over ``views`` symmetric views of the batch ``x``
+    ``(N, C, H, W)``, each output map turned back onto the original grid before averaging.
+
+    ``views`` = 1: ``run(x)`` itself; 4: the four quarter turns; 8: those and their mirror images. The
+    output grid of a stride-``s`` network maps onto itself under these turns (see
+    :mod:`graspkit.points.targets`), so the views agree pixel for pixel on a symmetric network.
+    """
+    views = check_views(views)
+    if views == 1:
+        return run(x)
+    total: dict[str, np.ndarray] = {}
+    for v in range(views):
+        k, mirror = v % 4, v >= 4
+        xv = np.rot90(x, k, axes=(2, 3))
+        if mirror:
+            xv = xv[..., ::-1]
+        for name, m in run(np.ascontiguousarray(xv)).items():
+            if mirror:
+                m = m[..., ::-1]
+            m = np.rot90(m, -k, axes=(2, 3))
+            total[name] = total[name] + m if name in total else m.astype(np.float64)
+    return {name: (m / views).astype(np.float32) for name, m in total.items()}
 
 
 @dataclass
@@ -34,10 +70,20 @@ class PointPrediction:
 class Predictor:
     """Runs a points bundle: ``maps(x)`` on normalised batches, ``predict(image)`` on one image."""
 
-    def __init__(self, bundle, threads: int | None = None, onnx_path: str | Path | None = None) -> None:
+    def __init__(self, bundle, threads: int | None = None, onnx_path: str | Path | None = None,
+                 views: int | None = None) -> None:
         import torch
 
         self.bundle = bundle
+        if views is None:
+            try:
+                views = check_views(bundle.config.get("inference", {}).get("views", 1), "inference.views")
+            except ValueError as exc:
+                from graspkit.io.errors import DataFormatError
+
+                raise DataFormatError(str(exc), path=Path(bundle.path or ".") / "config.json",
+                                      field="inference.views") from None
+        self.views = check_views(views)
         self.model = bundle.model.eval()
         self.transform = PointTransform.from_config(bundle.preprocessing)
         self.threshold = float(bundle.thresholds.get("peak", 0.5))
@@ -66,7 +112,11 @@ class Predictor:
         return self.transform.classes
 
     def maps(self, x: np.ndarray, batch: int = 16) -> dict[str, np.ndarray]:
-        """Normalised input ``(N, C, S, S)`` -> ``{"heatmap": (N, K, s, s)[, "cog": ...]}``."""
+        """Normalised input ``(N, C, S, S)`` -> ``{"heatmap": (N, K, s, s)[, "cog": ...]}``, averaged
+        over the bundle's test-time views (:func:`view_average`)."""
+        return view_average(lambda v: self._maps_once(v, batch), x, self.views)
+
+    def _maps_once(self, x: np.ndarray, batch: int) -> dict[str, np.ndarray]:
         outs: dict[str, list[np.ndarray]] = {}
         for i in range(0, len(x), batch):
             if self.onnx is not None:

@@ -19,6 +19,7 @@ import numpy as np
 
 from graspkit.points.dataset import LoadedSet, PointTransform, load_set
 from graspkit.points.evaluate import evaluate_maps
+from graspkit.points.predict import check_views, view_average
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +46,8 @@ class TrainSettings:
     background_prob: float = 0.6
     peak_threshold: float = 0.5  # locator threshold stored in the bundle (validation uses it too)
     output_stride: int = 4     # input px per output px: 4 = paper 002's reduced U-Net, 1 = paper 003's full one
+    views: int = 1             # test-time views stored in the bundle (1, 4 or 8; predict.view_average); the
+                               # final metrics use them, the per-epoch model selection uses one view
 
 
 def default_transform(kind: str, stride: int = 4) -> PointTransform:
@@ -144,6 +147,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
     s = settings or TrainSettings()
     if s.pipeline not in PIPELINES:
         raise ValueError(f"pipeline must be one of {PIPELINES}, got {s.pipeline!r}")
+    check_views(s.views)
     seed_everything(s.seed)
     t = default_transform(kind, s.output_stride)
     t0 = time.perf_counter()
@@ -246,9 +250,9 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
         history["grasp"] = res.history
     model.eval()
     minutes = (time.perf_counter() - t0) / 60
-    ev = evaluate_full(model, t, val_set, s.peak_threshold)
+    ev = evaluate_full(model, t, val_set, s.peak_threshold, s.views)
     metrics = {**{k_: v for k_, v in ev.items() if not isinstance(v, dict)}, "train_minutes": round(minutes, 2)}
-    config = make_config(arch, hparams, preprocessing=t.to_config(), classes=t.classes,
+    config = make_config(arch, hparams, preprocessing=t.to_config(), classes=t.classes, inference={"views": s.views},
                          thresholds={"peak": s.peak_threshold, "locator_radius": radius, "centre_locator_radius": t.centre_radius / t.stride},
                          metrics=metrics, training={"kind": kind, "settings": asdict(s), "train_dir": str(train_dir),
                                                     "val_dir": str(val_dir), "n_train": len(train_set.images),
@@ -260,19 +264,22 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
     return {"model": str(out_dir), "minutes": minutes, **ev}
 
 
-def evaluate_full(model, t: PointTransform, data: LoadedSet, threshold: float = 0.5) -> dict[str, Any]:
+def evaluate_full(model, t: PointTransform, data: LoadedSet, threshold: float = 0.5, views: int = 1) -> dict[str, Any]:
+    """Metrics of ``model`` on a whole set, averaged over ``views`` test-time views as prediction does."""
     import torch
 
-    x = t.normalise(data.images)
-    heat, cog = [], []
-    with torch.no_grad():
-        for i in range(0, len(x), 16):
-            out = model(torch.from_numpy(x[i:i + 16]))
-            heat.append(out["heatmap"].numpy())
-            if "cog" in out:
-                cog.append(out["cog"].numpy())
-    ev = evaluate_maps(np.concatenate(heat), data.grasp, data.points, t.classes, t.stride, t.radius / t.stride, threshold,
-                       centre_pred=np.concatenate(cog) if cog else None, centre_targets=data.centres)
+    def once(x: np.ndarray) -> dict[str, np.ndarray]:
+        outs: dict[str, list[np.ndarray]] = {}
+        with torch.no_grad():
+            for i in range(0, len(x), 16):
+                for name, v in model(torch.from_numpy(x[i:i + 16])).items():
+                    if name != "logits":
+                        outs.setdefault(name, []).append(v.numpy())
+        return {name: np.concatenate(v) for name, v in outs.items()}
+
+    maps = view_average(once, t.normalise(data.images), views)
+    ev = evaluate_maps(maps["heatmap"], data.grasp, data.points, t.classes, t.stride, t.radius / t.stride, threshold,
+                       centre_pred=maps.get("cog"), centre_targets=data.centres)
     return ev.to_json()
 
 
