@@ -67,7 +67,13 @@ def test_eval_json_and_vis(tiny_model, sim_dir, tmp_path):
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert {"accuracy", "n", "ms_per_image"} <= set(out) and out["protocol"] == "fixed"
-    assert out["n"] >= 1 and len(list((tmp_path / "vis").glob("*.png"))) == out["n"]
+    assert out["n"] >= 1 and len(list((tmp_path / "vis").glob("*.png"))) == out["n"] and out["views"] == 1
+    r = _run("grasp", "eval", str(sim_dir), "--format", "jacquard", "--split", "test", "--split-by", "image",
+             "--model", str(folder), "--views", "4", "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["views"] == 4
+    r = _run("grasp", "eval", str(sim_dir), "--format", "jacquard", "--model", str(folder), "--views", "5")
+    assert r.exit_code != 0 and "views must be one of [1, 4, 8]" in _flat(r.output)
 
 
 def test_onnx_gives_the_same_grasps_as_torch(tiny_model, sim_dir, tmp_path):

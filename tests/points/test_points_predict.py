@@ -9,7 +9,8 @@ from graspkit.io.point_labels import LabelledPoint
 from graspkit.nn.bundle import Bundle
 from graspkit.points.dataset import PointTransform
 from graspkit.points.model import ScalableUNet
-from graspkit.points.predict import Predictor, overlay, view_average
+from graspkit.nn.views import view_average
+from graspkit.points.predict import Predictor, overlay
 from graspkit.points.targets import render_schematic
 
 

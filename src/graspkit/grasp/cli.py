@@ -101,6 +101,8 @@ def eval_cmd(
     protocol: str = typer.Option("fixed", help="fixed (labels unseen) | label-centred (GR-ConvNet's Cornell crop)."),
     crop: Optional[float] = typer.Option(None, help="Override the bundle's crop (fraction of the shorter side)."),
     backend: str = typer.Option("torch", help="torch | onnx"),
+    views: Optional[int] = typer.Option(None, help="Test-time views averaged: 1, 4 (quarter turns) or 8 (and "
+                                               "mirror images); default: the model's (inference.views)."),
     vis: Optional[Path] = typer.Option(None, "--vis", help="Save a PNG per image (maps and rectangles) here."),
     per_image: bool = typer.Option(False, help="Include per-image results in the JSON."),
     json_out: bool = typer.Option(False, "--json"),
@@ -114,12 +116,12 @@ def eval_cmd(
     s = common.settings()
     with common.user_errors(), common.progress():
         refs = select(find_samples(path, format, depth=depth), split, split_by, s.seed)
-        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device))
+        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device), views=views)
         res = evaluate(predictor, refs, protocol=protocol, crop_fraction=crop, vis_dir=vis)
     out = res.to_dict()
     if not per_image:
         out.pop("per_image")
-    out.update(format=format, split=split, split_by=split_by, backend=backend)
+    out.update(format=format, split=split, split_by=split_by, backend=backend, views=predictor.views)
     common.emit(out, json_out, lambda: common.make_table(
         f"grasp eval ({format}, {split}, protocol {protocol})", ["metric", "value"],
         [["accuracy", res.accuracy], ["images", res.n], ["ms per image", res.ms_per_image],
@@ -135,6 +137,8 @@ def predict(
     model: Optional[Path] = typer.Option(None, "--model"),
     top_k: int = typer.Option(5, min=1),
     backend: str = typer.Option("torch", help="torch | onnx"),
+    views: Optional[int] = typer.Option(None, help="Test-time views averaged: 1, 4 (quarter turns) or 8 (and "
+                                               "mirror images); default: the model's (inference.views)."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
     """The best grasps of one RGB-D image (pixels; robot frame with --intrinsics and --camera-pose)."""
@@ -143,7 +147,7 @@ def predict(
 
     s = common.settings()
     with common.user_errors():
-        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device))
+        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device), views=views)
         out = predict_files(predictor, rgb, depth, intrinsics, camera_pose, top_k=top_k)
     common.emit(out, json_out, lambda: common.make_table(
         "grasps (image pixels)", ["#", "x", "y", "angle (deg)", "opening", "quality"],

@@ -17,6 +17,7 @@ from graspkit.geometry import Grasps
 from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 from graspkit.grasp.model import OUTPUTS
 from graspkit.grasp.transform import Frame, GraspTransform, workspace_mask
+from graspkit.nn.views import check_views, config_views, view_average
 
 log = logging.getLogger(__name__)
 
@@ -30,6 +31,17 @@ def resolve_model_dir(model: str | Path | None) -> Path:
     from graspkit.nn.bundle import packaged_model
 
     return Path(model) if model else packaged_model(DEFAULT_MODEL)
+
+
+def turn_back_angle(name: str, m: np.ndarray, k: int, mirrored: bool) -> np.ndarray:
+    """Angle maps of a test-time view in the original image's frame (:mod:`graspkit.nn.views`): a
+    quarter turn adds 90 degrees to every grasp angle, so cos 2θ and sin 2θ change sign; a mirror
+    negates the angle, so sin 2θ changes sign. Quality and width do not change."""
+    if name in ("cos", "sin") and k % 2:
+        m = -m
+    if name == "sin" and mirrored:
+        m = -m
+    return m
 
 
 @dataclass
@@ -50,10 +62,12 @@ class GraspPredictor:
     run: object  # callable: (B, C, S, S) float32 array -> dict of (B, 1, S, S) arrays
     config: dict = field(default_factory=dict)
     backend: str = "torch"
+    views: int = 1  # test-time views averaged (nn.views; inference.views in the config)
 
     @classmethod
     def load(cls, model: str | Path | None = None, backend: str = "torch", device: str = "cpu",
-             onnx_path: str | Path | None = None, threads: int | None = None) -> "GraspPredictor":
+             onnx_path: str | Path | None = None, threads: int | None = None,
+             views: int | None = None) -> "GraspPredictor":
         from graspkit.io.errors import DataFormatError
 
         folder = resolve_model_dir(model)
@@ -87,7 +101,8 @@ class GraspPredictor:
         except (KeyError, TypeError, ValueError) as exc:
             raise DataFormatError(f"not a grasp model config ({exc})", path=folder / "config.json",
                                   field="preprocessing") from None
-        return cls(transform=transform, extraction=extraction, run=run, config=config, backend=backend)
+        views = config_views(config, folder / "config.json") if views is None else check_views(views)
+        return cls(transform=transform, extraction=extraction, run=run, config=config, backend=backend, views=views)
 
     def predict(self, rgb: np.ndarray, depth: np.ndarray, frame: Frame | None = None,
                 top_k: int | None = None) -> Prediction:
@@ -103,7 +118,7 @@ class GraspPredictor:
             x, frame, table = self.transform.prepare_with_table(rgb, depth, frame)
             workspace = workspace_mask(table.support) if self.extraction.workspace else None
         t1 = time.perf_counter()
-        out = self.run(x[None])
+        out = view_average(self.run, x[None], self.views, fix=turn_back_angle)
         t2 = time.perf_counter()
         maps = {k: np.asarray(out[k])[0, 0] for k in OUTPUTS}
         settings = self.extraction if top_k is None else replace(self.extraction, top_k=top_k)

@@ -7,7 +7,6 @@ so that eval, predict and the demo run exactly the same preprocessing.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,47 +14,13 @@ from typing import Any
 import cv2
 import numpy as np
 
+from graspkit.nn.views import check_views, config_views, view_average
 from graspkit.points.dataset import PointTransform
 from graspkit.points.locator import Detection, locate
 
 log = logging.getLogger(__name__)
 
 DEFAULT_MODELS = {"conveyor": "points-conveyor", "supports": "points-supports"}
-VIEWS = (1, 4, 8)
-
-
-def check_views(views: Any, where: str = "views") -> int:
-    """``views`` as an int in :data:`VIEWS`, else a ValueError naming ``where``."""
-    if isinstance(views, bool) or not isinstance(views, int) or views not in VIEWS:
-        raise ValueError(f"{where} must be one of {list(VIEWS)} (1 = the image as it is, 4 = its quarter turns, "
-                         f"8 = the quarter turns and their mirror images), got {views!r}")
-    return views
-
-
-def view_average(run: Callable[[np.ndarray], dict[str, np.ndarray]], x: np.ndarray,
-                 views: int = 1) -> dict[str, np.ndarray]:
-    """Test-time augmentation: the mean of ``run`` over ``views`` symmetric views of the batch ``x``
-    ``(N, C, H, W)``, each output map turned back onto the original grid before averaging.
-
-    ``views`` = 1: ``run(x)`` itself; 4: the four quarter turns; 8: those and their mirror images. The
-    output grid of a stride-``s`` network maps onto itself under these turns (see
-    :mod:`graspkit.points.targets`), so the views agree pixel for pixel on a symmetric network.
-    """
-    views = check_views(views)
-    if views == 1:
-        return run(x)
-    total: dict[str, np.ndarray] = {}
-    for v in range(views):
-        k, mirror = v % 4, v >= 4
-        xv = np.rot90(x, k, axes=(2, 3))
-        if mirror:
-            xv = xv[..., ::-1]
-        for name, m in run(np.ascontiguousarray(xv)).items():
-            if mirror:
-                m = m[..., ::-1]
-            m = np.rot90(m, -k, axes=(2, 3))
-            total[name] = total[name] + m if name in total else m.astype(np.float64)
-    return {name: (m / views).astype(np.float32) for name, m in total.items()}
 
 
 @dataclass
@@ -76,13 +41,7 @@ class Predictor:
 
         self.bundle = bundle
         if views is None:
-            try:
-                views = check_views(bundle.config.get("inference", {}).get("views", 1), "inference.views")
-            except ValueError as exc:
-                from graspkit.io.errors import DataFormatError
-
-                raise DataFormatError(str(exc), path=Path(bundle.path or ".") / "config.json",
-                                      field="inference.views") from None
+            views = config_views(bundle.config, Path(bundle.path or ".") / "config.json")
         self.views = check_views(views)
         self.model = bundle.model.eval()
         self.transform = PointTransform.from_config(bundle.preprocessing)

@@ -19,7 +19,7 @@ import numpy as np
 
 from graspkit.points.dataset import LoadedSet, PointTransform, load_set
 from graspkit.points.evaluate import evaluate_maps
-from graspkit.points.predict import check_views, view_average
+from graspkit.nn.views import check_views, view_average
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +46,7 @@ class TrainSettings:
     background_prob: float = 0.6
     peak_threshold: float = 0.5  # locator threshold stored in the bundle (validation uses it too)
     output_stride: int = 4     # input px per output px: 4 = paper 002's reduced U-Net, 1 = paper 003's full one
-    views: int = 1             # test-time views stored in the bundle (1, 4 or 8; predict.view_average); the
+    views: int = 1             # test-time views stored in the bundle (1, 4 or 8; nn.views); the
                                # final metrics use them, the per-epoch model selection uses one view
 
 
