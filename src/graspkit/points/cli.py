@@ -160,7 +160,8 @@ def evaluate(
         headers, rows = confusion_table(ev)
         stdout.print(make_table("confusion matrix (rows actual, columns predicted)", headers, rows))
         summary = [["accuracy", ev.accuracy], ["grasp-point IoU", ev.iou], ["points", ev.n_points],
-                   ["images", ev.n_images], ["false positives", result["false_positives"]]]
+                   ["images", ev.n_images], ["false positives", result["false_positives"]],
+                   ["test-time views", pred.views]]
         if ev.centre_iou is not None:
             summary.append(["centre-of-gravity IoU", ev.centre_iou])
         return make_table("summary", ["metric", "value"], summary)

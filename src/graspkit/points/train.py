@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from graspkit.nn.views import check_views, view_average
 from graspkit.points.dataset import LoadedSet, PointTransform, load_set
 from graspkit.points.evaluate import evaluate_maps
-from graspkit.nn.views import check_views, view_average
 
 log = logging.getLogger(__name__)
 
