@@ -5,7 +5,7 @@ Usage: .venv/bin/python benchmarks/points_fps.py [--kind conveyor|supports] [--m
 Times eager torch and onnxruntime (1 and 2 threads) on simulated images of the kind, by wall clock
 and by the process's CPU time (the machine is shared, so wall clock is noisy); the locator (scipy
 maximum filter) and the model's test-time views (inference.views, or --views) are included in every
-frame. Target: >= 40 FPS on this CPU.
+frame. Target (paper 002's conveyor detector): >= 40 FPS on this CPU.
 """
 
 from __future__ import annotations
