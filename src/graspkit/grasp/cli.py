@@ -12,6 +12,8 @@ import typer
 from graspkit.cli import common
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
+VIEWS = typer.Option(None, help="Test-time views averaged: 1, 4 (quarter turns) or 8 (and mirror images); "
+                                "default: the model's (inference.views).")
 
 
 @app.callback()
@@ -101,8 +103,7 @@ def eval_cmd(
     protocol: str = typer.Option("fixed", help="fixed (labels unseen) | label-centred (GR-ConvNet's Cornell crop)."),
     crop: Optional[float] = typer.Option(None, help="Override the bundle's crop (fraction of the shorter side)."),
     backend: str = typer.Option("torch", help="torch | onnx"),
-    views: Optional[int] = typer.Option(None, help="Test-time views averaged: 1, 4 (quarter turns) or 8 (and "
-                                               "mirror images); default: the model's (inference.views)."),
+    views: Optional[int] = VIEWS,
     vis: Optional[Path] = typer.Option(None, "--vis", help="Save a PNG per image (maps and rectangles) here."),
     per_image: bool = typer.Option(False, help="Include per-image results in the JSON."),
     json_out: bool = typer.Option(False, "--json"),
@@ -137,8 +138,7 @@ def predict(
     model: Optional[Path] = typer.Option(None, "--model"),
     top_k: int = typer.Option(5, min=1),
     backend: str = typer.Option("torch", help="torch | onnx"),
-    views: Optional[int] = typer.Option(None, help="Test-time views averaged: 1, 4 (quarter turns) or 8 (and "
-                                               "mirror images); default: the model's (inference.views)."),
+    views: Optional[int] = VIEWS,
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
     """The best grasps of one RGB-D image (pixels; robot frame with --intrinsics and --camera-pose)."""

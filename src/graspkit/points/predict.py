@@ -23,6 +23,23 @@ log = logging.getLogger(__name__)
 DEFAULT_MODELS = {"conveyor": "points-conveyor", "supports": "points-supports"}
 
 
+def network_maps(model, x: np.ndarray, batch: int = 16) -> dict[str, np.ndarray]:
+    """Output maps of a points network (all but ``logits``) on a normalised batch ``(N, C, S, S)``,
+    run ``batch`` images at a time without gradients on the model's device: the one torch forward
+    loop of prediction, evaluation and training's validation."""
+    import torch
+
+    device = next(model.parameters()).device
+    outs: dict[str, list[np.ndarray]] = {}
+    with torch.no_grad():
+        for i in range(0, len(x), batch):
+            res = model(torch.from_numpy(np.ascontiguousarray(x[i:i + batch])).to(device))
+            for k, v in res.items():
+                if k != "logits":
+                    outs.setdefault(k, []).append(v.cpu().numpy())
+    return {k: np.concatenate(v) for k, v in outs.items()}
+
+
 @dataclass
 class PointPrediction:
     """Points of one image in its own pixels, plus the schematic(s) at output resolution."""
@@ -37,8 +54,6 @@ class Predictor:
 
     def __init__(self, bundle, threads: int | None = None, onnx_path: str | Path | None = None,
                  views: int | None = None) -> None:
-        import torch
-
         self.bundle = bundle
         if views is None:
             views = config_views(bundle.config, Path(bundle.path or ".") / "config.json")
@@ -47,9 +62,7 @@ class Predictor:
         self.transform = PointTransform.from_config(bundle.preprocessing)
         self.threshold = float(bundle.thresholds.get("peak", 0.5))
         self.locator_radius = float(bundle.thresholds.get("locator_radius", self.transform.radius / self.transform.stride))
-        self.device = next(self.model.parameters()).device
         self.threads = threads
-        self._torch = torch
         self.onnx = None
         if onnx_path is not None:
             from graspkit.nn.export import OnnxModel
@@ -76,15 +89,11 @@ class Predictor:
         return view_average(lambda v: self._maps_once(v, batch), x, self.views)
 
     def _maps_once(self, x: np.ndarray, batch: int) -> dict[str, np.ndarray]:
+        if self.onnx is None:
+            return network_maps(self.model, x, batch)
         outs: dict[str, list[np.ndarray]] = {}
         for i in range(0, len(x), batch):
-            if self.onnx is not None:
-                res = self.onnx(x[i:i + batch])
-            else:
-                with self._torch.no_grad():
-                    t = self._torch.from_numpy(np.ascontiguousarray(x[i:i + batch])).to(self.device)
-                    res = {k: v.cpu().numpy() for k, v in self.model(t).items() if k != "logits"}
-            for k, v in res.items():
+            for k, v in self.onnx(x[i:i + batch]).items():
                 if k != "logits":
                     outs.setdefault(k, []).append(v)
         return {k: np.concatenate(v) for k, v in outs.items()}

@@ -20,6 +20,7 @@ import numpy as np
 from graspkit.nn.views import check_views, view_average
 from graspkit.points.dataset import LoadedSet, PointTransform, load_set
 from graspkit.points.evaluate import evaluate_maps
+from graspkit.points.predict import network_maps
 
 log = logging.getLogger(__name__)
 
@@ -167,14 +168,6 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
                 yield aug.batch(rng)
         return batches
 
-    def run(model, x, batch=16):
-        outs = {}
-        for i in range(0, len(x), batch):
-            res = model(torch.from_numpy(x[i:i + batch]))
-            for name, v in res.items():
-                outs.setdefault(name, []).append(v.numpy())
-        return {name: np.concatenate(v) for name, v in outs.items()}
-
     radius = t.radius / t.stride
     history: dict[str, Any] = {}
     if s.pipeline == "one-stage":
@@ -185,7 +178,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
             return heatmap_loss(m(torch.from_numpy(b["x"]))["logits"], torch.from_numpy(b["grasp"]), s.positive_weight)
 
         def evaluate(m):
-            ev = evaluate_maps(run(m, val_x)["heatmap"], val_set.grasp, val_set.points, t.classes, t.stride, radius,
+            ev = evaluate_maps(network_maps(m, val_x)["heatmap"], val_set.grasp, val_set.points, t.classes, t.stride, radius,
                                s.peak_threshold)
             return {"score": _score(ev), "accuracy": ev.accuracy, "iou": ev.iou}
 
@@ -206,7 +199,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
             return heatmap_loss(m(torch.from_numpy(b["x"]))["logits"], torch.from_numpy(b["cog"]), s.positive_weight)
 
         def eval1(m):
-            ev = evaluate_maps(run(m, val_x)["heatmap"], val_set.centres, val_set.centre_points, t.centre_classes,
+            ev = evaluate_maps(network_maps(m, val_x)["heatmap"], val_set.centres, val_set.centre_points, t.centre_classes,
                                t.stride, c_radius)
             return {"score": _score(ev), "accuracy": ev.accuracy, "iou": ev.iou}
 
@@ -227,7 +220,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
             return heatmap_loss(m(torch.cat([x, sup], 1))["logits"], torch.from_numpy(b["grasp"]), s.positive_weight)
 
         def eval2(m):
-            out = run(model, val_x)  # fit set stage 2 to eval mode; stage 1 stays frozen in eval mode
+            out = network_maps(model, val_x)  # fit set stage 2 to eval mode; stage 1 stays frozen in eval mode
             ev = evaluate_maps(out["heatmap"], val_set.grasp, val_set.points, t.classes, t.stride, radius, s.peak_threshold)
             return {"score": _score(ev), "accuracy": ev.accuracy, "iou": ev.iou}
 
@@ -266,18 +259,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
 
 def evaluate_full(model, t: PointTransform, data: LoadedSet, threshold: float = 0.5, views: int = 1) -> dict[str, Any]:
     """Metrics of ``model`` on a whole set, averaged over ``views`` test-time views as prediction does."""
-    import torch
-
-    def once(x: np.ndarray) -> dict[str, np.ndarray]:
-        outs: dict[str, list[np.ndarray]] = {}
-        with torch.no_grad():
-            for i in range(0, len(x), 16):
-                for name, v in model(torch.from_numpy(x[i:i + 16])).items():
-                    if name != "logits":
-                        outs.setdefault(name, []).append(v.numpy())
-        return {name: np.concatenate(v) for name, v in outs.items()}
-
-    maps = view_average(once, t.normalise(data.images), views)
+    maps = view_average(lambda x: network_maps(model, x), t.normalise(data.images), views)
     ev = evaluate_maps(maps["heatmap"], data.grasp, data.points, t.classes, t.stride, t.radius / t.stride, threshold,
                        centre_pred=maps.get("cog"), centre_targets=data.centres)
     return ev.to_json()
