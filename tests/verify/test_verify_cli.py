@@ -107,3 +107,32 @@ def test_simulate_p_arm_sets_the_arm_nuisance_rate(tmp_path):
     assert json.loads(res.stdout)["config"]["p_arm"] == 1.0
     res = run("verify", "simulate", "--sequences", 1, "--p-arm", 1.5, "--out", tmp_path / "bad")
     assert res.exit_code != 0 and "--p-arm" in res.output.replace("\n", "")
+
+
+def test_init_fine_tunes_from_a_bundle_keeping_its_transform(tiny_data, tmp_path):
+    from safetensors.numpy import load_file
+
+    base, tuned, fresh = tmp_path / "base", tmp_path / "tuned", tmp_path / "fresh"
+    assert run("verify", "train", "--data", tiny_data, "--out", base, "--epochs", "1", "--batch-size", "8",
+               "--width", "40", "--height", "24").exit_code == 0
+    # another split seed gives another fit part: a fresh model refits the standardisation ...
+    assert run("--seed", "1", "verify", "train", "--data", tiny_data, "--out", fresh, "--epochs", "1",
+               "--batch-size", "8", "--width", "40", "--height", "24").exit_code == 0
+    # ... a warm start keeps the bundle's, and with lr 0 Adam leaves every weight where it was
+    res = run("--seed", "1", "verify", "train", "--data", tiny_data, "--out", tuned, "--epochs", "1",
+              "--batch-size", "8", "--init", base, "--lr", "0")
+    assert res.exit_code == 0, res.output
+    cfg = {k: json.loads((m / "config.json").read_text()) for k, m in (("base", base), ("tuned", tuned), ("fresh", fresh))}
+    assert cfg["fresh"]["preprocessing"]["g_mean_mm"] != cfg["base"]["preprocessing"]["g_mean_mm"]
+    assert cfg["tuned"]["preprocessing"] == cfg["base"]["preprocessing"]
+    assert cfg["tuned"]["architecture"] == cfg["base"]["architecture"]
+    assert cfg["tuned"]["training"]["init"] == str(base) and "Warm start" in (tuned / "card.md").read_text()
+    w0, w1 = load_file(str(base / "model.safetensors")), load_file(str(tuned / "model.safetensors"))
+    learnt = [k for k in w0 if not k.endswith(("running_mean", "running_var", "num_batches_tracked"))]
+    assert learnt and all(np.array_equal(w0[k], w1[k]) for k in learnt)
+
+    # options that contradict the bundle are refused, naming what clashes
+    res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", base, "--width", "64")
+    assert res.exit_code != 0 and "grid" in res.output and not (tmp_path / "x").exists()
+    res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", base, "--context")
+    assert res.exit_code != 0 and "--context" in res.output

@@ -143,35 +143,54 @@ def train(
     batch_size: int = typer.Option(64, min=2),
     lr: float = typer.Option(1e-3, "--lr", help="Adam's learning rate (1e-3 = Adam's default, as in the paper)."),
     cosine: bool = typer.Option(True, "--cosine/--constant-lr", help="Cosine-anneal Adam's learning rate."),
-    width: int = typer.Option(64, help="Range-image width (yaw cells)."),
-    height: int = typer.Option(48, help="Range-image height (pitch cells)."),
+    width: Optional[int] = typer.Option(None, help="Range-image width (yaw cells) [default: 64, or --init's]."),
+    height: Optional[int] = typer.Option(None, help="Range-image height (pitch cells) [default: 48, or --init's]."),
     skip_bad: bool = typer.Option(False, "--skip-bad", help="Skip unreadable table lines (counted)."),
-    context: bool = typer.Option(False, "--context/--no-context",
-                                 help="Also feed the before range image (4 channels; the paper uses G only)."),
+    context: Optional[bool] = typer.Option(None, "--context/--no-context",
+                                           help="Also feed the before range image (4 channels; the paper uses G "
+                                                "only) [default: no-context, or --init's]."),
+    init: Optional[Path] = typer.Option(None, "--init", help="Fine-tune this bundle: start from its weights and keep "
+                                        "its architecture, grid and standardisation."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Keep resumable checkpoints here."),
     resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
     """Train a verifier (70/30 split by sequence), calibrate its threshold, write a bundle."""
     import shlex
+    from dataclasses import replace
 
     from graspkit.runtime import resolve_device
     from graspkit.verify.card import model_card
     from graspkit.verify.data import load_many
     from graspkit.verify.search import read_hparams
-    from graspkit.verify.train import DEFAULT_HPARAMS, TrainSettings, save_verifier, train_verifier
+    from graspkit.verify.train import (DEFAULT_HPARAMS, TrainSettings, check_warm_start, load_warm_start, save_verifier,
+                                       train_verifier)
 
     s = common.settings()
     with common.user_errors(), common.progress():
-        hp = read_hparams(hparams) if hparams else dict(DEFAULT_HPARAMS)
-        grid = _grid(width, height)
-        pairs, info = load_many(data, grid, skip_bad=skip_bad)
+        warm = load_warm_start(init) if init else None
+        if warm is not None:  # unset options take the bundle's values; set ones must agree with it
+            hp = read_hparams(hparams) if hparams else None
+            width = warm.transform.grid.width if width is None else width
+            height = warm.transform.grid.height if height is None else height
+            context = warm.transform.context if context is None else context
+        else:
+            hp = read_hparams(hparams) if hparams else dict(DEFAULT_HPARAMS)
+            width, height = 64 if width is None else width, 48 if height is None else height
+            context = bool(context)
+        grid = _grid(width, height) if warm is None else replace(warm.transform.grid, width=width, height=height)
         settings = TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, seed=s.seed, cosine=cosine,
-                                 context=context)
+                                 context=context, init=str(init) if init else None)
+        if warm is not None:  # refuse a clash before the (slow) projection of every scan
+            check_warm_start(warm, hp, grid, context)
+            hp = warm.hparams
+        pairs, info = load_many(data, grid, skip_bad=skip_bad)
         outcome = train_verifier(pairs, grid, hp, settings, device=resolve_device(s.device),
-                                 checkpoint_dir=checkpoint_dir, resume=resume)
+                                 checkpoint_dir=checkpoint_dir, resume=resume, init=warm)
         args = ["graspkit", "--seed", str(s.seed), "verify", "train", *[a for d in data for a in ("--data", str(d))],
                 "--out", str(out), "--epochs", str(epochs), "--batch-size", str(batch_size), "--width", str(width), "--height", str(height)]
+        if init:
+            args += ["--init", str(init)]
         if hparams:
             args += ["--hparams", hparams]
         if skip_bad:

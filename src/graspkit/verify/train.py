@@ -4,6 +4,11 @@ The training part is split once more by sequence into fit and validation sequenc
 picks the best epoch (lowest BCE) and calibrates the decision threshold, and the 30 % test part is
 touched only once, at the end, un-augmented. Augmentation (training only): a left-right mirror of
 the pair (the container is symmetric about its axis; the arm and parcels appear on either side).
+
+A warm start (:func:`load_warm_start`, ``graspkit verify train --init BUNDLE``) continues from an
+existing bundle's weights and keeps its architecture, grid and standardisation: the transform is
+not refitted, so the new data is scaled exactly as the data the weights first learnt from. This is
+how a cell fine-tunes the shipped model on its own recordings.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ class TrainSettings:
     val_fraction: float = 0.15
     augment: bool = True
     context: bool = False  # add the before range image as a fourth input channel (difference.PairTransform)
+    init: str | None = None  # bundle folder the weights and transform were taken from (warm start)
 
 
 @dataclass
@@ -51,6 +57,44 @@ class TrainOutcome:
     calibration: dict
     test_metrics: dict
     split: dict = field(default_factory=dict)
+
+
+@dataclass
+class WarmStart:
+    """An existing bundle to continue training from: its network, transform and layer hparams."""
+
+    model: torch.nn.Module
+    transform: PairTransform
+    hparams: dict
+    path: Path
+
+
+def load_warm_start(path: str | Path) -> WarmStart:
+    """Load a verifier bundle for fine-tuning (errors name the folder when it is no verifier)."""
+    from graspkit.io.errors import DataFormatError
+    from graspkit.nn.bundle import load_bundle
+
+    bundle = load_bundle(path)
+    name = bundle.config["architecture"]["name"]
+    if name != ARCHITECTURE:
+        raise DataFormatError(f"architecture {name!r} is not a verifier ({ARCHITECTURE!r})", path=Path(path),
+                              field="architecture.name")
+    transform = PairTransform.from_config(bundle.preprocessing)
+    hp = {k: v for k, v in bundle.config["architecture"]["hparams"].items() if k not in ("in_channels", "height", "width")}
+    return WarmStart(model=bundle.model.train(), transform=transform, hparams=hp, path=Path(path))
+
+
+def check_warm_start(init: WarmStart, hparams: dict | None, grid: RangeGrid, context: bool) -> None:
+    """Raise ``ValueError`` unless the requested network and input are those of ``init``."""
+    if hparams is not None and dict(hparams) != init.hparams:
+        raise ValueError(f"a warm start keeps the architecture of {init.path} ({init.hparams}); got {hparams}")
+    if grid != init.transform.grid:
+        g = init.transform.grid
+        raise ValueError(f"a warm start keeps the range-image grid of {init.path} ({g.width} x {g.height} cells); "
+                         f"got {grid.width} x {grid.height}")
+    if context != init.transform.context:
+        raise ValueError(f"a warm start keeps the input channels of {init.path} "
+                         f"({'with' if init.transform.context else 'without'} --context)")
 
 
 def full_hparams(hparams: dict, grid: RangeGrid, in_channels: int) -> dict:
@@ -116,10 +160,18 @@ def fit_parts(x_fit: np.ndarray, y_fit: np.ndarray, x_val: np.ndarray, y_val: np
 
 def train_verifier(pairs: PairSet, grid: RangeGrid, hparams: dict | None = None,
                    settings: TrainSettings = TrainSettings(), *, device="cpu",
-                   checkpoint_dir: str | Path | None = None, resume: bool = False) -> TrainOutcome:
-    """Split, standardise, fit, calibrate on validation, evaluate once on the held-out 30 %."""
+                   checkpoint_dir: str | Path | None = None, resume: bool = False,
+                   init: WarmStart | None = None) -> TrainOutcome:
+    """Split, standardise, fit, calibrate on validation, evaluate once on the held-out 30 %.
+
+    With ``init`` the network starts from its weights and its transform is used as it is (``hparams``
+    must then be None or equal to the bundle's, and ``grid`` the bundle's grid).
+    """
     from graspkit.runtime import seed_everything
 
+    if init is not None:
+        check_warm_start(init, hparams, grid, settings.context)
+        hparams = init.hparams
     hp = dict(DEFAULT_HPARAMS if hparams is None else hparams)
     train_idx, test_idx = split_by_sequence(pairs.groups, settings.test_fraction, settings.seed)
     train = pairs.subset(train_idx)
@@ -129,9 +181,12 @@ def train_verifier(pairs: PairSet, grid: RangeGrid, hparams: dict | None = None,
     for name, part in (("fit", fit_set), ("validation", val_set), ("test", test)):
         if len(np.unique(part.labels)) < 2:
             raise ValueError(f"the {name} part holds only one class ({len(part)} pairs); simulate more sequences")
-    transform = PairTransform(grid=grid, context=settings.context).fit(fit_set.raw)
     seed_everything(settings.seed)
-    model = build_verify_cnn(**full_hparams(hp, grid, len(transform.channels))).to(device)
+    if init is None:
+        transform = PairTransform(grid=grid, context=settings.context).fit(fit_set.raw)
+        model = build_verify_cnn(**full_hparams(hp, grid, len(transform.channels))).to(device)
+    else:
+        transform, model = init.transform, init.model.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     tb, lf, ev = fit_parts(transform.standardise(fit_set.raw), fit_set.labels, transform.standardise(val_set.raw),
                            val_set.labels, batch_size=settings.batch_size, seed=settings.seed,
@@ -169,5 +224,5 @@ def _scalars(m: dict) -> dict:
     return {k: v for k, v in m.items() if k != "per_mode"} | {"per_mode": m.get("per_mode", {})}
 
 
-__all__ = ["DEFAULT_HPARAMS", "TrainOutcome", "TrainSettings", "fit_parts", "predict_scores", "save_verifier",
-           "train_verifier"]
+__all__ = ["DEFAULT_HPARAMS", "TrainOutcome", "TrainSettings", "WarmStart", "check_warm_start", "fit_parts", "load_warm_start",
+           "predict_scores", "save_verifier", "train_verifier"]
