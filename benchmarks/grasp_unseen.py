@@ -1,0 +1,55 @@
+"""Rectangle-metric accuracy on freshly simulated scenes whose objects the model never saw.
+
+The object-wise test parts of the training folders hold only 90 images (one image = 1.1 pp). This
+script scores a larger set: scenes of a new seed, keeping only those whose object is in neither the
+``train`` nor the ``val`` part of the model's own object-wise split (procedural objects of a new
+seed are always new; YCB objects count only when the training split put them in ``test``).
+
+    graspkit --seed 9 grasp simulate --scenes 400 --out /tmp/grasp-unseen/undressed --no-dressing
+    graspkit --seed 9 grasp simulate --scenes 400 --out /tmp/grasp-unseen/dressed
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/grasp_unseen.py --data /tmp/grasp-unseen/undressed \\
+        --train-data /tmp/grasp-data/sim2 --train-data /tmp/grasp-data2/sim4 [--model DIR] [--views 4]
+
+The split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.splits.split`` over the
+union of the training folders, seed ``--split-seed``). Prints JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", required=True, help="New simulated scenes (Jacquard layout).")
+    ap.add_argument("--train-data", action="append", required=True, help="The model's training folders.")
+    ap.add_argument("--model", default=None)
+    ap.add_argument("--depth", default="stereo")
+    ap.add_argument("--views", type=int, default=None)
+    ap.add_argument("--split-seed", type=int, default=0)
+    args = ap.parse_args()
+
+    from graspkit.grasp.evaluate import evaluate
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.sample import find_samples
+    from graspkit.grasp.splits import split
+
+    trained = [r for d in args.train_data for r in find_samples(d, "jacquard", depth=args.depth)]
+    parts = split(trained, "object", args.split_seed)
+    seen = {r.object_id for part in ("train", "val") for r in parts[part]}
+    refs = find_samples(args.data, "jacquard", depth=args.depth)
+    unseen = [r for r in refs if r.object_id not in seen]
+    predictor = GraspPredictor.load(args.model, views=args.views)
+    res = evaluate(predictor, unseen)
+    out = res.to_dict()
+    per_image = out.pop("per_image")
+    ycb = [p for p in per_image if p["object_id"].startswith("ycb-")]
+    out.update(model=str(args.model or "default"), views=predictor.views, data=args.data, scenes=len(refs),
+               unseen_images=len(unseen), seen_objects_excluded=len(refs) - len(unseen),
+               ycb_images=len(ycb), ycb_accuracy=(sum(p["correct"] for p in ycb) / len(ycb)) if ycb else None)
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
