@@ -4,8 +4,10 @@
     OMP_NUM_THREADS=2 .venv/bin/python benchmarks/verify_accuracy.py --data /tmp/verify-data/heldout [--model DIR]
 
 Targets (issue 3): on >= 2,000 pairs FN <= 2 %, FP <= 0.5 %, ROC AUC >= 0.995, per failure mode.
-The training sets of the default models used seed 0 (sequences 0..319) and seed 11 (sequences
-0..519); this set uses seed 7 and sequence indices from 5000, so no wall, sequence or scan is shared. Prints JSON.
+The training sets of the default models used seed 0 (sequences 0..319), 11 (0..519), 12 (520..1039)
+and 13 (1040..1559); held-out set A uses seed 7 and indices from 5000, set B
+(`--seed 8 ... --first-index 5200 --out /tmp/s5/vheldout2`) seed 8 and indices from 5200, so no wall,
+sequence or scan is shared. Prints JSON.
 """
 
 from __future__ import annotations
