@@ -37,7 +37,7 @@ def model_card(outcome, hparams: dict, settings, load_info: dict, command: str, 
         f"Adam (lr {settings.lr}{', cosine-annealed to 0' if settings.cosine else ''}), binary cross-entropy, {settings.epochs} epochs, batch {settings.batch_size}, "
         f"left-right mirror augmentation, best epoch {outcome.fit.best_epoch} by validation loss, seed {settings.seed}.",
         *([f"Warm start from the bundle `{settings.init}`: its weights, grid and standardisation (not refitted on "
-           "this data)."] if getattr(settings, "init", None) else []),
+           "this data)."] if settings.init else []),
         "",
         "Command:",
         "",
