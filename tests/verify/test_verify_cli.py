@@ -136,3 +136,11 @@ def test_init_fine_tunes_from_a_bundle_keeping_its_transform(tiny_data, tmp_path
     assert res.exit_code != 0 and "grid" in res.output and not (tmp_path / "x").exists()
     res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", base, "--context")
     assert res.exit_code != 0 and "--context" in res.output
+
+
+def test_init_refuses_a_bundle_that_is_no_verifier(tiny_data, tmp_path):
+    from graspkit.nn.bundle import packaged_model
+
+    res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", packaged_model("grasp-default"))
+    assert res.exit_code != 0 and "architecture.name" in res.output and "verify.cnn" in res.output
+    assert not (tmp_path / "x").exists()
