@@ -23,21 +23,31 @@ log = logging.getLogger(__name__)
 DEFAULT_MODELS = {"conveyor": "points-conveyor", "supports": "points-supports"}
 
 
+def batched_maps(run, x: np.ndarray, batch: int = 16) -> dict[str, np.ndarray]:
+    """Output maps (all but ``logits``) of ``run`` (a batch ``(B, C, S, S)`` -> dict of arrays) on
+    ``x``, ``batch`` images at a time: the one batching loop of the torch and onnxruntime paths."""
+    outs: dict[str, list[np.ndarray]] = {}
+    for i in range(0, len(x), batch):
+        for k, v in run(np.ascontiguousarray(x[i:i + batch])).items():
+            if k != "logits":
+                outs.setdefault(k, []).append(np.asarray(v))
+    return {k: np.concatenate(v) for k, v in outs.items()}
+
+
 def network_maps(model, x: np.ndarray, batch: int = 16) -> dict[str, np.ndarray]:
     """Output maps of a points network (all but ``logits``) on a normalised batch ``(N, C, S, S)``,
     run ``batch`` images at a time without gradients on the model's device: the one torch forward
-    loop of prediction, evaluation and training's validation."""
+    of prediction, evaluation and training's validation."""
     import torch
 
     device = next(model.parameters()).device
-    outs: dict[str, list[np.ndarray]] = {}
-    with torch.no_grad():
-        for i in range(0, len(x), batch):
-            res = model(torch.from_numpy(np.ascontiguousarray(x[i:i + batch])).to(device))
-            for k, v in res.items():
-                if k != "logits":
-                    outs.setdefault(k, []).append(v.cpu().numpy())
-    return {k: np.concatenate(v) for k, v in outs.items()}
+
+    def run(xb: np.ndarray) -> dict[str, np.ndarray]:
+        with torch.no_grad():
+            out = model(torch.from_numpy(xb).to(device))
+            return {k: v.cpu().numpy() for k, v in out.items() if k != "logits"}  # no logits copy off the device
+
+    return batched_maps(run, x, batch)
 
 
 @dataclass
@@ -91,12 +101,7 @@ class Predictor:
     def _maps_once(self, x: np.ndarray, batch: int) -> dict[str, np.ndarray]:
         if self.onnx is None:
             return network_maps(self.model, x, batch)
-        outs: dict[str, list[np.ndarray]] = {}
-        for i in range(0, len(x), batch):
-            for k, v in self.onnx(x[i:i + batch]).items():
-                if k != "logits":
-                    outs.setdefault(k, []).append(v)
-        return {k: np.concatenate(v) for k, v in outs.items()}
+        return batched_maps(self.onnx, x, batch)
 
     def detect(self, heatmap: np.ndarray) -> list[Detection]:
         return locate(heatmap, self.locator_radius, self.threshold, self.transform.stride)
