@@ -84,6 +84,49 @@ def test_antipodal_grasps_of_a_box_close_across_its_faces():
     assert np.all(np.abs(w["centre"][:, 0]) <= 0.02 + 1e-3) and np.all(np.abs(w["centre"][:, 1]) <= 0.05 + 1e-3)
 
 
+def _ring_scene(R=0.05, r=0.01):
+    from graspkit._deps import open3d
+    from graspkit.sim.raycast import MeshScene
+    from graspkit.sim.tabletop import table_mesh
+
+    torus = open3d().geometry.TriangleMesh.create_torus(R, r, 60, 20)
+    v = np.asarray(torus.vertices) + [0.0, 0.0, r]
+    scene = MeshScene()
+    scene.add(*table_mesh())
+    return scene, scene.add(v, np.asarray(torus.triangles)), v
+
+
+def test_count_hits_tells_inside_from_outside_and_counts_a_shared_edge_once():
+    scene, obj, _ = _ring_scene()
+    pts = np.array([[0.05, 0.0, 0.01],  # in the tube
+                    [0.0, 0.0, 0.01],  # in the hole
+                    [0.08, 0.0, 0.01]])  # outside
+    along_x = scene.count_hits(pts, np.array([1.0, 0.0, 0.0]), obj)
+    # from the tube: its outer wall; from the hole: near and far tube, 2 walls each; outside: nothing
+    assert along_x.tolist() == [1, 2, 0]
+    against_x = scene.count_hits(pts, np.array([-1.0, 0.0, 0.0]), obj)
+    # the ray at y = 0 runs through vertices of the mesh, where two or more triangles meet
+    assert against_x.tolist() == [3, 2, 4]
+    assert scene.count_hits(pts, np.array([1.0, 0.0, 0.0]), 0).tolist() == [0, 0, 0]  # the table
+
+
+def test_a_ring_is_grasped_across_its_rim_when_it_is_too_wide_to_grasp_whole():
+    from graspkit.sim.tabletop import Gripper, antipodal_grasps
+
+    R, r, g = 0.05, 0.01, Gripper()
+    scene, obj, v = _ring_scene(R, r)  # 12 cm across: wider than the gripper opens
+    w = antipodal_grasps(scene, obj, v, g, np.random.default_rng(0))
+    assert len(w["opening"]) > 50
+    # the jaws pinch the 2 cm tube: one inside the hole, one outside
+    rho = np.linalg.norm(w["centre"][:, :2], axis=1)
+    assert np.all(np.abs(rho - R) < r)
+    width = w["opening"] - 2 * np.asarray(g.clearance)[:, None]
+    assert np.all(width[1] <= 2 * r / np.cos(np.arctan(g.mu)) + 1e-3) and np.all(width[0] >= 1.8 * r)
+    # closing along the radius, within the friction cone
+    radial = w["centre"][:, :2] / rho[:, None]
+    assert np.all(np.abs(np.sum(radial * w["direction"][:, :2], axis=1)) >= np.cos(np.arctan(g.mu)) - 1e-3)
+
+
 def test_no_grasps_when_the_object_is_too_wide_or_too_flat():
     from graspkit.sim.tabletop import Gripper, antipodal_grasps
 

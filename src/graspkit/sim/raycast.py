@@ -78,6 +78,25 @@ class MeshScene:
         normals[idx < 0] = 0.0
         return RayHits(t=t.reshape(shape), ids=idx.reshape(shape), normals=normals.reshape(*shape, 3))
 
+    def count_hits(self, origins: np.ndarray, directions: np.ndarray, index: int) -> np.ndarray:
+        """How often each ray ``(*S, 3)`` crosses mesh ``index`` (odd: the origin lies inside it, for a
+        closed mesh). Hits within 1e-5 m of each other along a ray count once: a ray through a shared
+        edge or vertex meets two or more triangles at one point."""
+        o3d = open3d()
+        o, d = np.broadcast_arrays(np.asarray(origins, np.float32), np.asarray(directions, np.float32))
+        shape = o.shape[:-1]
+        rays = np.concatenate([o.reshape(-1, 3), d.reshape(-1, 3)], axis=1)
+        ans = self._scene.list_intersections(o3d.core.Tensor(np.ascontiguousarray(rays)))
+        ray = ans["ray_ids"].numpy().astype(np.int64)
+        t = ans["t_hit"].numpy().astype(np.float64)
+        keep = ans["geometry_ids"].numpy().astype(np.int64) == self._o3d_ids[index]
+        ray, t = ray[keep], t[keep]
+        order = np.lexsort((t, ray))
+        ray, t = ray[order], t[order]
+        new = np.ones(len(t), dtype=bool)
+        new[1:] = (ray[1:] != ray[:-1]) | (np.diff(t) > 1e-5)
+        return np.bincount(ray[new], minlength=len(rays)).reshape(shape)
+
     def render_pinhole(self, camera: PinholeCamera, T_world_camera: np.ndarray) -> DepthRender:
         """Render z-depth (metres), mesh ids and normals as seen by ``camera`` at ``T_world_camera``.
 

@@ -11,8 +11,12 @@ Ground-truth grasps (:func:`antipodal_grasps`), for a parallel gripper approachi
 
 1. centres are sampled on the object's top view, closing directions over 180 degrees;
 2. at grasp height ``z_g`` (a finger depth below the local top, never lower than the fingertip
-   clearance above the table) two horizontal rays come in from both sides along the closing line;
-   their first hits are the contacts;
+   clearance above the table) the contacts are found along the closing line in two ways: two
+   horizontal rays from beyond the gripper's reach, whose first hits are the outermost surfaces
+   (the jaws close around everything on the line), and, where the sample point lies inside the
+   object (an odd number of crossings both ways), two rays from it outwards, whose first hits bound
+   the solid section around it (the jaws close on one part alone: a ring's rim, one arm of an L, a
+   handle);
 3. both contacts must lie on this object, inside the friction cone (angle between contact normal
    and closing line below ``atan(mu)``), and the object width between them must fit the gripper;
 4. the jaws, opened to that width plus a random clearance (a range of openings), must find free
@@ -296,21 +300,36 @@ def antipodal_grasps(scene: MeshScene, object_index: int, vertices: np.ndarray, 
     ok = zg < top  # objects lower than the fingertip clearance cannot be grasped
     R = g.max_opening / 2 + 0.03
     c3 = np.column_stack([cxy, zg])
-    o1, o2 = c3 - R * d, c3 + R * d
-    hits = scene.cast(np.concatenate([o1, o2]), np.concatenate([d, -d]))
     n = len(a)
-    t1, t2 = hits.t[:n], hits.t[n:]
-    ok &= (hits.ids[:n] == object_index) & (hits.ids[n:] == object_index) & np.isfinite(t1) & np.isfinite(t2)
-    t1, t2 = np.where(ok, t1, 0.0), np.where(ok, t2, 0.0)
-    width = 2 * R - t1 - t2
+    # contacts, two ways per sample:
+    # - outside in: rays from beyond the reach along the closing line; their first hits are the
+    #   outermost surfaces, so the jaws close around everything on the line (a whole ring, both
+    #   arms of an L);
+    # - inside out, where the sample point lies inside the object: rays from it outwards; their first
+    #   hits bound the solid section around it, so the jaws close on that part alone (a ring's rim,
+    #   one arm of an L, a mug's handle). For a convex object both give the same contacts.
+    o1, o2 = c3 - R * d, c3 + R * d
+    hits = scene.cast(np.concatenate([o1, o2, c3, c3]), np.concatenate([d, -d, -d, d]))
+    t = hits.t.reshape(4, n)
+    on = (hits.ids.reshape(4, n) == object_index) & np.isfinite(t)
+    t = np.where(on, t, 0.0)
+    normals = hits.normals.reshape(4, n, 3)
+    inside = (scene.count_hits(c3, d, object_index) % 2 == 1) & (scene.count_hits(c3, -d, object_index) % 2 == 1)
+    p1 = np.concatenate([o1 + t[0][:, None] * d, c3 - t[2][:, None] * d])
+    p2 = np.concatenate([o2 - t[1][:, None] * d, c3 + t[3][:, None] * d])
+    same = np.all(np.abs(p1[n:] - p1[:n]) < 1e-3, axis=1) & np.all(np.abs(p2[n:] - p2[:n]) < 1e-3, axis=1)
+    ok = np.concatenate([ok & on[0] & on[1], ok & inside & on[2] & on[3] & ~same])
+    n1, n2 = np.concatenate([normals[0], normals[2]]), np.concatenate([normals[1], normals[3]])
+    d, zg = np.concatenate([d, d]), np.concatenate([zg, zg])
+    n = 2 * n
+    width = np.sum((p2 - p1) * d, axis=1)
     cos_cone = np.cos(np.arctan(g.mu))
-    n1, n2 = hits.normals[:n], hits.normals[n:]
     ok &= (np.abs(np.sum(n1 * d, axis=1)) >= cos_cone) & (np.abs(np.sum(n2 * d, axis=1)) >= cos_cone)
-    clear = rng.uniform(*g.clearance, size=n)
+    clear = np.tile(rng.uniform(*g.clearance, size=n // 2), 2)
     opening = width + 2 * clear
     ok &= (width > 0.004) & (opening <= g.max_opening)
     # centre between the contacts, on the closing line
-    mid = (o1 + t1[:, None] * d + o2 - t2[:, None] * d) / 2
+    mid = (p1 + p2) / 2
     lateral = np.stack([-d[:, 1], d[:, 0], np.zeros(n)], axis=1)
     # jaw footprints at the open position: free down to the fingertips
     tip = zg - 0.004
