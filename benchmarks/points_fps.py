@@ -30,8 +30,7 @@ def main() -> None:
 
     import torch
 
-    from graspkit.nn.export import export_onnx
-    from graspkit.points.predict import Predictor
+    from graspkit.points.predict import Predictor, export_points_onnx
     from graspkit.sim import conveyor, supports
 
     rng = np.random.default_rng(123)
@@ -43,10 +42,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         base = Predictor.load(args.model, args.kind, views=args.views)
         onnx_path = Path(tmp) / "points.onnx"
-        x0 = torch.from_numpy(base.transform.normalise(images[0][None]))
-        with torch.no_grad():
-            outputs = [k for k in base.model(x0) if k != "logits"]
-        export_onnx(base.model, x0, onnx_path, output_names=outputs)
+        export_points_onnx(base.model, base.transform.normalise(images[0][None]), onnx_path)
         for name, threads, onnx in [("torch, 1 thread", 1, None), ("torch, 2 threads", 2, None),
                                     ("onnxruntime, 1 thread", 1, onnx_path), ("onnxruntime, 2 threads", 2, onnx_path)]:
             torch.set_num_threads(threads)

@@ -10,7 +10,7 @@ from graspkit.nn.bundle import Bundle
 from graspkit.points.dataset import PointTransform
 from graspkit.points.model import ScalableUNet
 from graspkit.nn.views import view_average
-from graspkit.points.predict import Predictor, overlay
+from graspkit.points.predict import Predictor, export_points_onnx, overlay
 from graspkit.points.targets import render_schematic
 
 
@@ -99,3 +99,31 @@ def test_views_come_from_the_bundle_and_are_checked():
     assert Predictor(Bundle(model=_Fixed(maps), config=config), views=1).views == 1
     with pytest.raises(DataFormatError, match="inference.views"):
         Predictor(Bundle(model=_Fixed(maps), config={**config, "inference": {"views": 2}}))
+
+
+def test_onnxruntime_path_gives_the_maps_and_points_of_torch(tmp_path):
+    from graspkit.points.model import TwoStage
+
+    torch.manual_seed(0)
+    net = TwoStage({"in_channels": 3, "out_channels": 1, "depth": 2, "filters": 4, "output_stride": 4},
+                   {"in_channels": 3, "out_channels": 2, "depth": 2, "filters": 4, "output_stride": 4}).eval()
+    t = PointTransform(classes=["a", "b"], input_size=32, channels="rgb", mean=[0.5] * 3, std=[0.25] * 3, radius=4.0)
+    bundle = Bundle(model=net, config={"preprocessing": t.to_config(), "thresholds": {"peak": 0.5}})
+    images = np.random.default_rng(2).integers(0, 255, size=(5, 40, 48, 3), dtype=np.uint8)
+    x = np.stack([t.normalise(t.prepare(im)[0][None])[0] for im in images])
+    path = export_points_onnx(net, x[:1], tmp_path / "points.onnx")
+    torch_pred, onnx_pred = Predictor(bundle), Predictor(bundle, onnx_path=path)
+    assert torch_pred.onnx is None and onnx_pred.onnx is not None
+    # 5 images in batches of 2: the dynamic batch axis and the last, short batch
+    want, got = torch_pred.maps(x, batch=2), onnx_pred.maps(x, batch=2)
+    assert set(got) == set(want) == {"heatmap", "cog"}
+    for k in want:
+        assert got[k].shape == want[k].shape
+        np.testing.assert_allclose(got[k], want[k], rtol=0, atol=1e-5)
+    # a threshold that the random net's maps cross, so that there are points to compare
+    for p in (torch_pred, onnx_pred):
+        p.threshold = float(np.quantile(want["heatmap"], 0.99))
+    a, b = torch_pred.predict(images[0]).points, onnx_pred.predict(images[0]).points
+    assert a and [p["type"] for p in a] == [p["type"] for p in b]
+    # sub-pixel positions: float differences of the two runtimes move them by far less than a pixel
+    np.testing.assert_allclose([(p["x"], p["y"]) for p in b], [(p["x"], p["y"]) for p in a], rtol=0, atol=0.01)

@@ -50,6 +50,20 @@ def network_maps(model, x: np.ndarray, batch: int = 16) -> dict[str, np.ndarray]
     return batched_maps(run, x, batch)
 
 
+def export_points_onnx(model, example: np.ndarray, path: str | Path) -> Path:
+    """Export a points network to ONNX with its output maps (all but ``logits``), in the order the
+    network returns them, for :class:`Predictor`'s onnxruntime path. ``example``: a normalised
+    batch ``(B, C, S, S)``."""
+    import torch
+
+    from graspkit.nn.export import export_onnx
+
+    x = torch.from_numpy(np.ascontiguousarray(example, dtype=np.float32))
+    with torch.no_grad():
+        outputs = [k for k in model.eval()(x) if k != "logits"]
+    return export_onnx(model, x, path, output_names=outputs)
+
+
 @dataclass
 class PointPrediction:
     """Points of one image in its own pixels, plus the schematic(s) at output resolution."""
