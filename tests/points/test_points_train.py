@@ -43,3 +43,14 @@ def test_loss_prefers_the_target():
     good = torch.logit(target.clamp(0.01, 0.99))
     bad = torch.zeros_like(good) - 4
     assert heatmap_loss(good, target, 4.0) < heatmap_loss(bad, target, 4.0)
+
+
+def test_model_card_states_the_output_stride_it_was_trained_with():
+    from graspkit.points.train import model_card
+
+    def card(stride):
+        return model_card("supports", TrainSettings(output_stride=stride), {}, 10, 2, 1234, "cmd")
+
+    assert "output 1/4 of the input per side" in card(4)
+    assert "output 1/2 of the input per side" in card(2)
+    assert "output at the input's resolution" in card(1) and "1/" not in card(1).splitlines()[2]

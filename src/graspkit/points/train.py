@@ -265,10 +265,14 @@ def evaluate_full(model, t: PointTransform, data: LoadedSet, threshold: float = 
     return ev.to_json()
 
 
+def _stride_words(stride: int) -> str:
+    return "at the input's resolution" if stride == 1 else f"1/{stride} of the input per side"
+
+
 def model_card(kind: str, s: TrainSettings, metrics: dict[str, Any], n_train: int, n_val: int, params: int,
                command: str) -> str:
     lines = [f"# points-{kind}: {s.pipeline} grasp-point detector", "",
-             f"Scalable U-Net (papers 002/003), output 1/4 of the input per side, {params:,} parameters, "
+             f"Scalable U-Net (papers 002/003), output {_stride_words(s.output_stride)}, {params:,} parameters, "
              f"depth {s.depth}, {s.filters} initial filters"
              + (f"; stage 1 (centres of gravity) depth {s.stage1_depth}, {s.stage1_filters} filters." if s.pipeline == "two-stage" else "."),
              "", "## Data", "",
