@@ -11,13 +11,18 @@ seed are always new; YCB objects count only when the training split put them in 
         --train-data /tmp/grasp-data/sim2 --train-data /tmp/grasp-data2/sim4 [--model DIR] [--views 4]
 
 The split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.splits.split`` over the
-union of the training folders, seed ``--split-seed``). Prints JSON.
+union of the training folders, seed ``--split-seed``). To score two models trained on different
+folders on the same views, name the other model's folders with ``--also-unseen-by DIR,DIR``: views
+whose object that split saw are dropped too. Prints JSON, with the errors per object kind (YCB
+objects by name, procedural ones by shape).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
+from collections import Counter
 
 
 def main() -> None:
@@ -28,6 +33,8 @@ def main() -> None:
     ap.add_argument("--depth", default="stereo")
     ap.add_argument("--views", type=int, default=None)
     ap.add_argument("--split-seed", type=int, default=0)
+    ap.add_argument("--also-unseen-by", action="append", default=[], metavar="DIR[,DIR...]",
+                    help="Another model's training folders: keep only views unseen by its split too.")
     args = ap.parse_args()
 
     from graspkit.grasp.evaluate import evaluate
@@ -35,9 +42,14 @@ def main() -> None:
     from graspkit.grasp.sample import find_samples
     from graspkit.grasp.splits import split
 
-    trained = [r for d in args.train_data for r in find_samples(d, "jacquard", depth=args.depth)]
-    parts = split(trained, "object", args.split_seed)
-    seen = {r.object_id for part in ("train", "val") for r in parts[part]}
+    def seen_by(folders: list[str]) -> set[str]:
+        trained = [r for d in folders for r in find_samples(d, "jacquard", depth=args.depth)]
+        parts = split(trained, "object", args.split_seed)
+        return {r.object_id for part in ("train", "val") for r in parts[part]}
+
+    seen = seen_by(args.train_data)
+    for other in args.also_unseen_by:
+        seen |= seen_by(other.split(","))
     refs = find_samples(args.data, "jacquard", depth=args.depth)
     unseen = [r for r in refs if r.object_id not in seen]
     predictor = GraspPredictor.load(args.model, views=args.views)
@@ -47,7 +59,15 @@ def main() -> None:
     ycb = [p for p in per_image if p["object_id"].startswith("ycb-")]
     out.update(model=str(args.model or "default"), views=predictor.views, data=args.data, scenes=len(refs),
                unseen_images=len(unseen), seen_objects_excluded=len(refs) - len(unseen),
-               ycb_images=len(ycb), ycb_accuracy=(sum(p["correct"] for p in ycb) / len(ycb)) if ycb else None)
+               ycb_images=len(ycb), ycb_accuracy=(sum(p["correct"] for p in ycb) / len(ycb)) if ycb else None,
+               also_unseen_by=args.also_unseen_by)
+    kinds, wrong = Counter(), Counter()
+    for p in per_image:
+        kind = re.sub(r"-s\d+-\d+$", "", p["object_id"])
+        kinds[kind] += 1
+        wrong[kind] += not p["correct"]
+    out["wrong_per_kind"] = {k: f"{wrong[k]}/{kinds[k]}" for k in sorted(kinds, key=lambda k: (-wrong[k], k)) if wrong[k]}
+    out["images_per_shape"] = {k: kinds[k] for k in sorted(kinds) if not k.startswith("ycb-")}
     print(json.dumps(out, indent=2))
 
 

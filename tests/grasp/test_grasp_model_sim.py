@@ -127,6 +127,49 @@ def test_a_ring_is_grasped_across_its_rim_when_it_is_too_wide_to_grasp_whole():
     assert np.all(np.abs(np.sum(radial * w["direction"][:, :2], axis=1)) >= np.cos(np.arctan(g.mu)) - 1e-3)
 
 
+def test_each_jaw_size_is_kept_only_where_its_footprint_is_clear():
+    """A 4 x 10 cm bar with a 2 x 2 cm post 3 mm beside its long side (one object). Jaws that close
+    across the bar land on the post when they reach its y range; a second implementation (shapely
+    footprint polygons against the top view) must agree with the simulator's sampled check wherever
+    the footprint is more than 5 mm from the object's outline."""
+    from shapely.geometry import Polygon, box as rect
+
+    from graspkit._deps import open3d
+    from graspkit.sim.raycast import MeshScene
+    from graspkit.sim.tabletop import Gripper, _merge, antipodal_grasps, table_mesh
+
+    o3d = open3d()
+
+    def cuboid(x0, y0, sx, sy, h):
+        m = o3d.geometry.TriangleMesh.create_box(sx, sy, h)
+        return np.asarray(m.vertices) + [x0, y0, 0.0], np.asarray(m.triangles)
+
+    v, f = _merge([cuboid(-0.02, -0.05, 0.04, 0.10, 0.05), cuboid(0.023, -0.01, 0.02, 0.02, 0.05)])
+    scene = MeshScene()
+    scene.add(*table_mesh())
+    obj = scene.add(v, f)
+    g = Gripper()
+    w = antipodal_grasps(scene, obj, v, g, np.random.default_rng(0), n_centres=800)
+    top_view = rect(-0.02, -0.05, 0.02, 0.05).union(rect(0.023, -0.01, 0.043, 0.01))
+    surely_in, surely_out = top_view.buffer(-0.005), top_view.buffer(0.005)
+    checked = {True: 0, False: 0}
+    for c, d, o, jaws in zip(w["centre"], w["direction"], w["opening"], w["jaws"]):
+        lat = np.array([-d[1], d[0]])
+        for size, clear in zip(g.jaw_sizes, jaws):
+            feet = [Polygon([c[:2] + side * (o / 2 + t) * d[:2] + u * lat for t, u in
+                             [(0, -size / 2), (g.jaw_thickness, -size / 2), (g.jaw_thickness, size / 2), (0, size / 2)]])
+                    for side in (-1.0, 1.0)]
+            if any(foot.intersects(surely_in) for foot in feet):
+                assert not clear
+                checked[False] += 1
+            elif not any(foot.intersects(surely_out) for foot in feet):
+                assert clear
+                checked[True] += 1
+    assert checked[True] > 100 and checked[False] > 100
+    # the post blocks the big jaws of some grasps whose small jaws still fit
+    assert np.any(w["jaws"][:, 0] & ~w["jaws"][:, -1])
+
+
 def test_no_grasps_when_the_object_is_too_wide_or_too_flat():
     from graspkit.sim.tabletop import Gripper, antipodal_grasps
 

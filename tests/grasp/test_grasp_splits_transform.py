@@ -122,6 +122,35 @@ def test_augmentation_moves_grasps_with_the_image():
                 assert abs(x[0, int(round(p[1])), int(round(p[0]))]) < 0.06
 
 
+def test_a_grasp_listed_once_per_jaw_size_paints_as_its_largest_jaw(monkeypatch):
+    from graspkit.grasp.targets import largest_jaw_only
+
+    rng = np.random.default_rng(3)
+    n = 40
+    base = Grasps.from_arrays(rng.uniform(10, 54, n), rng.uniform(10, 54, n), rng.uniform(-1.5, 1.5, n),
+                              rng.uniform(8, 30, n), np.ones(n))
+    jaws = [np.sort(rng.choice([4.0, 8.0, 12.0, 16.0, 24.0], size=rng.integers(1, 6), replace=False)) for _ in range(n)]
+    # Jacquard order: each grasp's rows together, one per jaw size
+    rows = np.repeat(np.arange(n), [len(j) for j in jaws])
+    listed = Grasps(base.x[rows], base.y[rows], base.angle[rows], base.opening[rows], np.concatenate(jaws),
+                    base.quality[rows])
+    largest = Grasps(base.x, base.y, base.angle, base.opening, np.array([j.max() for j in jaws]), base.quality)
+    got = largest_jaw_only(listed)
+    np.testing.assert_array_equal(got.x, largest.x)
+    np.testing.assert_array_equal(got.jaw, largest.jaw)
+    # the same maps as painting every row (the widest opening first, so narrower grasps win)
+    from graspkit.grasp import targets
+
+    fast = grasp_maps(listed, 64, 32.0)
+    monkeypatch.setattr(targets, "largest_jaw_only", lambda g: g)
+    every_row = grasp_maps(listed, 64, 32.0)
+    painted = (every_row[0] > 0).sum()
+    assert painted > 500  # the grasps overlap: the painting order matters
+    # the nested rectangles share their jaw-side edges, whose rasterisation from other end points
+    # can differ by a pixel (measured: 26 of 2,406 painted pixels here); at most 2 % may differ
+    assert np.sum(np.any(fast != every_row, axis=0)) <= 0.02 * painted
+
+
 def test_grasp_maps_and_extraction_invert_each_other():
     g = Grasps.from_arrays([40.0], [30.0], [0.6], [30.0], [12.0])
     m = grasp_maps(g, 64, width_scale=32.0)

@@ -5,6 +5,11 @@ size) as GG-CNN and GR-ConvNet do: quality 1 there, the grasp's angle and scaled
 grasps overlap, the one with the smallest opening wins (grasps are painted widest first): a pixel
 then carries the angle and width of one grasp, instead of a box's short-side angle with a width
 averaged over its long-side and diagonal grasps, which made the trained net open too wide.
+
+Jacquard lists a grasp once per jaw size that worked; those rectangles share centre, angle and
+opening and nest inside the one with the largest jaw, so only that one is painted: a fifth of the
+work, and the same maps but for about 1 % of boundary pixels, where the shared edges rasterise a
+pixel apart.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ def grasp_maps(grasps: Grasps, size: int, width_scale: float) -> np.ndarray:
     maps = np.zeros((4, size, size), dtype=np.float32)
     if len(grasps) == 0:
         return maps
+    grasps = largest_jaw_only(grasps)
     compact = Grasps.from_arrays(grasps.x, grasps.y, grasps.angle, grasps.opening / 3, grasps.jaw)
     corners = compact.corners()
     inside = ((corners[..., 0] > -size) & (corners[..., 0] < 2 * size)
@@ -44,3 +50,17 @@ def grasp_maps(grasps: Grasps, size: int, width_scale: float) -> np.ndarray:
         for k, v in enumerate((1.0, cos2[i], sin2[i], width[i])):
             maps[k, y0:y1, x0:x1][m] = v
     return maps
+
+
+def largest_jaw_only(grasps: Grasps) -> Grasps:
+    """One grasp per (centre, angle, opening), with the largest jaw listed for it, in input order."""
+    key = np.round(np.stack([grasps.x, grasps.y, grasps.angle, grasps.opening], axis=1), 4)
+    _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    group = group.ravel()
+    if len(first) == len(grasps):
+        return grasps
+    jaw = np.zeros(len(first))
+    np.maximum.at(jaw, group, grasps.jaw)
+    keep = np.sort(first)
+    return Grasps(grasps.x[keep], grasps.y[keep], grasps.angle[keep], grasps.opening[keep], jaw[group[keep]],
+                  grasps.quality[keep])

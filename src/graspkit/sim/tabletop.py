@@ -52,7 +52,9 @@ class Gripper:
     """A parallel gripper, metres."""
 
     max_opening: float = 0.12
-    jaw_size: float = 0.02  # extent of a jaw across the closing direction
+    # extents of a jaw across the closing direction that each grasp is tried with: Jacquard's set
+    # (1, 2, 3, 4 and 6 cm; its files list every grasp once per jaw size that succeeded)
+    jaw_sizes: tuple[float, ...] = (0.01, 0.02, 0.03, 0.04, 0.06)
     jaw_thickness: float = 0.008
     finger_depth: float = 0.02  # how far below the local top the jaws close
     finger_length: float = 0.05  # palm this far above the contacts
@@ -75,7 +77,7 @@ class SceneConfig:
     clutter: bool = True  # coloured patches on the floor and background beyond the table
     exposure_jitter: bool = True  # random exposure, white balance and gamma per image
     board_colours: bool = True  # boards mostly white or grey (else: the table's colour)
-    max_grasps: int = 150
+    max_grasps: int = 150  # grasps per scene, each written once per clear jaw size
     gripper: Gripper = field(default_factory=Gripper)
 
     def undressed(self) -> "SceneConfig":
@@ -279,12 +281,14 @@ def antipodal_grasps(scene: MeshScene, object_index: int, vertices: np.ndarray, 
     """World-frame antipodal grasps of one object (see the module docstring).
 
     Returns arrays: ``centre`` ``(N, 3)`` (between the contacts, at the object top), ``direction``
-    ``(N, 3)`` (unit closing direction, horizontal), ``opening`` ``(N,)`` and ``height`` ``(N,)`` (z_g).
+    ``(N, 3)`` (unit closing direction, horizontal), ``opening`` ``(N,)``, ``height`` ``(N,)`` (z_g)
+    and ``jaws`` ``(N, J)`` (bool: the jaws of ``gripper.jaw_sizes[j]`` are clear; at least one is).
     """
     g = gripper
     hm = heightmap(scene, object_index, vertices, margin=g.max_opening / 2 + 0.02)
     cells = np.argwhere(hm.on_object)
-    empty = {k: np.zeros((0, 3)) for k in ("centre", "direction")} | {k: np.zeros(0) for k in ("opening", "height")}
+    empty = ({k: np.zeros((0, 3)) for k in ("centre", "direction")} | {k: np.zeros(0) for k in ("opening", "height")}
+             | {"jaws": np.zeros((0, len(g.jaw_sizes)), dtype=bool)})
     if len(cells) == 0:
         return empty
     pick = cells[rng.integers(0, len(cells), size=n_centres)]
@@ -331,13 +335,17 @@ def antipodal_grasps(scene: MeshScene, object_index: int, vertices: np.ndarray, 
     # centre between the contacts, on the closing line
     mid = (p1 + p2) / 2
     lateral = np.stack([-d[:, 1], d[:, 0], np.zeros(n)], axis=1)
-    # jaw footprints at the open position: free down to the fingertips
+    # jaw footprints at the open position, for each jaw size: free down to the fingertips
+    # (sampled every 5 mm or finer across the jaw)
     tip = zg - 0.004
-    for side in (-1.0, 1.0):
-        for u in np.linspace(-0.5, 0.5, 5) * g.jaw_size:
-            for depth in (0.0, g.jaw_thickness):
-                p = mid + side * (opening / 2 + depth)[:, None] * d + u * lateral
-                ok &= hm.at(p[:, :2]) < tip
+    jaws = np.ones((n, len(g.jaw_sizes)), dtype=bool)
+    for j, size in enumerate(g.jaw_sizes):
+        for side in (-1.0, 1.0):
+            for u in np.linspace(-0.5, 0.5, int(np.ceil(size / 0.005)) + 1) * size:
+                for depth in (0.0, g.jaw_thickness):
+                    p = mid + side * (opening / 2 + depth)[:, None] * d + u * lateral
+                    jaws[:, j] &= hm.at(p[:, :2]) < tip
+    ok &= jaws.any(axis=1)
     # the object between the jaws must stay below the palm
     for s in np.linspace(-0.5, 0.5, 9):
         p = mid + (s * opening)[:, None] * d
@@ -345,24 +353,29 @@ def antipodal_grasps(scene: MeshScene, object_index: int, vertices: np.ndarray, 
     idx = np.nonzero(ok)[0]
     surface = hm.at(mid[idx, :2])
     centre = np.column_stack([mid[idx, :2], np.maximum(surface, zg[idx])])
-    return {"centre": centre, "direction": d[idx], "opening": opening[idx], "height": zg[idx]}
+    return {"centre": centre, "direction": d[idx], "opening": opening[idx], "height": zg[idx], "jaws": jaws[idx]}
 
 
 def project_grasps(world: dict[str, np.ndarray], camera: PinholeCamera, T_world_camera: np.ndarray,
-                   jaw_size: float) -> Grasps:
-    """World-frame grasps -> image grasps (centre, angle, opening and jaw projected at the centre's height)."""
+                   jaw_sizes: tuple[float, ...]) -> tuple[Grasps, np.ndarray]:
+    """World-frame grasps -> image grasps, one per grasp and clear jaw size, as Jacquard lists them
+    (centre, angle, opening and jaw projected at the centre's height). Also returns, per image
+    grasp, the index of its world grasp."""
     if len(world["opening"]) == 0:
-        return Grasps.empty()
+        return Grasps.empty(), np.zeros(0, dtype=int)
+    src, j = np.nonzero(world["jaws"])  # grasp-major: each grasp's jaw sizes in turn
     T_cw = invert_transform(T_world_camera)
-    c, d, o = world["centre"], world["direction"], world["opening"]
+    c, d, o = world["centre"][src], world["direction"][src], world["opening"][src]
+    half_jaw = np.asarray(jaw_sizes, dtype=np.float64)[j] / 2
     lat = np.stack([-d[:, 1], d[:, 0], np.zeros(len(o))], axis=1)
-    pts = [c, c - d * (o / 2)[:, None], c + d * (o / 2)[:, None], c + lat * (jaw_size / 2), c - lat * (jaw_size / 2)]
+    pts = [c, c - d * (o / 2)[:, None], c + d * (o / 2)[:, None], c + lat * half_jaw[:, None], c - lat * half_jaw[:, None]]
     uv = [np.stack(camera.project(apply_transform(T_cw, p)), axis=1) for p in pts]
     e = uv[2] - uv[1]
     opening = np.linalg.norm(e, axis=1)
     jaw = np.linalg.norm(uv[3] - uv[4], axis=1)
     keep = (opening > 1) & (jaw > 0.5)
-    return Grasps.from_arrays(uv[0][keep, 0], uv[0][keep, 1], np.arctan2(-e[keep, 1], e[keep, 0]), opening[keep], jaw[keep])
+    grasps = Grasps.from_arrays(uv[0][keep, 0], uv[0][keep, 1], np.arctan2(-e[keep, 1], e[keep, 0]), opening[keep], jaw[keep])
+    return grasps, src[keep]
 
 
 # --- rendering -----------------------------------------------------------------------------------
@@ -512,13 +525,15 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
 
     perfect = np.where(valid, r.depth, 0.0).astype(np.float32)
     stereo = stereo_noise(perfect, valid, rng)
-    grasps = project_grasps(world, cam, T, cfg.gripper.jaw_size)
-    inside = (grasps.x >= 0) & (grasps.x < W) & (grasps.y >= 0) & (grasps.y < H)
-    grasps = grasps[np.nonzero(inside)[0]]
-    if len(grasps) < 3:
+    grasps, source = project_grasps(world, cam, T, cfg.gripper.jaw_sizes)
+    inside = np.nonzero((grasps.x >= 0) & (grasps.x < W) & (grasps.y >= 0) & (grasps.y < H))[0]
+    grasps, source = grasps[inside], source[inside]
+    kept = np.unique(source)  # grasps, each with its clear jaw sizes
+    if len(kept) < 3:
         return None
-    if len(grasps) > cfg.max_grasps:
-        grasps = grasps[np.sort(rng.choice(len(grasps), cfg.max_grasps, replace=False))]
+    if len(kept) > cfg.max_grasps:
+        chosen = kept[np.sort(rng.choice(len(kept), cfg.max_grasps, replace=False))]
+        grasps = grasps[np.nonzero(np.isin(source, chosen))[0]]
     return Scene(rgb=rgb, perfect_depth=perfect, stereo_depth=stereo, mask=mask, grasps=grasps,
                  object_id=object_id, camera=cam, T_world_camera=T)
 
