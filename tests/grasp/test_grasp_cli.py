@@ -93,6 +93,10 @@ def test_onnx_gives_the_same_grasps_as_torch(tiny_model, sim_dir, tmp_path):
         np.testing.assert_allclose(a.grasps.x, b.grasps.x)
         np.testing.assert_allclose(a.grasps.angle, b.grasps.angle, atol=1e-4)
         np.testing.assert_allclose(a.grasps.opening, b.grasps.opening, rtol=1e-4)
+        # the workspace the peaks were taken from comes back with the prediction, and holds them
+        assert a.workspace is not None and a.workspace.shape == a.maps["quality"].shape
+        g_in = a.frame.map_grasps(a.grasps)
+        assert a.workspace[np.rint(g_in.y).astype(int), np.rint(g_in.x).astype(int)].all()
 
 
 def test_predict_image_and_robot_frame(tiny_model, sim_dir, tmp_path):

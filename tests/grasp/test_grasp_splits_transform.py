@@ -91,6 +91,12 @@ def test_extraction_ignores_a_stronger_peak_outside_the_workspace():
     kept = extract_grasps(maps, 100.0, 0.5, ExtractionSettings(sigma=1.0), workspace=ws)
     assert (plain.x[0], plain.y[0]) == (70, 20)
     assert (kept.x[0], kept.y[0]) == (30, 60) and np.all(kept.y >= 40)
+    # no peak clears the threshold: the fallback takes the best pixel inside the workspace, even
+    # where the quality there is below zero and zero (masked) outside
+    low = {**maps, "quality": np.full((S, S), -0.5)}
+    low["quality"][20, 70], low["quality"][70, 10] = 0.1, -0.1
+    fallback = extract_grasps(low, 100.0, 0.5, ExtractionSettings(sigma=0.0), workspace=ws)
+    assert len(fallback) == 1 and (fallback.x[0], fallback.y[0]) == (10, 70)
 
 
 def _bar_sample(angle: float = 0.0) -> GraspSample:

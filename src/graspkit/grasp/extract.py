@@ -54,8 +54,9 @@ def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: f
     angle = 0.5 * np.arctan2(np.asarray(maps["sin"], np.float64), np.asarray(maps["cos"], np.float64))
     peaks = peak_local_max(q, min_distance=settings.min_distance, threshold_abs=settings.threshold,
                            num_peaks=settings.top_k, exclude_border=False)
-    if len(peaks) == 0 and settings.fallback:
-        peaks = np.array([np.unravel_index(int(np.argmax(q)), q.shape)])
+    if len(peaks) == 0 and settings.fallback:  # the best pixel, inside the workspace even where q < 0 there
+        best = q if workspace is None or not workspace.any() else np.where(workspace, q, -np.inf)
+        peaks = np.array([np.unravel_index(int(np.argmax(best)), q.shape)])
     if len(peaks) == 0:
         return Grasps.empty()
     r, c = peaks[:, 0], peaks[:, 1]

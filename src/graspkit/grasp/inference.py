@@ -51,6 +51,7 @@ class Prediction:
     frame: Frame
     ms_forward: float
     ms_total: float
+    workspace: np.ndarray | None = None  # (S, S) bool: where peaks were allowed (None: everywhere)
 
 
 @dataclass
@@ -125,4 +126,5 @@ class GraspPredictor:
         g_in = extract_grasps(maps, self.transform.width_scale, self.transform.jaw_ratio, settings, workspace)
         grasps = frame.inverse().map_grasps(g_in)
         t3 = time.perf_counter()
-        return Prediction(grasps=grasps, maps=maps, frame=frame, ms_forward=(t2 - t1) * 1e3, ms_total=(t3 - t0) * 1e3)
+        return Prediction(grasps=grasps, maps=maps, frame=frame, ms_forward=(t2 - t1) * 1e3, ms_total=(t3 - t0) * 1e3,
+                          workspace=workspace)
