@@ -62,13 +62,17 @@ class MeshScene:
         """Add an ``open3d.geometry.TriangleMesh``."""
         return self.add(np.asarray(mesh.vertices), np.asarray(mesh.triangles))
 
+    @staticmethod
+    def _rays(origins: np.ndarray, directions: np.ndarray):
+        """Open3D's ``(N, 6)`` ray tensor of broadcast ``(*S, 3)`` origins and directions, and ``S``."""
+        o, d = np.broadcast_arrays(np.asarray(origins, np.float32), np.asarray(directions, np.float32))
+        rays = np.concatenate([o.reshape(-1, 3), d.reshape(-1, 3)], axis=1)
+        return open3d().core.Tensor(np.ascontiguousarray(rays)), o.shape[:-1]
+
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> RayHits:
         """Cast rays ``(*S, 3)`` from ``origins`` along unit ``directions`` (world frame)."""
-        o3d = open3d()
-        o, d = np.broadcast_arrays(np.asarray(origins, np.float32), np.asarray(directions, np.float32))
-        shape = o.shape[:-1]
-        rays = np.concatenate([o.reshape(-1, 3), d.reshape(-1, 3)], axis=1)
-        ans = self._scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays)))
+        rays, shape = self._rays(origins, directions)
+        ans = self._scene.cast_rays(rays)
         t = ans["t_hit"].numpy().astype(np.float64)
         gid = ans["geometry_ids"].numpy().astype(np.int64)
         lookup = {g: i for i, g in enumerate(self._o3d_ids)}
@@ -82,11 +86,8 @@ class MeshScene:
         """How often each ray ``(*S, 3)`` crosses mesh ``index`` (odd: the origin lies inside it, for a
         closed mesh). Hits within 1e-5 m of each other along a ray count once: a ray through a shared
         edge or vertex meets two or more triangles at one point."""
-        o3d = open3d()
-        o, d = np.broadcast_arrays(np.asarray(origins, np.float32), np.asarray(directions, np.float32))
-        shape = o.shape[:-1]
-        rays = np.concatenate([o.reshape(-1, 3), d.reshape(-1, 3)], axis=1)
-        ans = self._scene.list_intersections(o3d.core.Tensor(np.ascontiguousarray(rays)))
+        rays, shape = self._rays(origins, directions)
+        ans = self._scene.list_intersections(rays)
         ray = ans["ray_ids"].numpy().astype(np.int64)
         t = ans["t_hit"].numpy().astype(np.float64)
         keep = ans["geometry_ids"].numpy().astype(np.int64) == self._o3d_ids[index]
@@ -95,7 +96,7 @@ class MeshScene:
         ray, t = ray[order], t[order]
         new = np.ones(len(t), dtype=bool)
         new[1:] = (ray[1:] != ray[:-1]) | (np.diff(t) > 1e-5)
-        return np.bincount(ray[new], minlength=len(rays)).reshape(shape)
+        return np.bincount(ray[new], minlength=int(np.prod(shape))).reshape(shape)
 
     def render_pinhole(self, camera: PinholeCamera, T_world_camera: np.ndarray) -> DepthRender:
         """Render z-depth (metres), mesh ids and normals as seen by ``camera`` at ``T_world_camera``.
