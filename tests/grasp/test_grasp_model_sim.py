@@ -197,3 +197,26 @@ def test_scenes_are_deterministic_and_grasps_lie_on_the_object():
         assert 0.0 < 1 - valid.mean() < 0.5
         diff = np.abs(s.stereo_depth[valid] - s.perfect_depth[valid])
         assert 0 < diff.mean() < 0.01
+
+
+def test_scene_lists_each_grasp_once_per_clear_jaw_size_with_jaws_in_their_ratios():
+    """As Jacquard's files: rows of one grasp share centre, angle and opening, and their jaws,
+    projected at the same point, stand in the ratios of the jaw sizes (1 : 2 : 3 : 4 : 6 cm)."""
+    from graspkit.sim.tabletop import Gripper, SceneConfig, render_scene
+
+    s = render_scene(0, 0, SceneConfig(size=160))
+    g = s.grasps
+    key = np.round(np.stack([g.x, g.y, g.angle, g.opening], axis=1), 6)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.ravel()
+    sizes = np.asarray(Gripper().jaw_sizes)
+    counts = np.bincount(group)
+    assert counts.max() > 1 and counts.max() <= len(sizes)
+    assert len(counts) <= SceneConfig().max_grasps
+    from itertools import combinations
+
+    for k in np.nonzero(counts > 1)[0][:20]:
+        jaw = np.sort(g.jaw[group == k])
+        # some increasing choice of distinct jaw sizes, all seen at one scale (px per metre)
+        assert any(np.allclose(jaw / jaw[0], np.array(c) / c[0], rtol=0.03)
+                   for c in combinations(sizes, len(jaw)))
