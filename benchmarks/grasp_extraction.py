@@ -21,8 +21,7 @@ from pathlib import Path
 from graspkit.geometry import top_grasp_correct
 from graspkit.grasp.extract import extract_grasps
 from graspkit.grasp.inference import GraspPredictor
-from graspkit.grasp.sample import find_samples
-from graspkit.grasp.splits import select
+from graspkit.grasp.sample import split_folders
 
 
 def main() -> None:
@@ -35,7 +34,7 @@ def main() -> None:
     ap.add_argument("--width-sigmas", type=float, nargs="+", default=[0.0, 1.0, 2.0])
     args = ap.parse_args()
     pred = GraspPredictor.load(args.model)
-    refs = select([r for d in args.sim for r in find_samples(d, "jacquard", args.depth)], "val", "object", args.seed)
+    refs = split_folders(args.sim, "jacquard", args.depth, "object", args.seed)["val"]
     cases = []
     for ref in refs:
         s = ref.load()

@@ -10,8 +10,8 @@ seed are always new; YCB objects count only when the training split put them in 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/grasp_unseen.py --data /tmp/grasp-unseen/undressed \\
         --train-data /tmp/grasp-data/sim2 --train-data /tmp/grasp-data2/sim4 [--model DIR] [--views 4]
 
-The split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.splits.split`` over the
-union of the training folders, seed ``--split-seed``). To score two models trained on different
+The split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.sample.split_folders`` over
+the union of the training folders, seed ``--split-seed``). To score two models trained on different
 folders on the same views, name the other model's folders with ``--also-unseen-by DIR,DIR``: views
 whose object that split saw are dropped too. Prints JSON, with the errors per object kind (YCB
 objects by name, procedural ones by shape).
@@ -39,12 +39,10 @@ def main() -> None:
 
     from graspkit.grasp.evaluate import evaluate
     from graspkit.grasp.inference import GraspPredictor
-    from graspkit.grasp.sample import find_samples
-    from graspkit.grasp.splits import split
+    from graspkit.grasp.sample import find_samples, split_folders
 
     def seen_by(folders: list[str]) -> set[str]:
-        trained = [r for d in folders for r in find_samples(d, "jacquard", depth=args.depth)]
-        parts = split(trained, "object", args.split_seed)
+        parts = split_folders(folders, "jacquard", args.depth, "object", args.split_seed)
         return {r.object_id for part in ("train", "val") for r in parts[part]}
 
     seen = seen_by(args.train_data)

@@ -75,3 +75,12 @@ def find_samples(root: str | Path, format: str, depth: str = "perfect") -> list[
     if not refs:
         raise FileNotFoundError(f"{root}: no {format} samples found (looked in sub-folders too)")
     return refs
+
+
+def split_folders(folders, format: str, depth: str = "perfect", kind: str = "object",
+                  seed: int = 0) -> dict[str, list[SampleRef]]:
+    """The ``train``/``val``/``test`` split of the samples of several folders, made over their union:
+    the split ``grasp train`` trains on, for benchmarks that must recompute it."""
+    from graspkit.grasp.splits import split
+
+    return split([r for d in folders for r in find_samples(d, format, depth=depth)], kind, seed)

@@ -17,8 +17,7 @@ import numpy as np
 from graspkit.grasp.augment import Augmentation, augmented_input
 from graspkit.grasp.extract import ExtractionSettings
 from graspkit.grasp.model import ARCHITECTURE, OUTPUTS, count_parameters, preset
-from graspkit.grasp.sample import find_samples
-from graspkit.grasp.splits import split
+from graspkit.grasp.sample import split_folders
 from graspkit.grasp.targets import grasp_maps
 from graspkit.grasp.transform import GraspTransform
 
@@ -89,8 +88,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     t0 = time.perf_counter()
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
-    refs = [r for d in cfg.data for r in find_samples(d, cfg.format, depth=cfg.depth)]
-    parts = split(refs, cfg.split_by, cfg.seed)
+    parts = split_folders(cfg.data, cfg.format, cfg.depth, cfg.split_by, cfg.seed)
     train_refs, val_refs = parts["train"], parts["val"]
     if cfg.max_train:
         train_refs = train_refs[:cfg.max_train]
@@ -98,7 +96,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
         val_refs = val_refs[:cfg.max_val]
     if not train_refs or not val_refs:
         raise ValueError(f"need training and validation samples, got {len(train_refs)} and {len(val_refs)} "
-                         f"from {len(refs)} (split by {cfg.split_by})")
+                         f"from {sum(map(len, parts.values()))} (split by {cfg.split_by})")
     log.info("training on %d samples, validating on %d (%s-wise split, seed %d)", len(train_refs), len(val_refs),
              cfg.split_by, cfg.seed)
     train_samples = [r.load() for r in train_refs]
