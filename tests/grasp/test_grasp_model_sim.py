@@ -220,3 +220,67 @@ def test_scene_lists_each_grasp_once_per_clear_jaw_size_with_jaws_in_their_ratio
         # some increasing choice of distinct jaw sizes, all seen at one scale (px per metre)
         assert any(np.allclose(jaw / jaw[0], np.array(c) / c[0], rtol=0.03)
                    for c in combinations(sizes, len(jaw)))
+
+
+def _viewed(scene, obj, v, tilt_deg=0.0):
+    """A ``Scene`` holding this world, seen from 0.5 m at ``tilt_deg`` from straight down."""
+    from graspkit.geometry import Grasps, PinholeCamera
+    from graspkit.sim.raycast import camera_looking_at
+    from graspkit.sim.tabletop import Gripper, Scene
+
+    t = np.deg2rad(tilt_deg)
+    T = camera_looking_at([0.5 * np.sin(t), 0.0, 0.5 * np.cos(t)], [0.0, 0.0, 0.02], up=(0.0, 1.0, 0.0))
+    z = np.zeros((320, 320), dtype=np.float32)
+    return Scene(rgb=np.zeros((320, 320, 3), np.uint8), perfect_depth=z, stereo_depth=z, mask=z > 0,
+                 grasps=Grasps.empty(), object_id="test", camera=PinholeCamera.from_fov(50.0, 320, 320),
+                 T_world_camera=T, mesh=scene, object_index=obj, vertices=v, gripper=Gripper())
+
+
+def _drawn(s, centre, angle_deg, opening):
+    """The image grasp ``project_grasps`` draws for a top-down grasp (one jaw size)."""
+    from graspkit.sim.tabletop import project_grasps
+
+    a = np.deg2rad(angle_deg)
+    world = {"centre": np.array([centre], dtype=float), "direction": np.array([[np.cos(a), np.sin(a), 0.0]]),
+             "opening": np.array([opening]), "jaws": np.eye(1, 5, 1, dtype=bool)}
+    g, _ = project_grasps(world, s.camera, s.T_world_camera, s.gripper.jaw_sizes)
+    return g
+
+
+@pytest.mark.parametrize("tilt", [0.0, 35.0])
+def test_grasps_hold_follows_the_geometry_of_a_box(tilt):
+    from graspkit.geometry import Grasps
+    from graspkit.sim.tabletop import grasps_hold
+
+    s = _viewed(*_box_scene(), tilt_deg=tilt)  # 4 x 10 x 5 cm, centred at the origin
+    top = [0.0, 0.0, 0.05]
+    cases = {  # (centre, closing angle from x, opening) -> holds?
+        "across the 4 cm side": ((top, 0.0, 0.06), True),
+        "too narrow for the 4 cm side": ((top, 0.0, 0.03), False),
+        "across the 10 cm side": ((top, 90.0, 0.115), True),
+        "15 deg off the face normal (inside the 21.8 deg cone)": ((top, 15.0, 0.06), True),
+        "30 deg off the face normal (outside the cone)": ((top, 30.0, 0.07), False),
+        "beside the box, on the table": (([0.07, 0.0, 0.0], 0.0, 0.06), False),
+    }
+    drawn = [_drawn(s, *args) for args, _ in cases.values()]
+    grasps = Grasps.from_arrays(*(np.concatenate([getattr(g, k) for g in drawn]) for k in ("x", "y", "angle", "opening", "jaw")))
+    held = grasps_hold(s, grasps)
+    assert dict(zip(cases, held.tolist())) == {k: want for k, (_, want) in cases.items()}
+
+
+def test_grasps_hold_a_ring_by_its_rim_but_not_whole_when_too_wide():
+    from graspkit.geometry import Grasps
+    from graspkit.sim.tabletop import grasps_hold
+
+    R, r = 0.05, 0.01  # 12 cm across, wider than the gripper opens
+    s = _viewed(*_ring_scene(R, r), tilt_deg=20.0)
+    rim = _drawn(s, [R, 0.0, 2 * r], 0.0, 0.035)
+    whole = _drawn(s, [0.0, 0.0, 0.015], 0.0, 0.12)
+    along_rim = _drawn(s, [R, 0.0, 2 * r], 90.0, 0.035)  # closing along the tube: no antipodal contacts
+    assert grasps_hold(s, Grasps.from_arrays(*(np.concatenate([getattr(g, k) for g in (rim, whole, along_rim)])
+                                              for k in ("x", "y", "angle", "opening", "jaw")))).tolist() == [True, False, False]
+    # and the labels of a rendered scene pass their own check
+    from graspkit.sim.tabletop import render_scene
+
+    scene = render_scene(0, seed=3)
+    assert grasps_hold(scene, scene.grasps).mean() > 0.9

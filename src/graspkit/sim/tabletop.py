@@ -25,13 +25,17 @@ Ground-truth grasps (:func:`antipodal_grasps`), for a parallel gripper approachi
 
 Valid grasps are projected into the image and written in the Jacquard format
 (:func:`graspkit.io.jacquard.write_jacquard`). Scene ``i`` of seed ``s`` depends only on ``(s, i)``.
+
+The labels are a sample of the valid grasps. :func:`grasps_hold` puts any image grasp (a model's
+prediction) through the same checks in the scene's world, so that a sound grasp between the
+sampled ones is not counted wrong (``benchmarks/grasp_hold.py``).
 """
 
 from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -98,6 +102,11 @@ class Scene:
     object_id: str
     camera: PinholeCamera
     T_world_camera: np.ndarray
+    # the world the labels were computed in, for checking other grasps (:func:`grasps_hold`)
+    mesh: MeshScene | None = None
+    object_index: int = -1
+    vertices: np.ndarray | None = None
+    gripper: Gripper = field(default_factory=Gripper)
 
 
 # --- objects -------------------------------------------------------------------------------------
@@ -301,17 +310,40 @@ def antipodal_grasps(scene: MeshScene, object_index: int, vertices: np.ndarray, 
     a = angles.ravel()
     d = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
     zg = np.maximum(top - g.finger_depth * rng.uniform(0.5, 1.0, size=len(a)), g.tip_clearance)
-    ok = zg < top  # objects lower than the fingertip clearance cannot be grasped
-    R = g.max_opening / 2 + 0.03
+    clear = rng.uniform(*g.clearance, size=len(a))
     c3 = np.column_stack([cxy, zg])
-    n = len(a)
-    # contacts, two ways per sample:
-    # - outside in: rays from beyond the reach along the closing line; their first hits are the
-    #   outermost surfaces, so the jaws close around everything on the line (a whole ring, both
-    #   arms of an L);
-    # - inside out, where the sample point lies inside the object: rays from it outwards; their first
-    #   hits bound the solid section around it, so the jaws close on that part alone (a ring's rim,
-    #   one arm of an L, a mug's handle). For a convex object both give the same contacts.
+    p1, p2, ok = closing_contacts(scene, object_index, c3, d, g)
+    ok &= np.tile(zg < top, 2)  # objects lower than the fingertip clearance cannot be grasped
+    d, zg = np.concatenate([d, d]), np.concatenate([zg, zg])
+    opening = np.sum((p2 - p1) * d, axis=1) + 2 * np.tile(clear, 2)
+    ok &= opening <= g.max_opening
+    mid = (p1 + p2) / 2  # the centre between the contacts, on the closing line
+    jaws = jaws_clear(hm, mid, d, opening, zg, g)
+    ok &= jaws.any(axis=1) & palm_clear(hm, mid, d, opening, zg, g)
+    idx = np.nonzero(ok)[0]
+    surface = hm.at(mid[idx, :2])
+    centre = np.column_stack([mid[idx, :2], np.maximum(surface, zg[idx])])
+    return {"centre": centre, "direction": d[idx], "opening": opening[idx], "height": zg[idx], "jaws": jaws[idx]}
+
+
+def closing_contacts(scene: MeshScene, object_index: int, c3: np.ndarray, d: np.ndarray,
+                     gripper: Gripper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The contacts of closing lines through ``c3`` ``(N, 3)`` along unit ``d`` ``(N, 3)``, two ways.
+
+    - outside in: rays from beyond the reach along the line; their first hits are the outermost
+      surfaces, so the jaws close around everything on the line (a whole ring, both arms of an L);
+    - inside out, where the point lies inside the object: rays from it outwards; their first hits
+      bound the solid section around it, so the jaws close on that part alone (a ring's rim, one
+      arm of an L, a mug's handle). For a convex object both give the same contacts, and the second
+      copy is dropped.
+
+    Returns ``p1``, ``p2`` ``(2N, 3)`` (rows ``0..N-1`` outside in, ``N..2N-1`` inside out, ``p1``
+    on the ``-d`` side) and ``ok`` ``(2N,)``: both contacts on this object, inside the friction cone
+    (contact normal within ``atan(mu)`` of the closing line) and more than 4 mm apart.
+    """
+    g = gripper
+    n = len(c3)
+    R = g.max_opening / 2 + 0.03
     o1, o2 = c3 - R * d, c3 + R * d
     hits = scene.cast(np.concatenate([o1, o2, c3, c3]), np.concatenate([d, -d, -d, d]))
     t = hits.t.reshape(4, n)
@@ -323,38 +355,122 @@ def antipodal_grasps(scene: MeshScene, object_index: int, vertices: np.ndarray, 
     p1 = np.concatenate([o1 + t[0][:, None] * d, c3 - t[2][:, None] * d])
     p2 = np.concatenate([o2 - t[1][:, None] * d, c3 + t[3][:, None] * d])
     same = np.all(np.abs(p1[n:] - p1[:n]) < 1e-3, axis=1) & np.all(np.abs(p2[n:] - p2[:n]) < 1e-3, axis=1)
-    ok = np.concatenate([ok & on[0] & on[1], ok & inside & on[2] & on[3] & ~same])
+    ok = np.concatenate([on[0] & on[1], inside & on[2] & on[3] & ~same])
     n1, n2 = np.concatenate([normals[0], normals[2]]), np.concatenate([normals[1], normals[3]])
-    d, zg = np.concatenate([d, d]), np.concatenate([zg, zg])
-    n = 2 * n
-    width = np.sum((p2 - p1) * d, axis=1)
+    dd = np.concatenate([d, d])
     cos_cone = np.cos(np.arctan(g.mu))
-    ok &= (np.abs(np.sum(n1 * d, axis=1)) >= cos_cone) & (np.abs(np.sum(n2 * d, axis=1)) >= cos_cone)
-    clear = np.tile(rng.uniform(*g.clearance, size=n // 2), 2)
-    opening = width + 2 * clear
-    ok &= (width > 0.004) & (opening <= g.max_opening)
-    # centre between the contacts, on the closing line
-    mid = (p1 + p2) / 2
-    lateral = np.stack([-d[:, 1], d[:, 0], np.zeros(n)], axis=1)
-    # jaw footprints at the open position, for each jaw size: free down to the fingertips
-    # (sampled every 5 mm or finer across the jaw)
+    ok &= (np.abs(np.sum(n1 * dd, axis=1)) >= cos_cone) & (np.abs(np.sum(n2 * dd, axis=1)) >= cos_cone)
+    ok &= np.sum((p2 - p1) * dd, axis=1) > 0.004
+    return p1, p2, ok
+
+
+def jaws_clear(hm: Heightmap, mid: np.ndarray, d: np.ndarray, opening: np.ndarray, zg: np.ndarray,
+               gripper: Gripper) -> np.ndarray:
+    """``(N, J)`` bool: the jaws of each of ``gripper.jaw_sizes``, opened to ``opening`` about ``mid``,
+    find free space down to their tips (4 mm below ``zg``), sampled every 5 mm or finer across the
+    jaw and at both faces."""
+    g = gripper
+    lateral = np.stack([-d[:, 1], d[:, 0], np.zeros(len(d))], axis=1)
     tip = zg - 0.004
-    jaws = np.ones((n, len(g.jaw_sizes)), dtype=bool)
+    jaws = np.ones((len(d), len(g.jaw_sizes)), dtype=bool)
     for j, size in enumerate(g.jaw_sizes):
         for side in (-1.0, 1.0):
             for u in np.linspace(-0.5, 0.5, int(np.ceil(size / 0.005)) + 1) * size:
                 for depth in (0.0, g.jaw_thickness):
                     p = mid + side * (opening / 2 + depth)[:, None] * d + u * lateral
                     jaws[:, j] &= hm.at(p[:, :2]) < tip
-    ok &= jaws.any(axis=1)
-    # the object between the jaws must stay below the palm
+    return jaws
+
+
+def palm_clear(hm: Heightmap, mid: np.ndarray, d: np.ndarray, opening: np.ndarray, zg: np.ndarray,
+               gripper: Gripper) -> np.ndarray:
+    """``(N,)`` bool: the object between the jaws stays below the palm (``finger_length`` above ``zg``)."""
+    ok = np.ones(len(d), dtype=bool)
     for s in np.linspace(-0.5, 0.5, 9):
         p = mid + (s * opening)[:, None] * d
-        ok &= hm.at(p[:, :2]) < zg + g.finger_length
-    idx = np.nonzero(ok)[0]
-    surface = hm.at(mid[idx, :2])
-    centre = np.column_stack([mid[idx, :2], np.maximum(surface, zg[idx])])
-    return {"centre": centre, "direction": d[idx], "opening": opening[idx], "height": zg[idx], "jaws": jaws[idx]}
+        ok &= hm.at(p[:, :2]) < zg + gripper.finger_length
+    return ok
+
+
+def grasps_hold(scene: Scene, grasps: Grasps, step: float = 0.005) -> np.ndarray:
+    """``(N,)`` bool: whether each image grasp on ``scene`` passes the checks its ground truth comes from.
+
+    The ground truth is a sample (a few hundred centres, 12 directions), so a sound grasp between
+    the sampled ones can fail the rectangle metric. This asks the geometry instead: does a top-down
+    grasp exist that :func:`project_grasps` would draw as this image grasp, and that holds?
+
+    An image grasp fixes its top-down grasp up to the height of the plane it is drawn in. So
+    plane heights ``h`` are tried every ``step`` from the fingertip clearance to the object's top.
+    In each plane, the rays through the centre and the jaw points give the centre, the closing
+    direction and the opening in metres; an opening wider than the gripper's is clipped to it, as a
+    robot would open fully. ``project_grasps`` draws a grasp at the object's surface below its centre,
+    or at its grasp height ``z_g`` where that surface is lower. So a plane counts only where it
+    agrees with that, within ``step / 2``:
+
+    - where the surface under the centre is at ``h``, ``z_g`` is tried every ``step`` below it;
+      as in the label sampler, some point of the object on the closing line between the jaws must
+      rise half to all of ``finger_depth`` above ``z_g`` (up to all of it at the fingertip
+      clearance, where the sampler clips ``z_g``);
+    - where the surface is lower, ``z_g = h``, with the same condition.
+
+    At ``z_g`` the contacts must be found one of the two ways of :func:`closing_contacts`, inside
+    the friction cone, and lie between the jaws. The jaws must find free space with at least the
+    smallest jaw size, and the palm must clear the object.
+    """
+    if scene.mesh is None or scene.vertices is None:
+        raise ValueError("scene carries no world (render it with render_scene)")
+    n = len(grasps)
+    held = np.zeros(n, dtype=bool)
+    if n == 0:
+        return held
+    g, T, cam = scene.gripper, scene.T_world_camera, scene.camera
+    eye = T[:3, 3]
+
+    def in_plane(px: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        r = np.column_stack([(px[:, 0] - cam.cx) / cam.fx, (px[:, 1] - cam.cy) / cam.fy, np.ones(len(px))]) @ T[:3, :3].T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (h - eye[2]) / r[:, 2]
+        ok = np.isfinite(s) & (s > 0)
+        return eye + np.where(ok, s, 0.0)[:, None] * r, ok
+
+    hm = heightmap(scene.mesh, scene.object_index, scene.vertices, margin=g.max_opening / 2 + 0.02)
+    smallest = replace(g, jaw_sizes=(min(g.jaw_sizes),))
+    centre_px = np.column_stack([grasps.x, grasps.y])
+    jaw_a, jaw_b = grasps.jaw_points()
+    tol = step / 2
+    for h in np.arange(g.tip_clearance, float(scene.vertices[:, 2].max()) + step, step):
+        c, met = in_plane(centre_px, h)
+        (a, ok_a), (b, ok_b) = in_plane(jaw_a, h), in_plane(jaw_b, h)
+        e = b - a
+        e[:, 2] = 0.0
+        opening = np.linalg.norm(e, axis=1)
+        met &= ok_a & ok_b & (opening > 1e-4)
+        d = e / np.maximum(opening, 1e-9)[:, None]
+        opening = np.minimum(opening, g.max_opening)
+        surface = hm.at(c[:, :2])
+        on_surface = np.abs(surface - h) <= tol
+        floating = surface < h - tol
+        # object tops along the closing line between the jaws (0 off the object)
+        tops = np.stack([hm.at(c[:, :2] + (u * opening)[:, None] * d[:, :2]) for u in np.linspace(-0.5, 0.5, 11)], axis=1)
+        for zg_value in np.arange(h, g.tip_clearance - tol, -step):
+            zg = np.full(n, max(zg_value, g.tip_clearance))
+            rise = tops - zg[:, None]
+            # at the fingertip clearance the sampler's z_g is clipped: any rise up to finger_depth
+            low = g.finger_depth / 2 - tol if zg_value > g.tip_clearance + tol else 0.0
+            reach = np.any((tops > 0) & (rise > 0) & (rise >= low) & (rise <= g.finger_depth + tol), axis=1)
+            use = met & reach & (on_surface | (floating & (zg_value == h)))
+            todo = np.nonzero(use & ~held)[0]
+            if len(todo) == 0:
+                continue
+            c3 = np.column_stack([c[todo, :2], zg[todo]])
+            dt, ot, zt = d[todo], opening[todo], zg[todo]
+            p1, p2, ok = closing_contacts(scene.mesh, scene.object_index, c3, dt, g)
+            c2, d2, z2, o2 = np.tile(c3, (2, 1)), np.tile(dt, (2, 1)), np.tile(zt, 2), np.tile(ot, 2)
+            ok &= (np.sum((p1 - c2) * d2, axis=1) >= -o2 / 2) & (np.sum((p2 - c2) * d2, axis=1) <= o2 / 2)
+            ok &= jaws_clear(hm, c2, d2, o2, z2, smallest)[:, 0] & palm_clear(hm, c2, d2, o2, z2, g)
+            m = len(todo)
+            held[todo] |= ok[:m] | ok[m:]
+    return held
 
 
 def project_grasps(world: dict[str, np.ndarray], camera: PinholeCamera, T_world_camera: np.ndarray,
@@ -536,7 +652,8 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
         chosen = kept[np.sort(rng.choice(len(kept), cfg.max_grasps, replace=False))]
         grasps = grasps[np.nonzero(np.isin(source, chosen))[0]]
     return Scene(rgb=rgb, perfect_depth=perfect, stereo_depth=stereo, mask=mask, grasps=grasps,
-                 object_id=object_id, camera=cam, T_world_camera=T)
+                 object_id=object_id, camera=cam, T_world_camera=T, mesh=scene, object_index=obj, vertices=v,
+                 gripper=cfg.gripper)
 
 
 def write_scenes(out: str | Path, n: int, seed: int = 0, config: SceneConfig | None = None, start: int = 0) -> list[Path]:
