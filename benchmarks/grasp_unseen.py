@@ -10,7 +10,7 @@ seed are always new; YCB objects count only when the training split put them in 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/grasp_unseen.py --data /tmp/grasp-unseen/undressed \\
         --train-data /tmp/grasp-data/sim2 --train-data /tmp/grasp-data2/sim4 [--model DIR] [--views 4]
 
-The split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.sample.split_folders`` over
+The split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.sample.seen_objects``: ``split_folders`` over
 the union of the training folders, seed ``--split-seed``). To score two models trained on different
 folders on the same views, name the other model's folders with ``--also-unseen-by DIR,DIR``: views
 whose object that split saw are dropped too. Prints JSON, with the errors per object kind (YCB
@@ -39,15 +39,11 @@ def main() -> None:
 
     from graspkit.grasp.evaluate import evaluate
     from graspkit.grasp.inference import GraspPredictor
-    from graspkit.grasp.sample import find_samples, split_folders
+    from graspkit.grasp.sample import find_samples, seen_objects
 
-    def seen_by(folders: list[str]) -> set[str]:
-        parts = split_folders(folders, "jacquard", args.depth, "object", args.split_seed)
-        return {r.object_id for part in ("train", "val") for r in parts[part]}
-
-    seen = seen_by(args.train_data)
+    seen = seen_objects(args.train_data, "jacquard", args.depth, args.split_seed)
     for other in args.also_unseen_by:
-        seen |= seen_by(other.split(","))
+        seen |= seen_objects(other.split(","), "jacquard", args.depth, args.split_seed)
     refs = find_samples(args.data, "jacquard", depth=args.depth)
     unseen = [r for r in refs if r.object_id not in seen]
     predictor = GraspPredictor.load(args.model, views=args.views)

@@ -84,3 +84,10 @@ def split_folders(folders, format: str, depth: str = "perfect", kind: str = "obj
     from graspkit.grasp.splits import split
 
     return split([r for d in folders for r in find_samples(d, format, depth=depth)], kind, seed)
+
+
+def seen_objects(folders, format: str = "jacquard", depth: str = "stereo", seed: int = 0) -> set[str]:
+    """Object ids in the ``train`` and ``val`` parts of the object-wise :func:`split_folders`: what a
+    model trained on ``folders`` has seen. Benchmarks keep only views whose object is not in it."""
+    parts = split_folders(folders, format, depth, "object", seed)
+    return {r.object_id for part in ("train", "val") for r in parts[part]}

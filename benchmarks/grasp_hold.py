@@ -1,0 +1,136 @@
+"""Would the model's top grasp hold? Simulated views scored by the geometry, beside the rectangle metric.
+
+The rectangle metric compares the top grasp with the listed true grasps. Those are a sample:
+a few hundred centres and 12 directions per object. So a sound grasp that lies between the
+sampled ones counts as wrong. For simulated views the world is known, so this script also asks
+:func:`graspkit.sim.tabletop.grasps_hold` whether each top grasp passes the checks the labels
+come from: contacts in the friction cone, jaws clear, palm clear, and an opening that fits.
+
+Each view is rendered again from the folder's ``simulation.json`` (seed, size, dressing). The
+script checks that the rendered RGB equals the file's, so a folder from other code fails loudly.
+Only views whose object none of the models saw are kept: the train and val parts of each
+bundle's own split, as in ``grasp_variants.py``.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/grasp_hold.py --data /tmp/s6j/unseen-undressed \\
+        --model default=src/graspkit/models/grasp-default [--model other=DIR] [--json]
+
+Per model it prints: the rectangle accuracy; the share of top grasps that hold; how many
+rectangle-wrong views hold anyway; how many rectangle-right ones do not; and the errors per object
+kind. Per view it also reports the share of the true grasps that pass the check, which is the
+check's agreement with the labels.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from grasp_variants import seen_by_bundle
+
+
+def scene_of(folder: Path, name: str, sim: dict, config, rgb: np.ndarray):
+    """Render the scene behind view ``name`` again and check it is the one on disk."""
+    from graspkit.sim.tabletop import render_scene
+
+    m = re.match(r"(\d+)_", name)
+    if m is None:
+        raise SystemExit(f"{folder}: view {name!r} does not start with a scene index")
+    scene = render_scene(int(m.group(1)), sim["seed"], config)
+    if scene.rgb.shape != rgb.shape or not np.array_equal(scene.rgb, rgb):
+        raise SystemExit(f"{folder}: view {name} differs from scene {m.group(1)} of seed {sim['seed']} "
+                         f"(dressing {sim['dressing']}): the folder was not made by this simulator")
+    return scene
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", required=True, help="Folder written by `graspkit grasp simulate`.")
+    ap.add_argument("--model", action="append", required=True, metavar="NAME=DIR")
+    ap.add_argument("--depth", default="stereo")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+
+    from graspkit.geometry import Grasps
+    from graspkit.grasp.evaluate import evaluate
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.sample import find_samples
+    from graspkit.runtime import track
+    from graspkit.sim.tabletop import SceneConfig, grasps_hold
+
+    folder = Path(args.data)
+    sim_file = folder / "simulation.json"
+    if not sim_file.is_file():
+        raise SystemExit(f"{sim_file}: missing; --data must be a folder written by `graspkit grasp simulate`")
+    sim = json.loads(sim_file.read_text())
+    config = SceneConfig(size=sim["size"]) if sim["dressing"] else SceneConfig(size=sim["size"]).undressed()
+    models = dict(m.split("=", 1) for m in args.model)
+    seen: set[str] = set()
+    for d in models.values():
+        seen |= seen_by_bundle(d)
+    refs = [r for r in find_samples(folder, "jacquard", depth=args.depth) if r.object_id not in seen]
+
+    per_model = {}
+    for name, d in models.items():
+        res = evaluate(GraspPredictor.load(d), refs)
+        per_model[name] = {p["name"]: p for p in res.per_image}
+
+    label_share, held = {}, {name: {} for name in models}
+    for ref in track(refs, "check grasps"):
+        sample = ref.load()
+        if sample.name not in next(iter(per_model.values())):
+            continue  # no valid ground truth: evaluate skipped it
+        scene = scene_of(folder, sample.name, sim, config, sample.rgb)
+        label_share[sample.name] = float(grasps_hold(scene, scene.grasps).mean())
+        for name in models:
+            g = per_model[name][sample.name]["grasp"]
+            top = Grasps.from_arrays(*([g[k]] for k in ("x", "y", "angle", "opening", "jaw"))) if g else Grasps.empty()
+            held[name][sample.name] = bool(grasps_hold(scene, top)[0]) if len(top) else False
+
+    rows = []
+    for name in models:
+        views = per_model[name]
+        right = {k: bool(v["correct"]) for k, v in views.items()}
+        kinds, wrong_kind, fail_kind = Counter(), Counter(), Counter()
+        for k, v in views.items():
+            kind = re.sub(r"-s\d+-\d+$", "", v["object_id"])
+            kinds[kind] += 1
+            wrong_kind[kind] += not right[k]
+            fail_kind[kind] += not held[name][k]
+        n = len(views)
+        rows.append({
+            "model": name, "n": n,
+            "rectangle_accuracy": sum(right.values()) / n,
+            "holds": sum(held[name].values()) / n,
+            "wrong_but_holds": sum(not right[k] and held[name][k] for k in views),
+            "wrong": sum(not r for r in right.values()),
+            "right_but_fails": sum(right[k] and not held[name][k] for k in views),
+            "per_kind": {k: {"views": kinds[k], "rectangle_wrong": wrong_kind[k], "does_not_hold": fail_kind[k]}
+                         for k in sorted(kinds) if wrong_kind[k] or fail_kind[k]},
+        })
+    shares = np.array(list(label_share.values()))
+    out = {"data": str(folder), "views": len(label_share), "true_grasps_that_hold": {
+        "mean": float(shares.mean()), "min": float(shares.min()), "p10": float(np.percentile(shares, 10))},
+        "models": rows}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return
+    print(f"{folder}: {len(label_share)} unseen views; true grasps that pass the check: mean "
+          f"{shares.mean():.3f}, 10th percentile {np.percentile(shares, 10):.3f}")
+    print("| model | rectangle accuracy | top grasp holds | wrong but holds | right but fails |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['model']} | {r['rectangle_accuracy']:.3f} | {r['holds']:.3f} | "
+              f"{r['wrong_but_holds']} of {r['wrong']} | {r['right_but_fails']} |")
+    for r in rows:
+        for k, v in r["per_kind"].items():
+            print(f"{r['model']}: {k}: {v['views']} views, rectangle wrong {v['rectangle_wrong']}, "
+                  f"does not hold {v['does_not_hold']}")
+
+
+if __name__ == "__main__":
+    main()
