@@ -174,6 +174,20 @@ def test_grasp_maps_and_extraction_invert_each_other():
     assert abs(out.x[0] - 40) <= 2 and abs(out.y[0] - 30) <= 2
 
 
+def test_quality_jaw_fraction_narrows_the_painted_strip_across_the_closing_line():
+    g = Grasps.from_arrays([32.0], [32.0], [0.0], [30.0], [24.0])  # closing along x, jaw along y
+    whole, third = grasp_maps(g, 64, 32.0), grasp_maps(g, 64, 32.0, jaw_fraction=1 / 3)
+    rows = lambda m: np.nonzero(m[0].any(axis=1))[0]  # noqa: E731
+    cols = lambda m: np.nonzero(m[0].any(axis=0))[0]  # noqa: E731
+    # across the closing line: 24 px of jaw, then 8 px; along it the centre third (10 px) both times
+    assert len(rows(whole)) in (24, 25) and len(rows(third)) in (8, 9)
+    assert np.array_equal(cols(whole), cols(third)) and len(cols(third)) in (10, 11)
+    assert abs(rows(third).mean() - 32.0) <= 0.5  # centred on the grasp
+    assert np.all(whole[:, third[0] > 0] == third[:, third[0] > 0])  # same angle and width
+    with pytest.raises(ValueError, match="jaw_fraction"):
+        grasp_maps(g, 64, 32.0, jaw_fraction=0.0)
+
+
 def test_extraction_top_k_and_threshold():
     q = np.zeros((64, 64))
     q[10, 10], q[50, 40] = 1.0, 0.6

@@ -21,15 +21,20 @@ from graspkit.geometry import Grasps
 MAP_NAMES = ("quality", "cos", "sin", "width")
 
 
-def grasp_maps(grasps: Grasps, size: int, width_scale: float) -> np.ndarray:
-    """Maps ``(4, size, size)`` float32 (quality, cos 2θ, sin 2θ, width/width_scale clipped to [0, 1])."""
+def grasp_maps(grasps: Grasps, size: int, width_scale: float, jaw_fraction: float = 1.0) -> np.ndarray:
+    """Maps ``(4, size, size)`` float32 (quality, cos 2θ, sin 2θ, width/width_scale clipped to [0, 1]).
+
+    ``jaw_fraction`` of each grasp's jaw size is painted across the closing direction (1: the whole
+    jaw, as GG-CNN and GR-ConvNet paint)."""
+    if not 0.0 < jaw_fraction <= 1.0:
+        raise ValueError(f"jaw_fraction must be in (0, 1], got {jaw_fraction}")
     import cv2
 
     maps = np.zeros((4, size, size), dtype=np.float32)
     if len(grasps) == 0:
         return maps
     grasps = largest_jaw_only(grasps)
-    compact = Grasps.from_arrays(grasps.x, grasps.y, grasps.angle, grasps.opening / 3, grasps.jaw)
+    compact = Grasps.from_arrays(grasps.x, grasps.y, grasps.angle, grasps.opening / 3, grasps.jaw * jaw_fraction)
     corners = compact.corners()
     inside = ((corners[..., 0] > -size) & (corners[..., 0] < 2 * size)
               & (corners[..., 1] > -size) & (corners[..., 1] < 2 * size)).all(axis=1)

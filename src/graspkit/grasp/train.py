@@ -41,6 +41,7 @@ class TrainConfig:
     crop_fraction: float = 1.0
     max_train: int | None = None
     max_val: int | None = None
+    quality_jaw: float = 1.0  # fraction of each grasp's jaw painted across the closing line (targets)
     augmentation: Augmentation = field(default_factory=lambda: Augmentation(train_size=128))
     device: str = "cpu"
 
@@ -60,7 +61,8 @@ class TrainResult:
     history: list[dict]
 
 
-def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng: np.random.Generator):
+def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng: np.random.Generator,
+               quality_jaw: float = 1.0):
     """Inputs ``(B, C, S, S)`` and target maps ``(B, 4, S, S)`` (augmented when ``aug`` is given)."""
     xs, ys = [], []
     for s in samples:
@@ -70,7 +72,7 @@ def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng
         else:
             x, g, size = augmented_input(transform, aug, s, rng)
         xs.append(x)
-        ys.append(grasp_maps(g, size, transform.width_scale))
+        ys.append(grasp_maps(g, size, transform.width_scale, quality_jaw))
     return np.stack(xs), np.stack(ys)
 
 
@@ -112,13 +114,16 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     optimizer = torch.optim.RAdam(model.parameters(), lr=cfg.lr)
     if cfg.schedule not in ("cosine", "none"):
         raise ValueError(f"schedule must be cosine or none, got {cfg.schedule!r}")
+    if not 0.0 < cfg.quality_jaw <= 1.0:
+        raise ValueError(f"quality_jaw must be in (0, 1], got {cfg.quality_jaw}")
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, cfg.epochs) if cfg.schedule == "cosine" else None
 
     def train_batches(epoch: int):
         rng = np.random.default_rng([cfg.seed, epoch])
         order = rng.permutation(len(train_samples))
         for i in range(0, len(order) - cfg.batch_size + 1, cfg.batch_size):
-            x, y = make_batch(transform, cfg.augmentation, [train_samples[j] for j in order[i:i + cfg.batch_size]], rng)
+            x, y = make_batch(transform, cfg.augmentation, [train_samples[j] for j in order[i:i + cfg.batch_size]], rng,
+                              cfg.quality_jaw)
             yield torch.from_numpy(x).to(device), torch.from_numpy(y).to(device)
 
     def loss_fn(net, batch):
