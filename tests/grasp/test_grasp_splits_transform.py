@@ -188,6 +188,23 @@ def test_quality_jaw_fraction_narrows_the_painted_strip_across_the_closing_line(
         grasp_maps(g, 64, 32.0, jaw_fraction=0.0)
 
 
+def test_gaussian_quality_peaks_at_the_centre_and_keeps_the_flat_maps_elsewhere():
+    g = Grasps.from_arrays([32.0], [32.0], [0.0], [30.0], [24.0])  # strip 10 px along x, 24 px along y
+    flat, gauss = grasp_maps(g, 64, 32.0), grasp_maps(g, 64, 32.0, profile="gaussian")
+    assert gauss[0, 32, 32] == pytest.approx(1.0)
+    # sigma = a quarter of the strip: 2.5 px along the closing line, 6 px across it
+    assert gauss[0, 32, 36] == pytest.approx(np.exp(-0.5 * (4 / 2.5) ** 2), rel=1e-5)
+    assert gauss[0, 38, 32] == pytest.approx(np.exp(-0.5), rel=1e-5)
+    assert np.array_equal(gauss[0] > 0, flat[0] > 0) and np.array_equal(gauss[1:], flat[1:])
+    # two overlapping grasps: each pixel keeps the larger of the two bumps
+    two = Grasps.from_arrays([32.0, 35.0], [32.0, 32.0], [0.0, 0.0], [30.0, 30.0], [24.0, 24.0])
+    both = grasp_maps(two, 64, 32.0, profile="gaussian")
+    each = [grasp_maps(two[[k]], 64, 32.0, profile="gaussian")[0] for k in range(2)]
+    assert np.allclose(both[0], np.maximum(*each))
+    with pytest.raises(ValueError, match="profile"):
+        grasp_maps(g, 64, 32.0, profile="tent")
+
+
 def test_extraction_top_k_and_threshold():
     q = np.zeros((64, 64))
     q[10, 10], q[50, 40] = 1.0, 0.6

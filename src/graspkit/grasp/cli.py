@@ -68,6 +68,8 @@ def train(
     train_size: int = typer.Option(128, help="Side of the augmented training windows (input scale)."),
     quality_jaw: float = typer.Option(1.0, help="Fraction of each grasp's jaw size painted in the quality "
                                       "target across the closing line (1: GR-ConvNet's whole jaw)."),
+    quality_profile: str = typer.Option("flat", help="flat | gaussian: quality inside each painted strip "
+                                        "(flat: GR-ConvNet; gaussian: peaks at the grasp centre)."),
     max_train: Optional[int] = typer.Option(None, help="Use at most this many training samples."),
     checkpoints: Optional[Path] = typer.Option(None, help="Checkpoint folder (default: OUT/checkpoints)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint."),
@@ -83,7 +85,8 @@ def train(
     s = common.settings()
     cfg = TrainConfig(data=[str(d) for d in data], format=format, depth=depth, split_by=split_by, seed=s.seed,
                       variant=variant, channels=channels, epochs=epochs, batch_size=batch_size, lr=lr, schedule=schedule,
-                      input_size=input_size, max_train=max_train, quality_jaw=quality_jaw, device=s.device,
+                      input_size=input_size, max_train=max_train, quality_jaw=quality_jaw,
+                      quality_profile=quality_profile, device=s.device,
                       augmentation=Augmentation(train_size=train_size))
     with common.user_errors(), common.progress(), torch_threads(threads):
         res = run_train(cfg, out, checkpoint_dir=checkpoints or out / "checkpoints", resume=resume,

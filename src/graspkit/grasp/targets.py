@@ -21,13 +21,22 @@ from graspkit.geometry import Grasps
 MAP_NAMES = ("quality", "cos", "sin", "width")
 
 
-def grasp_maps(grasps: Grasps, size: int, width_scale: float, jaw_fraction: float = 1.0) -> np.ndarray:
+QUALITY_PROFILES = ("flat", "gaussian")
+
+
+def grasp_maps(grasps: Grasps, size: int, width_scale: float, jaw_fraction: float = 1.0,
+               profile: str = "flat") -> np.ndarray:
     """Maps ``(4, size, size)`` float32 (quality, cos 2θ, sin 2θ, width/width_scale clipped to [0, 1]).
 
     ``jaw_fraction`` of each grasp's jaw size is painted across the closing direction (1: the whole
-    jaw, as GG-CNN and GR-ConvNet paint)."""
+    jaw, as GG-CNN and GR-ConvNet paint). ``profile`` shapes the quality inside the painted strip:
+    ``flat`` (1 everywhere, GR-ConvNet) or ``gaussian`` (1 at the grasp centre, falling to
+    ``exp(-2)`` at the strip's edges; where strips overlap the larger value is kept), so that the
+    quality peaks where true centres are, not anywhere in their strips."""
     if not 0.0 < jaw_fraction <= 1.0:
         raise ValueError(f"jaw_fraction must be in (0, 1], got {jaw_fraction}")
+    if profile not in QUALITY_PROFILES:
+        raise ValueError(f"profile must be one of {QUALITY_PROFILES}, got {profile!r}")
     import cv2
 
     maps = np.zeros((4, size, size), dtype=np.float32)
@@ -52,8 +61,20 @@ def grasp_maps(grasps: Grasps, size: int, width_scale: float, jaw_fraction: floa
         mask = np.zeros((y1 - y0, x1 - x0), dtype=np.uint8)
         cv2.fillConvexPoly(mask, local[i], 1, lineType=cv2.LINE_8, shift=4)
         m = mask.view(bool)
-        for k, v in enumerate((1.0, cos2[i], sin2[i], width[i])):
+        for k, v in enumerate((cos2[i], sin2[i], width[i]), start=1):
             maps[k, y0:y1, x0:x1][m] = v
+        if profile == "flat":
+            maps[0, y0:y1, x0:x1][m] = 1.0
+            continue
+        # Gaussian across the strip: sigma = a quarter of its length along and across the closing line
+        rows, cols = np.nonzero(m)
+        dx, dy = cols + x0 - grasps.x[i], rows + y0 - grasps.y[i]
+        ca, sa = np.cos(grasps.angle[i]), -np.sin(grasps.angle[i])  # closing direction in the image
+        u, v = dx * ca + dy * sa, -dx * sa + dy * ca
+        su, sv = max(compact.opening[i] / 4, 0.5), max(compact.jaw[i] / 4, 0.5)
+        q = np.exp(-0.5 * ((u / su) ** 2 + (v / sv) ** 2)).astype(np.float32)
+        region = maps[0, y0:y1, x0:x1]
+        region[rows, cols] = np.maximum(region[rows, cols], q)
     return maps
 
 

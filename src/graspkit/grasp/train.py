@@ -18,7 +18,7 @@ from graspkit.grasp.augment import Augmentation, augmented_input
 from graspkit.grasp.extract import ExtractionSettings
 from graspkit.grasp.model import ARCHITECTURE, OUTPUTS, count_parameters, preset
 from graspkit.grasp.sample import split_folders
-from graspkit.grasp.targets import grasp_maps
+from graspkit.grasp.targets import QUALITY_PROFILES, grasp_maps
 from graspkit.grasp.transform import GraspTransform
 
 log = logging.getLogger(__name__)
@@ -42,6 +42,7 @@ class TrainConfig:
     max_train: int | None = None
     max_val: int | None = None
     quality_jaw: float = 1.0  # fraction of each grasp's jaw painted across the closing line (targets)
+    quality_profile: str = "flat"  # flat | gaussian: the quality inside each painted strip (targets)
     augmentation: Augmentation = field(default_factory=lambda: Augmentation(train_size=128))
     device: str = "cpu"
 
@@ -62,7 +63,7 @@ class TrainResult:
 
 
 def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng: np.random.Generator,
-               quality_jaw: float = 1.0):
+               quality_jaw: float = 1.0, quality_profile: str = "flat"):
     """Inputs ``(B, C, S, S)`` and target maps ``(B, 4, S, S)`` (augmented when ``aug`` is given)."""
     xs, ys = [], []
     for s in samples:
@@ -72,7 +73,7 @@ def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng
         else:
             x, g, size = augmented_input(transform, aug, s, rng)
         xs.append(x)
-        ys.append(grasp_maps(g, size, transform.width_scale, quality_jaw))
+        ys.append(grasp_maps(g, size, transform.width_scale, quality_jaw, quality_profile))
     return np.stack(xs), np.stack(ys)
 
 
@@ -116,6 +117,8 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
         raise ValueError(f"schedule must be cosine or none, got {cfg.schedule!r}")
     if not 0.0 < cfg.quality_jaw <= 1.0:
         raise ValueError(f"quality_jaw must be in (0, 1], got {cfg.quality_jaw}")
+    if cfg.quality_profile not in QUALITY_PROFILES:
+        raise ValueError(f"quality_profile must be one of {QUALITY_PROFILES}, got {cfg.quality_profile!r}")
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, cfg.epochs) if cfg.schedule == "cosine" else None
 
     def train_batches(epoch: int):
@@ -123,7 +126,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
         order = rng.permutation(len(train_samples))
         for i in range(0, len(order) - cfg.batch_size + 1, cfg.batch_size):
             x, y = make_batch(transform, cfg.augmentation, [train_samples[j] for j in order[i:i + cfg.batch_size]], rng,
-                              cfg.quality_jaw)
+                              cfg.quality_jaw, cfg.quality_profile)
             yield torch.from_numpy(x).to(device), torch.from_numpy(y).to(device)
 
     def loss_fn(net, batch):
