@@ -16,7 +16,7 @@ bundle's own split, as in ``grasp_variants.py``.
 
 Per model it prints: the rectangle accuracy; the share of top grasps that hold; how many
 rectangle-wrong views hold anyway; how many rectangle-right ones do not; and the errors per object
-kind. Per view it also reports the share of the true grasps that pass the check, which is the
+kind. ``--json`` adds every view (its camera tilt, top grasp and both verdicts). Per view it also reports the share of the true grasps that pass the check, which is the
 check's agreement with the labels.
 """
 
@@ -79,13 +79,14 @@ def main() -> None:
         res = evaluate(GraspPredictor.load(d), refs)
         per_model[name] = {p["name"]: p for p in res.per_image}
 
-    label_share, held = {}, {name: {} for name in models}
+    label_share, tilt, held = {}, {}, {name: {} for name in models}
     for ref in track(refs, "check grasps"):
         sample = ref.load()
         if sample.name not in next(iter(per_model.values())):
             continue  # no valid ground truth: evaluate skipped it
         scene = scene_of(folder, sample.name, sim, config, sample.rgb)
         label_share[sample.name] = float(grasps_hold(scene, scene.grasps).mean())
+        tilt[sample.name] = round(float(np.degrees(np.arccos(-scene.T_world_camera[2, 2]))), 1)
         for name in models:
             g = per_model[name][sample.name]["grasp"]
             top = Grasps.from_arrays(*([g[k]] for k in ("x", "y", "angle", "opening", "jaw"))) if g else Grasps.empty()
@@ -111,6 +112,8 @@ def main() -> None:
             "right_but_fails": sum(right[k] and not held[name][k] for k in views),
             "per_kind": {k: {"views": kinds[k], "rectangle_wrong": wrong_kind[k], "does_not_hold": fail_kind[k]}
                          for k in sorted(kinds) if wrong_kind[k] or fail_kind[k]},
+            "per_view": [{"name": k, "object_id": v["object_id"], "rectangle_right": right[k], "holds": held[name][k],
+                          "camera_tilt_deg": tilt[k], "grasp": v["grasp"]} for k, v in views.items()],
         })
     shares = np.array(list(label_share.values()))
     out = {"data": str(folder), "views": len(label_share), "true_grasps_that_hold": {
