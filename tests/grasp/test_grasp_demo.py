@@ -14,12 +14,12 @@ def test_demo_step_fills_its_section(tmp_path):
     report = Report("t", tmp_path)
     section = report.section("grasp")
     line = run_demo(section, DemoContext(out_dir=tmp_path, seed=0, device="cpu"))
-    assert line.endswith("simulated scenes: top grasp correct (rectangle metric)")
+    assert "simulated scenes: top grasp correct (rectangle metric)" in line and line.endswith("hold (geometry)")
     assert 0 <= int(line.split("/")[0]) <= N_SCENES
     images = list(Path(tmp_path, "images").glob("*.png"))
     assert len(images) == N_SCENES
     html = "".join(section.parts)
-    assert "<table>" in html and "robot position (m)" in html
+    assert "<table>" in html and "robot position (m)" in html and "holds (geometry)" in html
 
 
 def test_default_model_is_shipped_and_lean():
