@@ -205,6 +205,24 @@ def test_gaussian_quality_peaks_at_the_centre_and_keeps_the_flat_maps_elsewhere(
         grasp_maps(g, 64, 32.0, profile="tent")
 
 
+def test_centre_fraction_puts_the_grasp_in_the_middle_of_a_quality_plateau():
+    q = np.zeros((64, 64))
+    q[20:31, 30:45] = 0.9  # a plateau 11 rows x 15 columns, centred on row 25, column 37
+    q[21, 43] = 1.0  # its maximum, off to one corner
+    maps = {"quality": q, "cos": np.ones_like(q), "sin": np.zeros_like(q), "width": np.full_like(q, 0.5)}
+    peak = extract_grasps(maps, 32.0, 0.5, ExtractionSettings(sigma=0.0, width_sigma=0.0))
+    assert (peak.x[0], peak.y[0]) == (43.0, 21.0)
+    mid = extract_grasps(maps, 32.0, 0.5, ExtractionSettings(sigma=0.0, width_sigma=0.0, centre_fraction=0.8))
+    # the centroid of the plateau, pulled a little towards the brighter corner pixel
+    w = np.where(q >= 0.8, q, 0.0)
+    rows, cols = np.nonzero(w)
+    assert mid.x[0] == pytest.approx(np.sum(cols * w[rows, cols]) / w.sum())
+    assert mid.y[0] == pytest.approx(np.sum(rows * w[rows, cols]) / w.sum())
+    assert abs(mid.x[0] - 37) < 0.1 and abs(mid.y[0] - 25) < 0.1 and mid.quality[0] == 1.0
+    with pytest.raises(ValueError, match="centre_fraction"):
+        ExtractionSettings(centre_fraction=1.5)
+
+
 def test_extraction_top_k_and_threshold():
     q = np.zeros((64, 64))
     q[10, 10], q[50, 40] = 1.0, 0.6

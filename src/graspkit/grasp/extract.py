@@ -23,6 +23,14 @@ class ExtractionSettings:
     top_k: int = 5
     fallback: bool = True
     workspace: bool = True  # peaks only inside the convex hull of the table (transform.workspace_mask)
+    # None: the grasp sits on the peak pixel (GR-ConvNet). A fraction f: it sits on the quality-weighted
+    # centroid of the pixels around the peak (within min_distance) that reach f of the peak's quality
+    # and connect to it, the middle of a plateau rather than wherever on it the maximum fell
+    centre_fraction: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.centre_fraction is not None and not 0.0 < self.centre_fraction < 1.0:
+            raise ValueError(f"extraction.centre_fraction must be in (0, 1) or null, got {self.centre_fraction}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -60,7 +68,30 @@ def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: f
     if len(peaks) == 0:
         return Grasps.empty()
     r, c = peaks[:, 0], peaks[:, 1]
+    quality = q[r, c]
+    y, x = r.astype(np.float64), c.astype(np.float64)
+    if settings.centre_fraction is not None:
+        y, x = plateau_centres(q, r, c, settings.centre_fraction, settings.min_distance)
+        r, c = np.rint(y).astype(int), np.rint(x).astype(int)
     opening = np.maximum(w[r, c] * width_scale, 1.0)
-    g = Grasps.from_arrays(c.astype(np.float64), r.astype(np.float64), angle[r, c], opening,
-                           np.maximum(opening * jaw_ratio, 1.0), q[r, c])
+    g = Grasps.from_arrays(x, y, angle[r, c], opening, np.maximum(opening * jaw_ratio, 1.0), quality)
     return g.sorted_by_quality()
+
+
+def plateau_centres(q: np.ndarray, rows: np.ndarray, cols: np.ndarray, fraction: float,
+                    radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each peak, the quality-weighted centroid ``(row, col)`` of the pixels within ``radius`` that
+    reach ``fraction`` of its quality and connect to it (8-neighbours)."""
+    from scipy.ndimage import label
+
+    H, W = q.shape
+    out_r, out_c = np.empty(len(rows)), np.empty(len(rows))
+    for i, (r, c) in enumerate(zip(rows.tolist(), cols.tolist())):
+        r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, H), max(c - radius, 0), min(c + radius + 1, W)
+        win = q[r0:r1, c0:c1]
+        parts, _ = label(win >= fraction * q[r, c], structure=np.ones((3, 3)))
+        rr, cc = np.nonzero(parts == parts[r - r0, c - c0])
+        weight = win[rr, cc]
+        out_r[i] = r0 + float(np.sum(rr * weight) / np.sum(weight))
+        out_c[i] = c0 + float(np.sum(cc * weight) / np.sum(weight))
+    return out_r, out_c
