@@ -89,6 +89,13 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     from graspkit.runtime import resolve_device, seed_everything
 
     t0 = time.perf_counter()
+    # settings checked before the (slow) loading of every training sample
+    if cfg.schedule not in ("cosine", "none"):
+        raise ValueError(f"schedule must be cosine or none, got {cfg.schedule!r}")
+    if not 0.0 < cfg.quality_jaw <= 1.0:
+        raise ValueError(f"quality_jaw must be in (0, 1], got {cfg.quality_jaw}")
+    if cfg.quality_profile not in QUALITY_PROFILES:
+        raise ValueError(f"quality_profile must be one of {QUALITY_PROFILES}, got {cfg.quality_profile!r}")
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
     parts = split_folders(cfg.data, cfg.format, cfg.depth, cfg.split_by, cfg.seed)
@@ -113,12 +120,6 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     hparams = {"in_channels": len(transform.channels), **preset(cfg.variant, **overrides)}
     model = build_model(ARCHITECTURE, **hparams).to(device)
     optimizer = torch.optim.RAdam(model.parameters(), lr=cfg.lr)
-    if cfg.schedule not in ("cosine", "none"):
-        raise ValueError(f"schedule must be cosine or none, got {cfg.schedule!r}")
-    if not 0.0 < cfg.quality_jaw <= 1.0:
-        raise ValueError(f"quality_jaw must be in (0, 1], got {cfg.quality_jaw}")
-    if cfg.quality_profile not in QUALITY_PROFILES:
-        raise ValueError(f"quality_profile must be one of {QUALITY_PROFILES}, got {cfg.quality_profile!r}")
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, cfg.epochs) if cfg.schedule == "cosine" else None
 
     def train_batches(epoch: int):
