@@ -60,7 +60,7 @@ def main() -> None:
     from graspkit.grasp.inference import GraspPredictor
     from graspkit.grasp.sample import find_samples
     from graspkit.runtime import track
-    from graspkit.sim.tabletop import SceneConfig, grasps_hold
+    from graspkit.sim.tabletop import SceneConfig, grasps_hold, object_kind
 
     folder = Path(args.data)
     sim_file = folder / "simulation.json"
@@ -98,7 +98,7 @@ def main() -> None:
         right = {k: bool(v["correct"]) for k, v in views.items()}
         kinds, wrong_kind, fail_kind = Counter(), Counter(), Counter()
         for k, v in views.items():
-            kind = re.sub(r"-s\d+-\d+$", "", v["object_id"])
+            kind = object_kind(v["object_id"])
             kinds[kind] += 1
             wrong_kind[kind] += not right[k]
             fail_kind[kind] += not held[name][k]

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from collections import Counter
 
 
@@ -40,6 +39,7 @@ def main() -> None:
     from graspkit.grasp.evaluate import evaluate
     from graspkit.grasp.inference import GraspPredictor
     from graspkit.grasp.sample import find_samples, seen_objects
+    from graspkit.sim.tabletop import object_kind
 
     seen = seen_objects(args.train_data, "jacquard", args.depth, args.split_seed)
     for other in args.also_unseen_by:
@@ -57,7 +57,7 @@ def main() -> None:
                also_unseen_by=args.also_unseen_by)
     kinds, wrong = Counter(), Counter()
     for p in per_image:
-        kind = re.sub(r"-s\d+-\d+$", "", p["object_id"])
+        kind = object_kind(p["object_id"])
         kinds[kind] += 1
         wrong[kind] += not p["correct"]
     out["wrong_per_kind"] = {k: f"{wrong[k]}/{kinds[k]}" for k in sorted(kinds, key=lambda k: (-wrong[k], k)) if wrong[k]}

@@ -236,20 +236,24 @@ def _viewed(scene, obj, v, tilt_deg=0.0):
                  T_world_camera=T, mesh=scene, object_index=obj, vertices=v, gripper=Gripper())
 
 
-def _drawn(s, centre, angle_deg, opening):
-    """The image grasp ``project_grasps`` draws for a top-down grasp (one jaw size)."""
+def _drawn(s, grasps):
+    """The image grasps ``project_grasps`` draws for top-down grasps ``(centre, angle_deg, opening)``,
+    in order (one jaw size each)."""
     from graspkit.sim.tabletop import project_grasps
 
+    centre, angle_deg, opening = zip(*grasps)
     a = np.deg2rad(angle_deg)
-    world = {"centre": np.array([centre], dtype=float), "direction": np.array([[np.cos(a), np.sin(a), 0.0]]),
-             "opening": np.array([opening]), "jaws": np.eye(1, 5, 1, dtype=bool)}
+    jaws = np.zeros((len(a), len(s.gripper.jaw_sizes)), dtype=bool)
+    jaws[:, 1] = True
+    world = {"centre": np.array(centre, dtype=float), "direction": np.stack([np.cos(a), np.sin(a), 0 * a], axis=1),
+             "opening": np.array(opening), "jaws": jaws}
     g, _ = project_grasps(world, s.camera, s.T_world_camera, s.gripper.jaw_sizes)
+    assert len(g) == len(grasps)
     return g
 
 
 @pytest.mark.parametrize("tilt", [0.0, 35.0])
 def test_grasps_hold_follows_the_geometry_of_a_box(tilt):
-    from graspkit.geometry import Grasps
     from graspkit.sim.tabletop import grasps_hold
 
     s = _viewed(*_box_scene(), tilt_deg=tilt)  # 4 x 10 x 5 cm, centred at the origin
@@ -262,25 +266,30 @@ def test_grasps_hold_follows_the_geometry_of_a_box(tilt):
         "30 deg off the face normal (outside the cone)": ((top, 30.0, 0.07), False),
         "beside the box, on the table": (([0.07, 0.0, 0.0], 0.0, 0.06), False),
     }
-    drawn = [_drawn(s, *args) for args, _ in cases.values()]
-    grasps = Grasps.from_arrays(*(np.concatenate([getattr(g, k) for g in drawn]) for k in ("x", "y", "angle", "opening", "jaw")))
-    held = grasps_hold(s, grasps)
+    held = grasps_hold(s, _drawn(s, [args for args, _ in cases.values()]))
     assert dict(zip(cases, held.tolist())) == {k: want for k, (_, want) in cases.items()}
 
 
 def test_grasps_hold_a_ring_by_its_rim_but_not_whole_when_too_wide():
-    from graspkit.geometry import Grasps
     from graspkit.sim.tabletop import grasps_hold
 
     R, r = 0.05, 0.01  # 12 cm across, wider than the gripper opens
     s = _viewed(*_ring_scene(R, r), tilt_deg=20.0)
-    rim = _drawn(s, [R, 0.0, 2 * r], 0.0, 0.035)
-    whole = _drawn(s, [0.0, 0.0, 0.015], 0.0, 0.12)
-    along_rim = _drawn(s, [R, 0.0, 2 * r], 90.0, 0.035)  # closing along the tube: no antipodal contacts
-    assert grasps_hold(s, Grasps.from_arrays(*(np.concatenate([getattr(g, k) for g in (rim, whole, along_rim)])
-                                              for k in ("x", "y", "angle", "opening", "jaw")))).tolist() == [True, False, False]
+    rim = ([R, 0.0, 2 * r], 0.0, 0.035)
+    whole = ([0.0, 0.0, 0.015], 0.0, 0.12)
+    along_rim = ([R, 0.0, 2 * r], 90.0, 0.035)  # closing along the tube: no antipodal contacts
+    assert grasps_hold(s, _drawn(s, [rim, whole, along_rim])).tolist() == [True, False, False]
     # and the labels of a rendered scene pass their own check
     from graspkit.sim.tabletop import render_scene
 
     scene = render_scene(0, seed=3)
     assert grasps_hold(scene, scene.grasps).mean() > 0.9
+
+
+def test_object_kind_strips_the_seed_and_index_of_procedural_ids_only():
+    from graspkit.sim.tabletop import object_kind, render_scene
+
+    assert object_kind("ring-s9-140") == "ring" and object_kind("l-shape-s0-3") == "l-shape"
+    assert object_kind("ycb-025-mug") == "ycb-025-mug"
+    scene = render_scene(2, seed=3)  # an L-shape (procedural)
+    assert object_kind(scene.object_id) == scene.object_id.rsplit("-s3-", 1)[0]

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
@@ -144,6 +145,12 @@ def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.n
         fs.append(f + n)
         n += len(v)
     return np.concatenate(vs), np.concatenate(fs)
+
+
+def object_kind(object_id: str) -> str:
+    """The kind of a scene's object id: the YCB name (``ycb-025-mug``) or the procedural shape
+    (``ring`` of ``ring-s9-140``, as :func:`render_scene` names it)."""
+    return re.sub(r"-s\d+-\d+$", "", object_id)
 
 
 def procedural_object(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -427,7 +434,7 @@ def grasps_hold(scene: Scene, grasps: Grasps, step: float = 0.005) -> np.ndarray
     eye = T[:3, 3]
 
     def in_plane(px: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        r = np.column_stack([(px[:, 0] - cam.cx) / cam.fx, (px[:, 1] - cam.cy) / cam.fy, np.ones(len(px))]) @ T[:3, :3].T
+        r = cam.deproject(px[:, 0], px[:, 1], 1.0) @ T[:3, :3].T  # ray directions, world frame
         with np.errstate(divide="ignore", invalid="ignore"):
             s = (h - eye[2]) / r[:, 2]
         ok = np.isfinite(s) & (s > 0)
