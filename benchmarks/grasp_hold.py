@@ -8,11 +8,14 @@ come from: contacts in the friction cone, jaws clear, palm clear, and an opening
 
 Each view is rendered again from the folder's ``simulation.json`` (seed, size, dressing). The
 script checks that the rendered RGB equals the file's, so a folder from other code fails loudly.
-Only views whose object none of the models saw are kept: the train and val parts of each
-bundle's own split, as in ``grasp_variants.py``.
+By default (``--part unseen``) only views whose object none of the models saw are kept: not in
+the train or val part of any bundle's own split, as in ``grasp_variants.py``. ``--part val`` (or
+``test``) keeps instead the views of ``--data`` in that part of the split the models were trained on
+(they must share it): the validation views are where extraction settings are chosen without
+touching a test set.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/grasp_hold.py --data /tmp/s6j/unseen-undressed \\
-        --model default=src/graspkit/models/grasp-default [--model other=DIR] [--json]
+        --model default=src/graspkit/models/grasp-default [--model other=DIR] [--part unseen|val|test] [--json]
 
 Per model it prints: the rectangle accuracy; the share of top grasps that hold; how many
 rectangle-wrong views hold anyway; how many rectangle-right ones do not; and the errors per object
@@ -47,11 +50,31 @@ def scene_of(folder: Path, name: str, sim: dict, config, rgb: np.ndarray):
     return scene
 
 
+def split_part(models: dict[str, str], folder: Path, part: str, depth: str) -> list:
+    """The views of ``folder`` in ``part`` of the split the models were all trained on."""
+    from graspkit.grasp.sample import split_folders
+    from graspkit.nn.bundle import read_config
+
+    keys = {}
+    for name, d in models.items():
+        t = read_config(d)["training"]
+        keys[name] = (tuple(str(Path(f).resolve()) for f in t["data"]), t["format"], t["split_by"], t["seed"])
+    if len(set(keys.values())) != 1:
+        raise SystemExit(f"--part {part}: the models were trained on different splits: {keys}")
+    data, fmt, kind, seed = next(iter(keys.values()))
+    if str(folder.resolve()) not in data:
+        raise SystemExit(f"--part {part}: {folder} is not one of the models' training folders {list(data)}")
+    parts = split_folders(data, fmt, depth, kind, seed)
+    return [r for r in parts[part] if r.files.folder.resolve().is_relative_to(folder.resolve())]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", required=True, help="Folder written by `graspkit grasp simulate`.")
     ap.add_argument("--model", action="append", required=True, metavar="NAME=DIR")
     ap.add_argument("--depth", default="stereo")
+    ap.add_argument("--part", choices=("unseen", "val", "test"), default="unseen",
+                    help="unseen: objects no model saw; val/test: that part of the models' shared split.")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -69,10 +92,13 @@ def main() -> None:
     sim = json.loads(sim_file.read_text())
     config = SceneConfig(size=sim["size"]) if sim["dressing"] else SceneConfig(size=sim["size"]).undressed()
     models = dict(m.split("=", 1) for m in args.model)
-    seen: set[str] = set()
-    for d in models.values():
-        seen |= seen_by_bundle(d)
-    refs = [r for r in find_samples(folder, "jacquard", depth=args.depth) if r.object_id not in seen]
+    if args.part == "unseen":
+        seen: set[str] = set()
+        for d in models.values():
+            seen |= seen_by_bundle(d)
+        refs = [r for r in find_samples(folder, "jacquard", depth=args.depth) if r.object_id not in seen]
+    else:
+        refs = split_part(models, folder, args.part, args.depth)
 
     per_model = {}
     for name, d in models.items():
