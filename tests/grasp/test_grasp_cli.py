@@ -145,3 +145,43 @@ def test_bad_inputs_give_one_line_errors(tiny_model, tmp_path):
     assert r.exit_code != 0 and "no cornell samples" in _flat(r.output)
     r = _run("grasp", "eval", str(tmp_path), "--format", "pascal", "--model", str(folder))
     assert r.exit_code != 0 and "format must be one of" in _flat(r.output)
+
+
+def test_configure_changes_the_stored_extraction_only(tiny_model, sim_dir, tmp_path):
+    import dataclasses
+    import shutil
+
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.grasp.sample import find_samples
+
+    folder = tmp_path / "m"
+    shutil.copytree(tiny_model[0], folder)
+    weights = (folder / "model.safetensors").read_bytes()
+    before = GraspPredictor.load(folder)
+    assert before.extraction.centre_fraction is None
+
+    r = _run("grasp", "configure", str(folder), "--centre-fraction", "0.8", "--threshold", "0.1", "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["centre_fraction"] == 0.8
+    config = json.loads((folder / "config.json").read_text())
+    assert config["extraction"]["centre_fraction"] == 0.8 and config["thresholds"]["quality"] == 0.1
+    assert (folder / "model.safetensors").read_bytes() == weights
+    assert "centre_fraction None -> 0.8" in (folder / "card.md").read_text()
+    # the bundle now predicts what the old settings with the two fields replaced predict
+    after = GraspPredictor.load(folder)
+    by_hand = dataclasses.replace(before, extraction=dataclasses.replace(
+        before.extraction, centre_fraction=0.8, threshold=0.1))
+    s = find_samples(sim_dir, "jacquard")[0].load()
+    a, b = after.predict(s.rgb, s.depth).grasps, by_hand.predict(s.rgb, s.depth).grasps
+    assert len(a) == len(b) > 0 and np.allclose(a.x, b.x) and np.allclose(a.y, b.y)
+
+    # a bad value is refused and nothing is written; 'off' goes back to the peak pixel
+    config_text = (folder / "config.json").read_text()
+    r = _run("grasp", "configure", str(folder), "--centre-fraction", "1.5")
+    assert r.exit_code != 0 and "centre_fraction" in _flat(r.output)
+    r = _run("grasp", "configure", str(folder), "--centre-fraction", "wide")
+    assert r.exit_code != 0 and "'off'" in _flat(r.output)
+    assert (folder / "config.json").read_text() == config_text
+    r = _run("grasp", "configure", str(folder), "--centre-fraction", "off", "--json")
+    assert r.exit_code == 0 and json.loads(r.stdout)["centre_fraction"] is None
+    assert _run("grasp", "configure", str(folder)).exit_code != 0

@@ -178,6 +178,40 @@ def export(
 
 
 @app.command()
+def configure(
+    model: Path = typer.Argument(..., help="Grasp model bundle folder to change."),
+    centre_fraction: Optional[str] = typer.Option(None, help="Grasp at the centroid of the quality plateau "
+                                                  "reaching this fraction of the peak (0-1), or 'off' for the peak pixel."),
+    sigma: Optional[float] = typer.Option(None, min=0.0, help="Gaussian sigma on the quality map."),
+    width_sigma: Optional[float] = typer.Option(None, min=0.0, help="Gaussian sigma on the width map."),
+    min_distance: Optional[int] = typer.Option(None, min=1, help="Least distance between peaks (input pixels)."),
+    threshold: Optional[float] = typer.Option(None, help="Least smoothed quality of a peak."),
+    top_k: Optional[int] = typer.Option(None, min=1, help="Most grasps returned."),
+    workspace: Optional[bool] = typer.Option(None, "--workspace/--no-workspace", help="Peaks only on the table."),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """Change a bundle's stored grasp extraction (the weights stay): eval, predict and demo then use it."""
+    from graspkit.grasp.extract import set_extraction
+
+    changes = {k: v for k, v in dict(sigma=sigma, width_sigma=width_sigma, min_distance=min_distance,
+                                     threshold=threshold, top_k=top_k, workspace=workspace).items() if v is not None}
+    if centre_fraction is not None:
+        if centre_fraction.lower() in ("off", "none", "null"):
+            changes["centre_fraction"] = None
+        else:
+            try:
+                changes["centre_fraction"] = float(centre_fraction)
+            except ValueError:
+                common.fail(f"--centre-fraction: expected a number in (0, 1) or 'off', got {centre_fraction!r}")
+    if not changes:
+        common.fail("nothing to change: give at least one setting (see --help)")
+    with common.user_errors():
+        new = set_extraction(model, changes, _command_line())
+    common.emit(new.to_dict(), json_out, lambda: common.make_table(
+        "extraction settings", ["setting", "value"], [[k, v] for k, v in new.to_dict().items()]))
+
+
+@app.command()
 def info(json_out: bool = typer.Option(False, "--json")) -> None:
     """Parameter counts and hyper-parameters of the model variants."""
     from graspkit.grasp.model import PRESETS, build_grasp_net, count_parameters

@@ -95,3 +95,42 @@ def plateau_centres(q: np.ndarray, rows: np.ndarray, cols: np.ndarray, fraction:
         out_r[i] = r0 + float(np.sum(rr * weight) / np.sum(weight))
         out_c[i] = c0 + float(np.sum(cc * weight) / np.sum(weight))
     return out_r, out_c
+
+
+def set_extraction(folder, changes: dict, command: str) -> ExtractionSettings:
+    """Change the extraction settings stored in the grasp bundle ``folder`` (weights untouched).
+
+    ``changes`` maps field names of :class:`ExtractionSettings` to new values (``centre_fraction``
+    may be None). The new settings are checked before anything is written; ``config.json`` and
+    ``card.md`` are rewritten atomically, the card gaining a line with ``command`` and the change.
+    """
+    from datetime import datetime, timezone
+    from pathlib import Path
+
+    from graspkit.io.atomic import write_json, write_text
+    from graspkit.io.errors import DataFormatError
+    from graspkit.nn.bundle import CARD, CONFIG, read_config
+
+    folder = Path(folder)
+    config = read_config(folder)
+    unknown = sorted(set(changes) - set(ExtractionSettings.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"not extraction settings: {unknown}")
+    try:
+        old = ExtractionSettings.from_dict(config.get("extraction", {}))
+    except TypeError as exc:
+        raise DataFormatError(f"not a grasp model's extraction settings ({exc})", path=folder / CONFIG,
+                              field="extraction") from None
+    new = ExtractionSettings.from_dict({**old.to_dict(), **changes})  # __post_init__ checks the values
+    config["extraction"] = new.to_dict()
+    config.setdefault("thresholds", {})["quality"] = new.threshold
+    diff = {k: [v, new.to_dict()[k]] for k, v in old.to_dict().items() if new.to_dict()[k] != v}
+    if not diff:
+        return new
+    card_path = folder / CARD
+    card = card_path.read_text() if card_path.is_file() else ""
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    lines = ", ".join(f"{k} {a} -> {b}" for k, (a, b) in diff.items())
+    write_json(folder / CONFIG, config)
+    write_text(card_path, card.rstrip("\n") + f"\n\nExtraction changed {stamp} by `{command}`: {lines}.\n")
+    return new
