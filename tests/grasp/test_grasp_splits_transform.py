@@ -223,6 +223,19 @@ def test_centre_fraction_puts_the_grasp_in_the_middle_of_a_quality_plateau():
         ExtractionSettings(centre_fraction=1.5)
 
 
+def test_opening_gain_scales_the_opening_only():
+    q = np.zeros((64, 64))
+    q[30, 30] = 1.0
+    maps = {"quality": q, "cos": np.zeros_like(q), "sin": np.ones_like(q), "width": np.full_like(q, 0.5)}
+    plain = extract_grasps(maps, 32.0, 0.5, ExtractionSettings(sigma=0.0, width_sigma=0.0))
+    wide = extract_grasps(maps, 32.0, 0.5, ExtractionSettings(sigma=0.0, width_sigma=0.0, opening_gain=1.3))
+    assert plain.opening[0] == 16.0 and wide.opening[0] == pytest.approx(16.0 * 1.3)
+    assert wide.jaw[0] == plain.jaw[0] == 8.0
+    assert (wide.x[0], wide.y[0], wide.angle[0]) == (plain.x[0], plain.y[0], plain.angle[0])
+    with pytest.raises(ValueError, match="opening_gain"):
+        ExtractionSettings(opening_gain=0.0)
+
+
 def test_extraction_top_k_and_threshold():
     q = np.zeros((64, 64))
     q[10, 10], q[50, 40] = 1.0, 0.6

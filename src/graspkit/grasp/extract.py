@@ -27,10 +27,15 @@ class ExtractionSettings:
     # centroid of the pixels around the peak (within min_distance) that reach f of the peak's quality
     # and connect to it, the middle of a plateau rather than wherever on it the maximum fell
     centre_fraction: float | None = None
+    # the opening the gripper is sent is the network's times this (jaw size unchanged): a margin for
+    # a width map that runs short where narrower grasps overlap (targets paint the narrowest)
+    opening_gain: float = 1.0
 
     def __post_init__(self) -> None:
         if self.centre_fraction is not None and not 0.0 < self.centre_fraction < 1.0:
             raise ValueError(f"extraction.centre_fraction must be in (0, 1) or null, got {self.centre_fraction}")
+        if not 0.5 <= self.opening_gain <= 3.0:
+            raise ValueError(f"extraction.opening_gain must be in [0.5, 3], got {self.opening_gain}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -74,7 +79,8 @@ def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: f
         y, x = plateau_centres(q, r, c, settings.centre_fraction, settings.min_distance)
         r, c = np.rint(y).astype(int), np.rint(x).astype(int)
     opening = np.maximum(w[r, c] * width_scale, 1.0)
-    g = Grasps.from_arrays(x, y, angle[r, c], opening, np.maximum(opening * jaw_ratio, 1.0), quality)
+    g = Grasps.from_arrays(x, y, angle[r, c], opening * settings.opening_gain,
+                           np.maximum(opening * jaw_ratio, 1.0), quality)
     return g.sorted_by_quality()
 
 
