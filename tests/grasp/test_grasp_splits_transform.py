@@ -223,6 +223,25 @@ def test_centre_fraction_puts_the_grasp_in_the_middle_of_a_quality_plateau():
         ExtractionSettings(centre_fraction=1.5)
 
 
+def test_centre_fraction_stays_on_a_curved_plateau():
+    # the upper half of a ring (radius 10-13 px about row 32, column 32): its centroid lies in the
+    # hole, about 7.4 px above the centre; the grasp must land on the rim instead
+    yy, xx = np.mgrid[0:64, 0:64]
+    rad = np.hypot(yy - 32, xx - 32)
+    q = np.where((rad >= 10) & (rad <= 13) & (yy <= 32), 0.9, 0.0)
+    q[19, 32] = 1.0  # the peak, at the top of the rim
+    maps = {"quality": q, "cos": np.ones_like(q), "sin": np.zeros_like(q), "width": np.full_like(q, 0.5)}
+    g = extract_grasps(maps, 32.0, 0.5, ExtractionSettings(sigma=0.0, width_sigma=0.0, centre_fraction=0.8,
+                                                           min_distance=20, top_k=1))
+    w = np.where(q >= 0.8, q, 0.0)
+    rows, cols = np.nonzero(w)
+    cy = np.sum(rows * w[rows, cols]) / w.sum()
+    assert q[int(round(cy)), 32] == 0.0  # the centroid itself is off the rim
+    assert q[int(g.y[0]), int(g.x[0])] > 0.0  # the grasp is on it
+    # the rim pixel nearest the centroid: straight above it, on the inner edge (radius 10)
+    assert abs(g.x[0] - 32) <= 1 and g.y[0] == pytest.approx(22, abs=1)
+
+
 def test_opening_gain_scales_the_opening_only():
     q = np.zeros((64, 64))
     q[30, 30] = 1.0

@@ -87,7 +87,10 @@ def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: f
 def plateau_centres(q: np.ndarray, rows: np.ndarray, cols: np.ndarray, fraction: float,
                     radius: int) -> tuple[np.ndarray, np.ndarray]:
     """For each peak, the quality-weighted centroid ``(row, col)`` of the pixels within ``radius`` that
-    reach ``fraction`` of its quality and connect to it (8-neighbours)."""
+    reach ``fraction`` of its quality and connect to it (8-neighbours).
+
+    A curved plateau (the rim of a ring, a handle) can have its centroid off itself, over a hole;
+    then the plateau pixel nearest the centroid is taken, so a grasp never leaves its plateau."""
     from scipy.ndimage import label
 
     H, W = q.shape
@@ -96,10 +99,14 @@ def plateau_centres(q: np.ndarray, rows: np.ndarray, cols: np.ndarray, fraction:
         r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, H), max(c - radius, 0), min(c + radius + 1, W)
         win = q[r0:r1, c0:c1]
         parts, _ = label(win >= fraction * q[r, c], structure=np.ones((3, 3)))
-        rr, cc = np.nonzero(parts == parts[r - r0, c - c0])
+        plateau = parts == parts[r - r0, c - c0]
+        rr, cc = np.nonzero(plateau)
         weight = win[rr, cc]
-        out_r[i] = r0 + float(np.sum(rr * weight) / np.sum(weight))
-        out_c[i] = c0 + float(np.sum(cc * weight) / np.sum(weight))
+        y, x = float(np.sum(rr * weight) / np.sum(weight)), float(np.sum(cc * weight) / np.sum(weight))
+        if not plateau[int(round(y)), int(round(x))]:
+            k = int(np.argmin((rr - y) ** 2 + (cc - x) ** 2))
+            y, x = float(rr[k]), float(cc[k])
+        out_r[i], out_c[i] = r0 + y, c0 + x
     return out_r, out_c
 
 
