@@ -180,8 +180,9 @@ def export(
 @app.command()
 def configure(
     model: Path = typer.Argument(..., help="Grasp model bundle folder to change."),
-    centre_fraction: Optional[str] = typer.Option(None, help="Grasp at the centroid of the quality plateau "
-                                                  "reaching this fraction of the peak (0-1), or 'off' for the peak pixel."),
+    centre_fraction: Optional[str] = typer.Option(
+        None, help="Grasp at the centroid of the quality plateau reaching this fraction of the peak (0-1), "
+                   "or 'off' for the peak pixel."),
     opening_gain: Optional[float] = typer.Option(None, help="Opening sent = the network's times this (0.5-3)."),
     sigma: Optional[float] = typer.Option(None, min=0.0, help="Gaussian sigma on the quality map."),
     width_sigma: Optional[float] = typer.Option(None, min=0.0, help="Gaussian sigma on the width map."),
@@ -194,8 +195,9 @@ def configure(
     """Change a bundle's stored grasp extraction (the weights stay): eval, predict and demo then use it."""
     from graspkit.grasp.extract import set_extraction
 
-    changes = {k: v for k, v in dict(opening_gain=opening_gain, sigma=sigma, width_sigma=width_sigma, min_distance=min_distance,
-                                     threshold=threshold, top_k=top_k, workspace=workspace).items() if v is not None}
+    given = dict(opening_gain=opening_gain, sigma=sigma, width_sigma=width_sigma, min_distance=min_distance,
+                 threshold=threshold, top_k=top_k, workspace=workspace)
+    changes = {k: v for k, v in given.items() if v is not None}
     if centre_fraction is not None:
         if centre_fraction.lower() in ("off", "none", "null"):
             changes["centre_fraction"] = None

@@ -25,7 +25,8 @@ class ExtractionSettings:
     workspace: bool = True  # peaks only inside the convex hull of the table (transform.workspace_mask)
     # None: the grasp sits on the peak pixel (GR-ConvNet). A fraction f: it sits on the quality-weighted
     # centroid of the pixels around the peak (within min_distance) that reach f of the peak's quality
-    # and connect to it, the middle of a plateau rather than wherever on it the maximum fell
+    # and connect to it, the middle of a plateau rather than wherever on it the maximum fell (the
+    # plateau pixel nearest that centroid where a curved plateau has it off itself)
     centre_fraction: float | None = None
     # the opening the gripper is sent is the network's times this (jaw size unchanged): a margin for
     # a width map that runs short where narrower grasps overlap (targets paint the narrowest)
