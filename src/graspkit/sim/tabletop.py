@@ -629,7 +629,7 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
     albedo *= (1 + 0.12 * _blotches((H, W), rng, 25))[..., None]
     albedo *= np.where(mask, 1 + 0.25 * _blotches((H, W), rng, 6), 1.0)[..., None]
     ys, xs = np.mgrid[0:H, 0:W]
-    rays_c = np.stack([(xs - cam.cx) / cam.fx, (ys - cam.cy) / cam.fy, np.ones((H, W))], axis=-1)
+    rays_c = cam.deproject(xs.ravel(), ys.ravel(), 1.0).reshape(H, W, 3)
     view = rays_c @ T[:3, :3].T
     view /= np.linalg.norm(view, axis=-1, keepdims=True)
     le, la = rng.uniform(np.deg2rad(40), np.deg2rad(85)), rng.uniform(-np.pi, np.pi)
