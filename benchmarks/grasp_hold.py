@@ -6,8 +6,9 @@ sampled ones counts as wrong. For simulated views the world is known, so this sc
 :func:`graspkit.sim.tabletop.grasps_hold` whether each top grasp passes the checks the labels
 come from: contacts in the friction cone, jaws clear, palm clear, and an opening that fits.
 
-Each view is rendered again from the folder's ``simulation.json`` (seed, size, dressing). The
-script checks that the rendered RGB equals the file's, so a folder from other code fails loudly.
+Each view is rendered again from the folder's ``simulation.json`` (seed, size, dressing) by
+:func:`graspkit.sim.tabletop.view_scene`, which checks that the rendered RGB equals the file's, so a
+folder from other code fails loudly. (``graspkit grasp eval --holds`` gives the holding share alone.)
 By default (``--part unseen``) only views whose object none of the models saw are kept: not in
 the train or val part of any bundle's own split, as in ``grasp_variants.py``. ``--part val`` (or
 ``test``) keeps instead the views of ``--data`` in that part of the split the models were trained on
@@ -27,27 +28,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 from grasp_variants import seen_by_bundle
-
-
-def scene_of(folder: Path, name: str, sim: dict, config, rgb: np.ndarray):
-    """Render the scene behind view ``name`` again and check it is the one on disk."""
-    from graspkit.sim.tabletop import render_scene
-
-    m = re.match(r"(\d+)_", name)
-    if m is None:
-        raise SystemExit(f"{folder}: view {name!r} does not start with a scene index")
-    scene = render_scene(int(m.group(1)), sim["seed"], config)
-    if scene.rgb.shape != rgb.shape or not np.array_equal(scene.rgb, rgb):
-        raise SystemExit(f"{folder}: view {name} differs from scene {m.group(1)} of seed {sim['seed']} "
-                         f"(dressing {sim['dressing']}): the folder was not made by this simulator")
-    return scene
 
 
 def split_part(models: dict[str, str], folder: Path, part: str, depth: str) -> list:
@@ -83,14 +69,11 @@ def main() -> None:
     from graspkit.grasp.inference import GraspPredictor
     from graspkit.grasp.sample import find_samples
     from graspkit.runtime import track
-    from graspkit.sim.tabletop import SceneConfig, grasps_hold, object_kind
+    from graspkit.sim.tabletop import SIMULATION_FILE, grasps_hold, object_kind, view_scene
 
     folder = Path(args.data)
-    sim_file = folder / "simulation.json"
-    if not sim_file.is_file():
-        raise SystemExit(f"{sim_file}: missing; --data must be a folder written by `graspkit grasp simulate`")
-    sim = json.loads(sim_file.read_text())
-    config = SceneConfig(size=sim["size"]) if sim["dressing"] else SceneConfig(size=sim["size"]).undressed()
+    if not (folder / SIMULATION_FILE).is_file():
+        raise SystemExit(f"{folder / SIMULATION_FILE}: missing; --data must be a folder written by `graspkit grasp simulate`")
     models = dict(m.split("=", 1) for m in args.model)
     if args.part == "unseen":
         seen: set[str] = set()
@@ -110,7 +93,7 @@ def main() -> None:
         sample = ref.load()
         if sample.name not in next(iter(per_model.values())):
             continue  # no valid ground truth: evaluate skipped it
-        scene = scene_of(folder, sample.name, sim, config, sample.rgb)
+        scene = view_scene(ref.files.folder, sample.name, sample.rgb)
         label_share[sample.name] = float(grasps_hold(scene, scene.grasps).mean())
         tilt[sample.name] = round(float(np.degrees(np.arccos(-scene.T_world_camera[2, 2]))), 1)
         for name in models:

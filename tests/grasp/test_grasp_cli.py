@@ -185,3 +185,46 @@ def test_configure_changes_the_stored_extraction_only(tiny_model, sim_dir, tmp_p
     r = _run("grasp", "configure", str(folder), "--centre-fraction", "off", "--json")
     assert r.exit_code == 0 and json.loads(r.stdout)["centre_fraction"] is None
     assert _run("grasp", "configure", str(folder)).exit_code != 0
+
+
+def test_eval_holds_rerenders_each_scene_and_refuses_foreign_views(tiny_model, tmp_path):
+    import re
+    import shutil
+
+    import cv2
+
+    from graspkit.geometry import Grasps
+    from graspkit.sim.tabletop import SceneConfig, grasps_hold, render_scene
+
+    folder, _ = tiny_model
+    data = tmp_path / "sim"
+    r = _run("--seed", "4", "grasp", "simulate", "--scenes", "3", "--size", "96", "--out", str(data))
+    assert r.exit_code == 0, r.output
+    r = _run("grasp", "eval", str(data), "--format", "jacquard", "--model", str(folder), "--holds",
+             "--per-image", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    # each verdict is the check on the scene rendered again from (seed 4, index, size 96)
+    expected = []
+    for p in out["per_image"]:
+        scene = render_scene(int(re.match(r"(\d+)_", p["name"]).group(1)), 4, SceneConfig(size=96))
+        g = p["grasp"]
+        top = Grasps.from_arrays([g["x"]], [g["y"]], [g["angle"]], [g["opening"]], [g["jaw"]])
+        expected.append(bool(grasps_hold(scene, top)[0]))
+    assert [p["holds"] for p in out["per_image"]] == expected
+    assert out["holds"] == pytest.approx(np.mean(expected)) and out["n"] == 3
+
+    # a view the simulator would not render so is refused, naming it
+    rgb = next(data.rglob("*_RGB.png"))
+    img = cv2.imread(str(rgb))
+    img[0, 0] = 255 - img[0, 0]
+    cv2.imwrite(str(rgb), img)
+    r = _run("grasp", "eval", str(data), "--format", "jacquard", "--model", str(folder), "--holds")
+    assert r.exit_code != 0 and "differs from scene" in _flat(r.output)
+    # without simulation.json there is no world to check against
+    other = tmp_path / "copy"
+    shutil.copytree(rgb.parent, other / rgb.parent.name)
+    r = _run("grasp", "eval", str(other), "--format", "jacquard", "--model", str(folder), "--holds")
+    assert r.exit_code != 0 and "simulation.json" in _flat(r.output)
+    r = _run("grasp", "eval", str(data), "--format", "cornell", "--model", str(folder), "--holds")
+    assert r.exit_code != 0 and "jacquard" in _flat(r.output)

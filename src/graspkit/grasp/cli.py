@@ -36,7 +36,7 @@ def simulate(
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary."),
 ) -> None:
     """Render RGB-D tabletop scenes (YCB + procedural objects) with antipodal ground-truth grasps."""
-    from graspkit.sim.tabletop import SceneConfig, write_scenes
+    from graspkit.sim.tabletop import SIMULATION_FILE, SceneConfig, write_scenes
 
     s = common.settings()
     with common.user_errors(), common.progress():
@@ -44,7 +44,7 @@ def simulate(
         files = write_scenes(out, scenes, seed=s.seed, config=config, start=start)
         from graspkit.io.atomic import write_json
 
-        write_json(out / "simulation.json", {"command": _command_line(), "seed": s.seed, "scenes": scenes,
+        write_json(out / SIMULATION_FILE, {"command": _command_line(), "seed": s.seed, "scenes": scenes,
                                              "start": start, "size": size, "dressing": dressing})
     summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
     common.emit(summary, json_out, lambda: common.make_table("simulated scenes", ["key", "value"],
@@ -111,6 +111,8 @@ def eval_cmd(
     views: Optional[int] = VIEWS,
     vis: Optional[Path] = typer.Option(None, "--vis", help="Save a PNG per image (maps and rectangles) here."),
     per_image: bool = typer.Option(False, help="Include per-image results in the JSON."),
+    holds: bool = typer.Option(False, "--holds", help="Folders from `grasp simulate` only: also the share of "
+                               "top grasps that hold by the scene's geometry (re-renders each scene)."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
     """Rectangle-metric accuracy (IoU > 0.25, angle < 30°) of the top grasp per image."""
@@ -120,10 +122,12 @@ def eval_cmd(
     from graspkit.grasp.splits import select
 
     s = common.settings()
+    if holds and format != "jacquard":
+        common.fail("--holds checks simulated scenes, which are written in the jacquard format")
     with common.user_errors(), common.progress():
         refs = select(find_samples(path, format, depth=depth), split, split_by, s.seed)
         predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device), views=views)
-        res = evaluate(predictor, refs, protocol=protocol, crop_fraction=crop, vis_dir=vis)
+        res = evaluate(predictor, refs, protocol=protocol, crop_fraction=crop, vis_dir=vis, holds=holds)
     out = res.to_dict()
     if not per_image:
         out.pop("per_image")
@@ -131,7 +135,7 @@ def eval_cmd(
     common.emit(out, json_out, lambda: common.make_table(
         f"grasp eval ({format}, {split}, protocol {protocol})", ["metric", "value"],
         [["accuracy", res.accuracy], ["images", res.n], ["ms per image", res.ms_per_image],
-         ["ms forward", res.ms_forward]]))
+         ["ms forward", res.ms_forward]] + ([] if res.holds is None else [["top grasp holds", res.holds]])))
 
 
 @app.command()

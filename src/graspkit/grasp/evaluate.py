@@ -34,15 +34,21 @@ class EvalResult:
     ms_forward: float
     protocol: str
     per_image: list[dict] = field(default_factory=list)
+    holds: float | None = None  # share of top grasps that pass the scene's checks (simulated folders, holds=True)
 
     def to_dict(self) -> dict:
-        return {"accuracy": self.accuracy, "n": self.n, "ms_per_image": self.ms_per_image,
-                "ms_forward": self.ms_forward, "protocol": self.protocol, "per_image": self.per_image}
+        d = {"accuracy": self.accuracy, "n": self.n, "ms_per_image": self.ms_per_image,
+             "ms_forward": self.ms_forward, "protocol": self.protocol, "per_image": self.per_image}
+        return d if self.holds is None else {**d, "holds": self.holds}
 
 
 def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_fraction: float | None = None,
-             vis_dir: str | Path | None = None) -> EvalResult:
-    """Top-1 rectangle-metric accuracy of ``predictor`` over sample references (or samples)."""
+             vis_dir: str | Path | None = None, holds: bool = False) -> EvalResult:
+    """Top-1 rectangle-metric accuracy of ``predictor`` over sample references (or samples).
+
+    ``holds``: also ask each view's geometry whether the top grasp holds
+    (:func:`graspkit.sim.tabletop.grasps_hold`); only for Jacquard-format references into a folder
+    written by ``graspkit grasp simulate``, whose scenes are rendered again for it."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
     results, t_total, t_fwd = [], [], []
@@ -70,11 +76,26 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
         results.append({"name": sample.name, "object_id": sample.object_id, "correct": ok,
                         "grasp": None if best is None else {k: float(getattr(best, k)[0]) for k in
                                                             ("x", "y", "angle", "opening", "jaw", "quality")}})
+        if holds:
+            results[-1]["holds"] = _holds(ref, sample, best)
         if vis_dir is not None:
             from graspkit.grasp.visualise import save_prediction_figure
 
             save_prediction_figure(Path(vis_dir) / f"{sample.name}.png", sample, pred, ok)
     n = len(results)
     acc = float(np.mean([r["correct"] for r in results])) if n else 0.0
+    share = (float(np.mean([r["holds"] for r in results])) if n else 0.0) if holds else None
     return EvalResult(accuracy=acc, n=n, ms_per_image=float(np.mean(t_total)) if n else 0.0,
-                      ms_forward=float(np.mean(t_fwd)) if n else 0.0, protocol=protocol, per_image=results)
+                      ms_forward=float(np.mean(t_fwd)) if n else 0.0, protocol=protocol, per_image=results,
+                      holds=share)
+
+
+def _holds(ref, sample, best) -> bool:
+    """Whether the top grasp ``best`` of a simulated view passes its scene's checks."""
+    from graspkit.sim.tabletop import grasps_hold, view_scene
+
+    folder = getattr(getattr(ref, "files", None), "folder", None)
+    if folder is None:
+        raise ValueError(f"{sample.name}: holds needs views read from a folder written by `graspkit grasp simulate`")
+    scene = view_scene(folder, sample.name, sample.rgb)  # first: a foreign view is refused either way
+    return best is not None and len(best) > 0 and bool(grasps_hold(scene, best)[0])

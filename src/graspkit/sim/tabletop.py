@@ -542,6 +542,44 @@ def _shade(albedo: np.ndarray, normals: np.ndarray, view: np.ndarray, light: np.
     return albedo * (0.35 + 0.65 * lam)[..., None]
 
 
+SIMULATION_FILE = "simulation.json"  # written by `graspkit grasp simulate` beside the views
+
+
+def view_scene(folder: str | Path, name: str, rgb: np.ndarray) -> Scene:
+    """The scene behind a written view, rendered again (its world, for :func:`grasps_hold`).
+
+    ``folder`` holds the view ``name`` (``<index>_<object id>``); the ``simulation.json`` of the
+    ``grasp simulate`` run is found there or up to three folders above it and gives the seed, size
+    and dressing. The rendered RGB must equal ``rgb`` (the file's), so a folder made by other code, or
+    by another version of the simulator, fails with an error rather than being checked against
+    the wrong world.
+    """
+    import json
+
+    from graspkit.io.errors import DataFormatError
+
+    folder = Path(folder)
+    above = (folder, *folder.parents[:3])  # a run's views lie one level below its root (nested layout)
+    sim_file = next((d / SIMULATION_FILE for d in above if (d / SIMULATION_FILE).is_file()), None)
+    if sim_file is None:
+        raise DataFormatError(f"no {SIMULATION_FILE} here or up to 3 folders above: only folders written by "
+                              "`graspkit grasp simulate` can be checked against their scenes", path=folder)
+    try:
+        sim = json.loads(sim_file.read_text())
+        seed, size, dressing = int(sim["seed"]), int(sim["size"]), bool(sim["dressing"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise DataFormatError(f"expected an object with seed, size and dressing ({exc})", path=sim_file) from None
+    m = re.match(r"(\d+)_", name)
+    if m is None:
+        raise DataFormatError(f"view {name!r} does not start with a scene index", path=folder)
+    config = SceneConfig(size=size) if dressing else SceneConfig(size=size).undressed()
+    scene = render_scene(int(m.group(1)), seed, config)
+    if scene.rgb.shape != rgb.shape or not np.array_equal(scene.rgb, rgb):
+        raise DataFormatError(f"view {name} differs from scene {m.group(1)} of seed {seed} (dressing "
+                              f"{dressing}) as this simulator renders it", path=folder)
+    return scene
+
+
 def render_scene(index: int, seed: int = 0, config: SceneConfig | None = None) -> Scene:
     """Scene ``index`` of the stream ``seed`` (deterministic). Retries a new object when none is graspable."""
     cfg = config or SceneConfig()
