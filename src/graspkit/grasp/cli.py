@@ -45,7 +45,7 @@ def simulate(
         from graspkit.io.atomic import write_json
 
         write_json(out / SIMULATION_FILE, {"command": _command_line(), "seed": s.seed, "scenes": scenes,
-                                             "start": start, "size": size, "dressing": dressing})
+                                           "start": start, "size": size, "dressing": dressing})
     summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
     common.emit(summary, json_out, lambda: common.make_table("simulated scenes", ["key", "value"],
                                                              [[k, v] for k, v in summary.items()]))
