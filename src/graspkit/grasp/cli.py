@@ -33,19 +33,22 @@ def simulate(
     size: int = typer.Option(320, help="Image width and height in pixels."),
     dressing: bool = typer.Option(True, help="Facing boards, table edges, clutter, thin objects, exposure "
                                   "(--no-dressing: the first simulator's scenes)."),
+    shapes: str = typer.Option("classic", help="Procedural shapes drawn from: classic (the first eight), all "
+                               "(+ bottle, lid, mug, lattice, blob, tool) or a comma list."),
     json_out: bool = typer.Option(False, "--json", help="Print a JSON summary."),
 ) -> None:
     """Render RGB-D tabletop scenes (YCB + procedural objects) with antipodal ground-truth grasps."""
-    from graspkit.sim.tabletop import SIMULATION_FILE, SceneConfig, write_scenes
+    from graspkit.sim.tabletop import SIMULATION_FILE, scene_config, shape_set, write_scenes
 
     s = common.settings()
     with common.user_errors(), common.progress():
-        config = SceneConfig(size=size) if dressing else SceneConfig(size=size).undressed()
+        config = scene_config(size, dressing, shape_set(shapes))
         files = write_scenes(out, scenes, seed=s.seed, config=config, start=start)
         from graspkit.io.atomic import write_json
 
         write_json(out / SIMULATION_FILE, {"command": _command_line(), "seed": s.seed, "scenes": scenes,
-                                           "start": start, "size": size, "dressing": dressing})
+                                           "start": start, "size": size, "dressing": dressing,
+                                           "shapes": list(config.shapes)})
     summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
     common.emit(summary, json_out, lambda: common.make_table("simulated scenes", ["key", "value"],
                                                              [[k, v] for k, v in summary.items()]))

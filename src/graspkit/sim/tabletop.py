@@ -50,6 +50,11 @@ from graspkit.sim.raycast import MeshScene, camera_looking_at
 log = logging.getLogger(__name__)
 
 PROCEDURAL = ("box", "cylinder", "lying_cylinder", "sphere", "ring", "l_shape", "t_bar", "plate")
+# household and warehouse forms the first eight lack: bottles with a neck, lids with a knob, mugs
+# with a handle, ladder-like lattices, irregular convex stones, tools (a handle with a head).
+# Opt-in (`grasp simulate --shapes all`), so that data made with the first eight stays reproducible.
+EXTRA_SHAPES = ("bottle", "lid", "mug", "lattice", "blob", "tool")
+ALL_SHAPES = PROCEDURAL + EXTRA_SHAPES
 
 
 @dataclass(frozen=True)
@@ -83,7 +88,13 @@ class SceneConfig:
     exposure_jitter: bool = True  # random exposure, white balance and gamma per image
     board_colours: bool = True  # boards mostly white or grey (else: the table's colour)
     max_grasps: int = 150  # grasps per scene, each written once per clear jaw size
+    shapes: tuple[str, ...] = PROCEDURAL  # procedural kinds drawn from (ALL_SHAPES for all)
     gripper: Gripper = field(default_factory=Gripper)
+
+    def __post_init__(self) -> None:
+        unknown = [k for k in self.shapes if k not in ALL_SHAPES]
+        if unknown or not self.shapes:
+            raise ValueError(f"unknown procedural shapes {unknown or '(none given)'}; choose from {', '.join(ALL_SHAPES)}")
 
     def undressed(self) -> "SceneConfig":
         """The same scenes without any dressing: exactly the scenes of the first simulator version."""
@@ -162,6 +173,14 @@ def procedural_object(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, 
         v, f = _mesh(G.create_box(a, b, c))
         return v + np.array([at[0] - a / 2, at[1] - b / 2, 0.0]), f
 
+    def cylinder(r, h, z0):  # axis z, from z0 to z0 + h
+        v, f = _mesh(G.create_cylinder(r, h, resolution=40))
+        return v + [0.0, 0.0, z0 + h / 2], f
+
+    def cone(r, h, z0):  # base of radius r at z0, apex above
+        v, f = _mesh(G.create_cone(r, h, resolution=40))
+        return v + [0.0, 0.0, z0], f
+
     if kind == "box":
         parts = [box(rng.uniform(0.025, 0.08), rng.uniform(0.04, 0.18), rng.uniform(0.02, 0.12))]
     elif kind == "cylinder":
@@ -189,11 +208,56 @@ def procedural_object(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, 
         parts = [box(a, t, h, (0, b / 2)), box(t, b, h, (0, 0))]
     elif kind == "plate":
         parts = [box(rng.uniform(0.06, 0.16), rng.uniform(0.06, 0.16), rng.uniform(0.012, 0.025))]
+    elif kind == "bottle":  # body, shoulder cone, neck and cap; standing or lying on its side
+        r, h = rng.uniform(0.02, 0.045), rng.uniform(0.08, 0.18)
+        rn, hs, hn = rng.uniform(0.3, 0.6) * r, rng.uniform(0.01, 0.04), rng.uniform(0.015, 0.04)
+        parts = [cylinder(r, h, 0.0), cone(r, hs, h), cylinder(rn, hn + hs, h),
+                 cylinder(rn * rng.uniform(1.05, 1.3), rng.uniform(0.01, 0.02), h + hs + hn)]
+        if rng.random() < 0.5:  # on its side: the body's radius is the largest, so it rests on it
+            parts = [(v @ _ROTATE_Z_TO_X.T + [0.0, 0.0, r], f) for v, f in parts]
+    elif kind == "lid":  # a flat disc with a knob (a skillet or pot lid)
+        r, t = rng.uniform(0.05, 0.1), rng.uniform(0.005, 0.015)
+        parts = [cylinder(r, t, 0.0), cylinder(rng.uniform(0.008, 0.018), rng.uniform(0.015, 0.035), t)]
+    elif kind == "mug":  # a cylinder with a ring handle standing at its side
+        r, h = rng.uniform(0.03, 0.045), rng.uniform(0.06, 0.11)
+        R, rt = rng.uniform(0.018, 0.03), rng.uniform(0.005, 0.008)
+        v, f = _mesh(G.create_torus(R, rt, 30, 12))
+        zc = max(h / 2, R + rt + 0.003)  # the handle's centre; it stays clear of the table
+        handle = (v[:, [0, 2, 1]] * [1, 1, -1] + [r, 0.0, zc], f)  # a proper rotation: ring in the xz plane
+        parts = [cylinder(r, h, 0.0), handle]
+    elif kind == "lattice":  # two rails joined by rungs (a rack, a ladder, a grid)
+        length, gap = rng.uniform(0.1, 0.2), rng.uniform(0.04, 0.09)
+        t, h, n = rng.uniform(0.008, 0.015), rng.uniform(0.01, 0.03), int(rng.integers(3, 8))
+        parts = [box(length, t, h, (0, -gap / 2)), box(length, t, h, (0, gap / 2))]
+        parts += [box(t, gap, h, (x, 0)) for x in np.linspace(-(length - t) / 2, (length - t) / 2, n)]
+    elif kind == "blob":  # the convex hull of points on a random ellipsoid (a stone, a fruit, a bag)
+        axes = rng.uniform([0.02, 0.02, 0.015], [0.07, 0.06, 0.05])
+        d = rng.normal(size=(int(rng.integers(12, 40)), 3))
+        pts = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(d / np.linalg.norm(d, axis=1, keepdims=True) * axes))
+        v, f = _mesh(pts.compute_convex_hull()[0])
+        parts = [_outward(v - [0.0, 0.0, v[:, 2].min()], f)]
+    elif kind == "tool":  # a handle lying on the table with a head at one end (hammer, brush, spatula)
+        r, length = rng.uniform(0.008, 0.015), rng.uniform(0.1, 0.2)
+        a, b, c = rng.uniform(0.02, 0.05), rng.uniform(0.04, 0.1), rng.uniform(2 * r, 0.045)
+        v, f = cylinder(r, length, -length / 2)
+        parts = [(v @ _ROTATE_Z_TO_X.T + [0.0, 0.0, r], f), box(a, b, c, (length / 2 + a / 2 - 0.005, 0))]
     else:
-        raise ValueError(f"unknown procedural shape {kind!r}; choose one of {PROCEDURAL}")
+        raise ValueError(f"unknown procedural shape {kind!r}; choose one of {ALL_SHAPES}")
     v, f = _merge(parts)
     v[:, :2] -= (v[:, :2].min(0) + v[:, :2].max(0)) / 2
     return v, f
+
+
+# lays an object whose axis is z onto its side (axis along x), resting on the table again: a
+# proper rotation, so the triangles keep facing outwards
+_ROTATE_Z_TO_X = np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0.0]])
+
+
+def _outward(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A closed mesh with its triangles wound to face outwards (positive signed volume)."""
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    volume = np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6
+    return (v, f) if volume > 0 else (v, f[:, ::-1].copy())
 
 
 def _rotation_z(a: float) -> np.ndarray:
@@ -545,6 +609,25 @@ def _shade(albedo: np.ndarray, normals: np.ndarray, view: np.ndarray, light: np.
 SIMULATION_FILE = "simulation.json"  # written by `graspkit grasp simulate` beside the views
 
 
+def shape_set(spec: str) -> tuple[str, ...]:
+    """``classic`` (the first eight procedural shapes), ``all``, or a comma list of shape names."""
+    if spec == "classic":
+        return PROCEDURAL
+    if spec == "all":
+        return ALL_SHAPES
+    names = tuple(n.strip() for n in spec.split(",") if n.strip())
+    unknown = [n for n in names if n not in ALL_SHAPES]
+    if unknown or not names:
+        raise ValueError(f"--shapes {spec!r}: expected classic, all or a comma list of {', '.join(ALL_SHAPES)}")
+    return names
+
+
+def scene_config(size: int, dressing: bool, shapes: tuple[str, ...] = PROCEDURAL) -> SceneConfig:
+    """The configuration `grasp simulate` renders with (and :func:`view_scene` renders again)."""
+    config = SceneConfig(size=size, shapes=shapes)
+    return config if dressing else config.undressed()
+
+
 def view_scene(folder: str | Path, name: str, rgb: np.ndarray) -> Scene:
     """The scene behind a written view, rendered again (its world, for :func:`grasps_hold`).
 
@@ -567,17 +650,28 @@ def view_scene(folder: str | Path, name: str, rgb: np.ndarray) -> Scene:
     try:
         sim = json.loads(sim_file.read_text())
         seed, size, dressing = int(sim["seed"]), int(sim["size"]), bool(sim["dressing"])
+        config = scene_config(size, dressing, tuple(sim.get("shapes", PROCEDURAL)))  # older runs: the eight
     except (ValueError, KeyError, TypeError) as exc:
-        raise DataFormatError(f"expected an object with seed, size and dressing ({exc})", path=sim_file) from None
+        raise DataFormatError(f"expected an object with seed, size, dressing and known shapes ({exc})",
+                              path=sim_file) from None
     m = re.match(r"(\d+)_", name)
     if m is None:
         raise DataFormatError(f"view {name!r} does not start with a scene index", path=folder)
-    config = SceneConfig(size=size) if dressing else SceneConfig(size=size).undressed()
     scene = render_scene(int(m.group(1)), seed, config)
     if scene.rgb.shape != rgb.shape or not np.array_equal(scene.rgb, rgb):
         raise DataFormatError(f"view {name} differs from scene {m.group(1)} of seed {seed} (dressing "
                               f"{dressing}) as this simulator renders it", path=folder)
     return scene
+
+
+def hidden_share(mask: np.ndarray, vertices: np.ndarray, triangles: np.ndarray, camera: PinholeCamera,
+                 T_world_camera: np.ndarray) -> float:
+    """Share of the object's image (alone on the table) that ``mask`` (its visible pixels) lacks."""
+    alone = MeshScene()
+    alone.add(*table_mesh())
+    seen_alone = alone.add(vertices, triangles)
+    full = alone.render_pinhole(camera, T_world_camera).ids == seen_alone
+    return 1.0 - float((mask & full).sum()) / max(int(full.sum()), 1)
 
 
 def render_scene(index: int, seed: int = 0, config: SceneConfig | None = None) -> Scene:
@@ -603,7 +697,7 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
         v = place(v, rng, lay_down=rng.random() < 0.25)
         object_id = f"ycb-{name.replace('_', '-')}"
     else:
-        kind = PROCEDURAL[rng.integers(len(PROCEDURAL))]
+        kind = cfg.shapes[rng.integers(len(cfg.shapes))]
         v, f = procedural_object(kind, rng)
         if kind in ("box", "plate") and dress.random() < cfg.thin_probability:
             v[:, 2] *= dress.uniform(0.008, 0.025) / v[:, 2].max()
@@ -644,6 +738,8 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
     r = scene.render_pinhole(cam, T)
     valid = r.ids >= 0
     mask = r.ids == obj
+    if others and hidden_share(mask, v, f, cam, T) > 0.5:  # a board in front of the object: draw again
+        return None
 
     # shading: albedo, Lambert, cast shadow from one light
     H = W = cfg.size
