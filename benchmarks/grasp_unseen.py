@@ -10,7 +10,8 @@ seed are always new; YCB objects count only when the training split put them in 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/grasp_unseen.py --data /tmp/grasp-unseen/undressed \\
         --train-data /tmp/grasp-data/sim2 --train-data /tmp/grasp-data2/sim4 [--model DIR] [--views 4]
 
-The split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.sample.seen_objects``: ``split_folders`` over
+Without ``--train-data`` the model's own ``split.json`` (written by ``grasp train``) says what it
+saw. With it, the split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.sample.seen_objects``: ``split_folders`` over
 the union of the training folders, seed ``--split-seed``). To score two models trained on different
 folders on the same views, name the other model's folders with ``--also-unseen-by DIR,DIR``: views
 whose object that split saw are dropped too. Prints JSON, with the errors per object kind (YCB
@@ -22,28 +23,39 @@ from __future__ import annotations
 import argparse
 import json
 from collections import Counter
+from pathlib import Path
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", required=True, help="New simulated scenes (Jacquard layout).")
-    ap.add_argument("--train-data", action="append", required=True, help="The model's training folders.")
+    ap.add_argument("--train-data", action="append", default=None,
+                    help="The model's training folders (default: the split stored in the model's split.json).")
     ap.add_argument("--model", default=None)
     ap.add_argument("--depth", default="stereo")
     ap.add_argument("--views", type=int, default=None)
     ap.add_argument("--split-seed", type=int, default=0)
-    ap.add_argument("--also-unseen-by", action="append", default=[], metavar="DIR[,DIR...]",
-                    help="Another model's training folders: keep only views unseen by its split too.")
+    ap.add_argument("--also-unseen-by", action="append", default=[], metavar="BUNDLE|DIR[,DIR...]",
+                    help="Another model (its bundle folder) or its training folders: keep only views unseen "
+                         "by its split too.")
     args = ap.parse_args()
 
     from graspkit.grasp.evaluate import evaluate
     from graspkit.grasp.inference import GraspPredictor
-    from graspkit.grasp.sample import find_samples, seen_objects
+    from graspkit.grasp.inference import resolve_model_dir
+    from graspkit.grasp.sample import bundle_seen_objects, find_samples, seen_objects
+    from graspkit.nn.bundle import CONFIG
     from graspkit.sim.tabletop import object_kind
 
-    seen = seen_objects(args.train_data, "jacquard", args.depth, args.split_seed)
+    def seen_by(spec: str | list[str]) -> set[str]:
+        if isinstance(spec, str) and (Path(spec) / CONFIG).is_file():
+            return bundle_seen_objects(spec)
+        folders = spec.split(",") if isinstance(spec, str) else spec
+        return seen_objects(folders, "jacquard", args.depth, args.split_seed)
+
+    seen = seen_by(args.train_data) if args.train_data else bundle_seen_objects(resolve_model_dir(args.model))
     for other in args.also_unseen_by:
-        seen |= seen_objects(other.split(","), "jacquard", args.depth, args.split_seed)
+        seen |= seen_by(other)
     refs = find_samples(args.data, "jacquard", depth=args.depth)
     unseen = [r for r in refs if r.object_id not in seen]
     predictor = GraspPredictor.load(args.model, views=args.views)

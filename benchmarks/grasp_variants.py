@@ -5,8 +5,9 @@ same training data and schedule for both networks and the same test images, so t
 trained bundles and scores every one of them on:
 
 - each ``--sim`` folder (freshly simulated scenes), keeping only the views whose object none of the
-  models saw: the ``train`` and ``val`` parts of each bundle's own object-wise split, recomputed
-  from its ``training`` config (``graspkit.grasp.sample.seen_objects``);
+  models saw: the ``train`` and ``val`` parts of each bundle's own object-wise split, read from its
+  ``split.json`` or, for bundles older than that file, recomputed from its ``training`` config
+  (``graspkit.grasp.sample.bundle_seen_objects``);
 - each ``--real FORMAT=PATH`` set (Cornell / Jacquard samples; no model trains on them).
 
 The first ``--model`` is the reference. Each other model is compared with it image by image: the
@@ -32,14 +33,12 @@ from grasp_forward import median_ms
 
 def seen_by_bundle(folder: str) -> set[str]:
     """Object ids in the train and val parts of the split the bundle in ``folder`` was trained on."""
-    from graspkit.grasp.sample import seen_objects
-    from graspkit.nn.bundle import read_config
+    from graspkit.grasp.sample import bundle_seen_objects
 
-    t = read_config(folder)["training"]
-    if t.get("split_by") != "object":
-        raise SystemExit(f"{folder}: trained with split_by={t.get('split_by')!r}, so it has no unseen "
-                         "objects; object-wise models only")
-    return seen_objects(t["data"], t["format"], t["depth"], t["seed"])
+    try:
+        return bundle_seen_objects(folder)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
 
 
 def paired(ref: dict[str, bool], other: dict[str, bool]) -> dict:

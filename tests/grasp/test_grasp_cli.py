@@ -60,6 +60,40 @@ def test_train_resume_and_bundle(tiny_model, sim_dir):
     assert [h["epoch"] for h in history] == [1, 2]
 
 
+def test_bundle_keeps_its_split_and_says_what_it_saw(tiny_model, sim_dir, tmp_path):
+    import shutil
+
+    from graspkit.grasp.sample import bundle_seen_objects, seen_objects, split_folders
+    from graspkit.io.errors import DataFormatError
+
+    folder, _ = tiny_model
+    record = json.loads((folder / "split.json").read_text())
+    parts = split_folders([sim_dir], "jacquard", "stereo", "image", 1)  # the fixture's split, made again
+    assert record["kind"] == "image" and record["seed"] == 1
+    assert record["samples"] == {k: len(v) for k, v in parts.items()}
+    assert record["objects"]["val"] == sorted({r.object_id for r in parts["val"]})
+    with pytest.raises(ValueError, match="image-wise"):
+        bundle_seen_objects(folder)  # an image-wise model has no unseen objects
+
+    # an object-wise bundle: its stored split and the one recomputed from its folders agree
+    other = tmp_path / "obj"
+    shutil.copytree(folder, other)
+    config = json.loads((other / "config.json").read_text())
+    config["training"].update(split_by="object", seed=2, data=[str(sim_dir)])
+    (other / "config.json").write_text(json.dumps(config))
+    (other / "split.json").unlink()
+    recomputed = bundle_seen_objects(other)
+    assert recomputed == seen_objects([sim_dir], "jacquard", "stereo", 2) and recomputed
+    parts = split_folders([sim_dir], "jacquard", "stereo", "object", 2)
+    (other / "split.json").write_text(json.dumps({"kind": "object", "objects": {
+        k: sorted({r.object_id for r in v}) for k, v in parts.items()}}))
+    assert bundle_seen_objects(other) == recomputed
+    assert not recomputed & {r.object_id for r in parts["test"]}
+    (other / "split.json").write_text('{"kind": "object", "objects": {"test": []}}')
+    with pytest.raises(DataFormatError, match="split.json"):
+        bundle_seen_objects(other)
+
+
 def test_eval_json_and_vis(tiny_model, sim_dir, tmp_path):
     folder, _ = tiny_model
     r = _run("grasp", "eval", str(sim_dir), "--format", "jacquard", "--split", "test", "--split-by", "image",

@@ -86,6 +86,44 @@ def split_folders(folders, format: str, depth: str = "perfect", kind: str = "obj
     return split([r for d in folders for r in find_samples(d, format, depth=depth)], kind, seed)
 
 
+SPLIT_FILE = "split.json"  # in a bundle trained by `grasp train`: the object ids of each part
+
+
+def split_record(parts: dict[str, list[SampleRef]], kind: str, seed: int, folders) -> dict:
+    """What a split held, to store with the model it trained: per part the number of samples and
+    the sorted object ids, so that "unseen by this model" needs neither the data nor the code that
+    made it (an object-wise split shuffles the sorted ids: one changed id moves every assignment)."""
+    return {"kind": kind, "seed": seed, "folders": [str(d) for d in folders],
+            "samples": {k: len(v) for k, v in parts.items()},
+            "objects": {k: sorted({r.object_id for r in v}) for k, v in parts.items()}}
+
+
+def bundle_seen_objects(bundle: str | Path) -> set[str]:
+    """Object ids in the ``train`` and ``val`` parts of the object-wise split a bundle was trained
+    on: from its ``split.json``, else recomputed from the folders its config names."""
+    import json
+
+    from graspkit.io.errors import DataFormatError
+    from graspkit.nn.bundle import read_config
+
+    path = Path(bundle) / SPLIT_FILE
+    if path.is_file():
+        try:
+            record = json.loads(path.read_text())
+            kind, objects = record["kind"], record["objects"]
+            seen = {str(o) for part in ("train", "val") for o in objects[part]}
+        except (ValueError, KeyError, TypeError) as exc:
+            raise DataFormatError(f"expected {{kind, objects: {{train, val, test}}}} ({exc})", path=path) from None
+    else:
+        t = read_config(bundle)["training"]
+        kind = t.get("split_by")
+        seen = seen_objects(t["data"], t["format"], t["depth"], t["seed"]) if kind == "object" else set()
+    if kind != "object":
+        raise ValueError(f"{bundle}: trained with an {kind}-wise split, so it has no unseen objects; "
+                         "object-wise models only")
+    return seen
+
+
 def seen_objects(folders, format: str = "jacquard", depth: str = "stereo", seed: int = 0) -> set[str]:
     """Object ids in the ``train`` and ``val`` parts of the object-wise :func:`split_folders`: what a
     model trained on ``folders`` has seen. Benchmarks keep only views whose object is not in it."""

@@ -17,9 +17,10 @@ import numpy as np
 from graspkit.grasp.augment import Augmentation, augmented_input
 from graspkit.grasp.extract import ExtractionSettings
 from graspkit.grasp.model import ARCHITECTURE, OUTPUTS, count_parameters, preset
-from graspkit.grasp.sample import split_folders
+from graspkit.grasp.sample import SPLIT_FILE, split_folders, split_record
 from graspkit.grasp.targets import QUALITY_PROFILES, grasp_maps
 from graspkit.grasp.transform import GraspTransform
+from graspkit.io.atomic import write_json
 
 log = logging.getLogger(__name__)
 
@@ -157,6 +158,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     card = model_card(cfg, hparams, n_params, metrics, len(train_samples), len(val_samples), seconds, command)
     model.cpu()
     bundle = save_bundle(out, model, config, card)
+    write_json(Path(bundle) / SPLIT_FILE, split_record(parts, cfg.split_by, cfg.seed, cfg.data))
     return TrainResult(bundle=bundle, best_epoch=result.best_epoch, metrics=metrics, parameters=n_params,
                        seconds=seconds, history=result.history)
 
