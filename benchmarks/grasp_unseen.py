@@ -13,8 +13,8 @@ seed are always new; YCB objects count only when the training split put them in 
 Without ``--train-data`` the model's own ``split.json`` (written by ``grasp train``) says what it
 saw. With it, the split is recomputed exactly as ``grasp train`` makes it (``graspkit.grasp.sample.seen_objects``: ``split_folders`` over
 the union of the training folders, seed ``--split-seed``). To score two models trained on different
-folders on the same views, name the other model's folders with ``--also-unseen-by DIR,DIR``: views
-whose object that split saw are dropped too. Prints JSON, with the errors per object kind (YCB
+folders on the same views, name the other model with ``--also-unseen-by BUNDLE`` (or its folders,
+``DIR,DIR``): views whose object that split saw are dropped too. Prints JSON, with the errors per object kind (YCB
 objects by name, procedural ones by shape).
 """
 
@@ -41,8 +41,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from graspkit.grasp.evaluate import evaluate
-    from graspkit.grasp.inference import GraspPredictor
-    from graspkit.grasp.inference import resolve_model_dir
+    from graspkit.grasp.inference import GraspPredictor, resolve_model_dir
     from graspkit.grasp.sample import bundle_seen_objects, find_samples, seen_objects
     from graspkit.nn.bundle import CONFIG
     from graspkit.sim.tabletop import object_kind
