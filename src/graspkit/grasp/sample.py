@@ -106,21 +106,23 @@ def bundle_seen_objects(bundle: str | Path) -> set[str]:
     from graspkit.io.errors import DataFormatError
     from graspkit.nn.bundle import read_config
 
+    def object_wise(kind) -> None:
+        if kind != "object":
+            raise ValueError(f"{bundle}: trained with an {kind}-wise split, so it has no unseen objects; "
+                             "object-wise models only")
+
     path = Path(bundle) / SPLIT_FILE
-    if path.is_file():
-        try:
-            record = json.loads(path.read_text())
-            kind, objects = record["kind"], record["objects"]
-            seen = {str(o) for part in ("train", "val") for o in objects[part]}
-        except (ValueError, KeyError, TypeError) as exc:
-            raise DataFormatError(f"expected {{kind, objects: {{train, val, test}}}} ({exc})", path=path) from None
-    else:
+    if not path.is_file():
         t = read_config(bundle)["training"]
-        kind = t.get("split_by")
-        seen = seen_objects(t["data"], t["format"], t["depth"], t["seed"]) if kind == "object" else set()
-    if kind != "object":
-        raise ValueError(f"{bundle}: trained with an {kind}-wise split, so it has no unseen objects; "
-                         "object-wise models only")
+        object_wise(t.get("split_by"))
+        return seen_objects(t["data"], t["format"], t["depth"], t["seed"])
+    try:
+        record = json.loads(path.read_text())
+        kind, objects = record["kind"], record["objects"]
+        seen = {str(o) for part in ("train", "val") for o in objects[part]}
+    except (ValueError, KeyError, TypeError) as exc:
+        raise DataFormatError(f"expected {{kind, objects: {{train, val, test}}}} ({exc})", path=path) from None
+    object_wise(kind)
     return seen
 
 
