@@ -57,6 +57,11 @@ EXTRA_SHAPES = ("bottle", "lid", "mug", "lattice", "blob", "tool")
 ALL_SHAPES = PROCEDURAL + EXTRA_SHAPES
 
 
+def unknown_shapes(names: tuple[str, ...]) -> list[str]:
+    """The names that are no procedural shape (``["(none given)"]`` for an empty set)."""
+    return [n for n in names if n not in ALL_SHAPES] if names else ["(none given)"]
+
+
 @dataclass(frozen=True)
 class Gripper:
     """A parallel gripper, metres."""
@@ -92,9 +97,9 @@ class SceneConfig:
     gripper: Gripper = field(default_factory=Gripper)
 
     def __post_init__(self) -> None:
-        unknown = [k for k in self.shapes if k not in ALL_SHAPES]
-        if unknown or not self.shapes:
-            raise ValueError(f"unknown procedural shapes {unknown or '(none given)'}; choose from {', '.join(ALL_SHAPES)}")
+        if unknown_shapes(self.shapes):
+            raise ValueError(f"unknown procedural shapes {unknown_shapes(self.shapes)}; "
+                             f"choose from {', '.join(ALL_SHAPES)}")
 
     def undressed(self) -> "SceneConfig":
         """The same scenes without any dressing: exactly the scenes of the first simulator version."""
@@ -616,8 +621,7 @@ def shape_set(spec: str) -> tuple[str, ...]:
     if spec == "all":
         return ALL_SHAPES
     names = tuple(n.strip() for n in spec.split(",") if n.strip())
-    unknown = [n for n in names if n not in ALL_SHAPES]
-    if unknown or not names:
+    if unknown_shapes(names):
         raise ValueError(f"--shapes {spec!r}: expected classic, all or a comma list of {', '.join(ALL_SHAPES)}")
     return names
 
