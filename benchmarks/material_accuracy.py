@@ -51,18 +51,14 @@ def timing(clf: MaterialClassifier, images: np.ndarray, threads: int, batch: int
     return _per_image(times, batch)
 
 
-def onnx_timing(clf: MaterialClassifier, images: np.ndarray, threads: int, batch: int, reps: int = 40) -> dict:
-    from graspkit.nn.export import OnnxModel, export_onnx
-
-    path = Path(tempfile.mkdtemp()) / "material.onnx"
-    export_onnx(clf.model, clf.transform.to_tensor(images[:1]), path, ["logits"])
-    m = OnnxModel(path, threads=threads)
-    x = clf.transform.to_array(images[:batch])
-    m(x)
+def onnx_timing(model: str | None, images: np.ndarray, threads: int, batch: int, reps: int = 40) -> dict:
+    onnx = MaterialClassifier.load(model, device="cpu", backend="onnx", threads=threads)
+    x = onnx.transform.to_array(images[:batch])
+    onnx.engine.run(x)
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
-        m(x)
+        onnx.engine.run(x)
         times.append(time.perf_counter() - t0)
     return _per_image(times, batch)
 
@@ -74,7 +70,7 @@ def main() -> None:
     ap.add_argument("--model", default=None)
     ap.add_argument("--timing-only", action="store_true", help="skip the accuracy figures (64 images for timing)")
     args = ap.parse_args()
-    clf = MaterialClassifier.load(args.model)
+    clf = MaterialClassifier.load(args.model, device="cpu")
     samples = list(material_samples(64 if args.timing_only else args.n, args.seed, tuple(clf.classes)))
     images = np.stack([s.image for s in samples])
     labels = np.array([clf.classes.index(s.material) for s in samples])
@@ -92,7 +88,7 @@ def main() -> None:
            "ms_per_image": {f"torch_{t}thr_batch{b}": timing(clf, images, t, b) for t in (1, 2) for b in (1, 16)}}
     for t in (1, 2):
         for b in (1, 16):
-            out["ms_per_image"][f"onnx_{t}thr_batch{b}"] = onnx_timing(clf, images, t, b)
+            out["ms_per_image"][f"onnx_{t}thr_batch{b}"] = onnx_timing(args.model, images, t, b)
     print(json.dumps(out, indent=2))
 
 

@@ -34,7 +34,7 @@ def main() -> None:
 
     pred = Predictor.load(args.model, "conveyor")
     t = pred.transform
-    out = {"benchmark": "conveyor accuracy on held-out simulated images", "model": str(pred.bundle.path)}
+    out = {"benchmark": "conveyor accuracy on held-out simulated images", "model": str(pred.path)}
     with tempfile.TemporaryDirectory() as tmp:
         for name, n, surfaces in [("seen", args.seen, conveyor.SURFACES), ("unseen", args.unseen, conveyor.UNSEEN_SURFACES)]:
             folder = Path(tmp) / name

@@ -40,13 +40,14 @@ def main() -> None:
         images = [supports.render_supports(rng)[0] for _ in range(16)]
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        base = Predictor.load(args.model, args.kind, views=args.views)
+        base = Predictor.load(args.model, args.kind, device="cpu", views=args.views)
         onnx_path = Path(tmp) / "points.onnx"
         export_points_onnx(base.model, base.transform.normalise(images[0][None]), onnx_path)
         for name, threads, onnx in [("torch, 1 thread", 1, None), ("torch, 2 threads", 2, None),
                                     ("onnxruntime, 1 thread", 1, onnx_path), ("onnxruntime, 2 threads", 2, onnx_path)]:
             torch.set_num_threads(threads)
-            pred = Predictor(base.bundle, threads=threads, onnx_path=onnx, views=base.views)
+            pred = Predictor.load(base.path, device="cpu", threads=threads, views=base.views,
+                                  backend="onnx" if onnx else "torch", onnx_path=onnx)
             for img in images[:5]:
                 pred.predict(img)  # warm up
             t0, c0 = time.perf_counter(), time.process_time()
@@ -61,7 +62,7 @@ def main() -> None:
                              "points_per_frame": n_points / args.frames}
         params = sum(p.numel() for p in base.model.parameters())
     doc = {"benchmark": "points detector FPS (288x288, network + locator)", "frames": args.frames,
-           "parameters": params, "model": str(base.bundle.path), "kind": args.kind, "views": base.views,
+           "parameters": params, "model": str(base.path), "kind": args.kind, "views": base.views,
            "results": results, "target_fps": 40,
            "best_fps": max(r["fps"] for r in results.values())}
     if args.json:

@@ -111,7 +111,7 @@ def held_out(args) -> dict:
             simulate("supports", args.scenes, tmp, seed=args.seed, backgrounds=["light", "dark", "black"])
         data = load_set(tmp, t)
     maps = pred.maps(t.normalise(data.images))
-    out = {"model": str(pred.bundle.path), "frames": len(data.images),
+    out = {"model": str(pred.path), "frames": len(data.images),
            "grasp": redrawn_iou(maps["heatmap"], data.grasp, data.points, t.classes, t.stride,
                                 pred.locator_radius, pred.threshold)}
     if "cog" in maps and data.centres is not None:

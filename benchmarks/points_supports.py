@@ -61,7 +61,7 @@ def main() -> None:
                 by_bg[bg] = {"grasp_iou": e.iou, "accuracy": e.accuracy, "centre_iou": e.centre_iou}
             res["by_background"] = by_bg
             res["parameters"] = sum(p.numel() for p in pred.model.parameters())
-            res["model"] = str(pred.bundle.path)
+            res["model"] = str(pred.path)
             res["views"] = pred.views
             res.pop("confusion")
             out["models"][name] = res

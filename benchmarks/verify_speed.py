@@ -46,21 +46,20 @@ def main() -> None:
     scans, _ = simulate_sequence(0, 123, cfg)
     before, after = scans
     assert before.n_points == 12_000
-    v = Verifier.load(args.model)
+    v = Verifier.load(args.model, device="cpu")
+    v_onnx = Verifier.load(args.model, backend="onnx", threads=args.threads)
     grid = v.transform.grid
     out = {"points_per_scan": before.n_points, "grid": [grid.height, grid.width], "threads": args.threads}
     out["projection_cold"] = timed(lambda: project_scan(before, grid, cache=False), max(args.repeat // 4, 20))
     out["projection_cached_pattern"] = timed(lambda: project_scan(before, grid), args.repeat * 5)
 
-    def pair_torch():
-        return v.p_failure(v.transform.standardise(raw_pair(project_scan(before, grid), project_scan(after, grid)))[None])
+    def pair(verifier=v):
+        return verifier.p_failure(verifier.transform.standardise(raw_pair(project_scan(before, grid),
+                                                                          project_scan(after, grid)))[None])
 
-    out["pair_torch"] = timed(pair_torch, args.repeat)
-    p_torch = float(pair_torch()[0])
-    v.enable_onnx(threads=args.threads)
-    out["pair_onnxruntime"] = timed(pair_torch, args.repeat)
-    out["onnx_matches_torch"] = abs(float(pair_torch()[0]) - p_torch) < 1e-5
-    v.onnx = None
+    out["pair_torch"] = timed(pair, args.repeat)
+    out["pair_onnxruntime"] = timed(lambda: pair(v_onnx), args.repeat)
+    out["onnx_matches_torch"] = abs(float(pair(v_onnx)[0]) - float(pair()[0])) < 1e-5
 
     def pair_cold():
         return v.p_failure(v.transform.standardise(raw_pair(project_scan(before, grid, cache=False),

@@ -203,8 +203,8 @@ def test_configure_changes_the_stored_extraction_only(tiny_model, sim_dir, tmp_p
     assert "centre_fraction None -> 0.8" in (folder / "card.md").read_text()
     # the bundle now predicts what the old settings with the two fields replaced predict
     after = GraspPredictor.load(folder)
-    by_hand = dataclasses.replace(before, extraction=dataclasses.replace(
-        before.extraction, centre_fraction=0.8, threshold=0.1))
+    by_hand = GraspPredictor(before.transform, dataclasses.replace(before.extraction, centre_fraction=0.8, threshold=0.1),
+                             engine=before.engine, views=before.views)
     s = find_samples(sim_dir, "jacquard")[0].load()
     a, b = after.predict(s.rgb, s.depth).grasps, by_hand.predict(s.rgb, s.depth).grasps
     assert len(a) == len(b) > 0 and np.allclose(a.x, b.x) and np.allclose(a.y, b.y)

@@ -26,15 +26,21 @@ class _Fixed(torch.nn.Module):
         return {"heatmap": self.maps[None].repeat(len(x), 1, 1, 1) + 0 * self.w, "logits": self.maps[None]}
 
 
+def _config(t: PointTransform, architecture: str = "points.unet") -> dict:
+    """A bundle config for ``t``: the locator radius as a shipped bundle stores it."""
+    return {"architecture": {"name": architecture}, "preprocessing": t.to_config(),
+            "thresholds": {"peak": 0.5, "locator_radius": t.radius / t.stride}}
+
+
 def test_points_come_back_in_original_pixels():
     t = PointTransform(classes=["a", "b"], input_size=64, channels="rgb", mean=[0.5] * 3, std=[0.25] * 3, radius=8.0)
     truth_net = [LabelledPoint(21.5, 41.5, "b", 8.0), LabelledPoint(45.5, 13.5, "a", 8.0)]  # network-input px
     maps = render_schematic(truth_net, t.classes, (64, 64), 4, 8.0)
-    bundle = Bundle(model=_Fixed(maps), config={"preprocessing": t.to_config(), "thresholds": {"peak": 0.5}})
-    pred = Predictor(bundle)
+    bundle = Bundle(model=_Fixed(maps), config=_config(t))
+    pred = Predictor.from_bundle(bundle)
     image = np.zeros((128, 256, 3), np.uint8)  # 4x wider, 2x taller than the network input
     res = pred.predict(image)
-    got = sorted((p["type"], round(p["x"], 3), round(p["y"], 3)) for p in res.points)
+    got = sorted((p.type, round(p.x, 3), round(p.y, 3)) for p in res.points)
     # x' = (x + 0.5) * 256/64 - 0.5, y' = (y + 0.5) * 128/64 - 0.5
     assert got == [("a", 183.5, 27.5), ("b", 87.5, 83.5)]
     pic = overlay(image, res.points, t.classes)
@@ -94,11 +100,24 @@ def test_view_average_leaves_an_equivariant_map_alone():
 def test_views_come_from_the_bundle_and_are_checked():
     t = PointTransform(classes=["a"], input_size=64, channels="gray", mean=[0.5], std=[0.25], radius=8.0)
     maps = render_schematic([LabelledPoint(21.5, 41.5, "a", 8.0)], t.classes, (64, 64), 4, 8.0)
-    config = {"preprocessing": t.to_config(), "thresholds": {"peak": 0.5}, "inference": {"views": 4}}
-    assert Predictor(Bundle(model=_Fixed(maps), config=config)).views == 4
-    assert Predictor(Bundle(model=_Fixed(maps), config=config), views=1).views == 1
+    config = {**_config(t), "inference": {"views": 4}}
+    assert Predictor.from_bundle(Bundle(model=_Fixed(maps), config=config)).views == 4
+    assert Predictor.from_bundle(Bundle(model=_Fixed(maps), config=config), views=1).views == 1
     with pytest.raises(DataFormatError, match="inference.views"):
-        Predictor(Bundle(model=_Fixed(maps), config={**config, "inference": {"views": 2}}))
+        Predictor.from_bundle(Bundle(model=_Fixed(maps), config={**config, "inference": {"views": 2}}))
+
+
+def test_thresholds_are_required_never_defaulted():
+    t = PointTransform(classes=["a"], input_size=64, channels="gray", mean=[0.5], std=[0.25], radius=8.0)
+    maps = np.zeros((1, 16, 16), np.float32)
+    for drop in ("peak", "locator_radius"):
+        config = _config(t)
+        del config["thresholds"][drop]
+        with pytest.raises(DataFormatError, match=f"thresholds.{drop}"):
+            Predictor.from_bundle(Bundle(model=_Fixed(maps), config=config))
+    with pytest.raises(DataFormatError, match="thresholds.peak"):
+        Predictor.from_bundle(Bundle(model=_Fixed(maps), config={**_config(t), "thresholds": {"peak": 1.5,
+                                                                                           "locator_radius": 2.0}}))
 
 
 def test_onnxruntime_path_gives_the_maps_and_points_of_torch(tmp_path):
@@ -108,12 +127,12 @@ def test_onnxruntime_path_gives_the_maps_and_points_of_torch(tmp_path):
     net = TwoStage({"in_channels": 3, "out_channels": 1, "depth": 2, "filters": 4, "output_stride": 4},
                    {"in_channels": 3, "out_channels": 2, "depth": 2, "filters": 4, "output_stride": 4}).eval()
     t = PointTransform(classes=["a", "b"], input_size=32, channels="rgb", mean=[0.5] * 3, std=[0.25] * 3, radius=4.0)
-    bundle = Bundle(model=net, config={"preprocessing": t.to_config(), "thresholds": {"peak": 0.5}})
+    bundle = Bundle(model=net, config=_config(t, "points.two_stage"))
     images = np.random.default_rng(2).integers(0, 255, size=(5, 40, 48, 3), dtype=np.uint8)
     x = np.stack([t.normalise(t.prepare(im)[0][None])[0] for im in images])
     path = export_points_onnx(net, x[:1], tmp_path / "points.onnx")
-    torch_pred, onnx_pred = Predictor(bundle), Predictor(bundle, onnx_path=path)
-    assert torch_pred.onnx is None and onnx_pred.onnx is not None
+    torch_pred, onnx_pred = Predictor.from_bundle(bundle), Predictor.from_bundle(bundle, onnx_path=path)
+    assert torch_pred.backend == "torch" and onnx_pred.backend == "onnx"
     # 5 images in batches of 2: the dynamic batch axis and the last, short batch
     want, got = torch_pred.maps(x, batch=2), onnx_pred.maps(x, batch=2)
     assert set(got) == set(want) == {"heatmap", "cog"}
@@ -124,6 +143,6 @@ def test_onnxruntime_path_gives_the_maps_and_points_of_torch(tmp_path):
     for p in (torch_pred, onnx_pred):
         p.threshold = float(np.quantile(want["heatmap"], 0.99))
     a, b = torch_pred.predict(images[0]).points, onnx_pred.predict(images[0]).points
-    assert a and [p["type"] for p in a] == [p["type"] for p in b]
+    assert a and [p.type for p in a] == [p.type for p in b]
     # sub-pixel positions: float differences of the two runtimes move them by far less than a pixel
-    np.testing.assert_allclose([(p["x"], p["y"]) for p in b], [(p["x"], p["y"]) for p in a], rtol=0, atol=0.01)
+    np.testing.assert_allclose([(p.x, p.y) for p in b], [(p.x, p.y) for p in a], rtol=0, atol=0.01)

@@ -16,7 +16,7 @@ def run_demo(section, ctx) -> str:
     from graspkit.grasp.visualise import prediction_figure
     from graspkit.sim.tabletop import grasps_hold, render_scene
 
-    predictor = GraspPredictor.load(None, device="cpu")
+    predictor = GraspPredictor.load(None, device=ctx.device)
     seed = int(ctx.rng("grasp").integers(0, 2**31 - 1))
     rows, correct, holding = [], 0, 0
     for i in range(N_SCENES):
@@ -41,7 +41,7 @@ def run_demo(section, ctx) -> str:
                       "quality, angle and width maps of the network.")
         rows.append([scene.object_id, len(sample.grasps), bool(ok), holds, float(best.quality[0]) if len(best) else 0.0,
                      position, opening, round(pred.ms_total, 1)])
-    section.text(f"Model: {predictor.config['architecture']['hparams']}; trained on simulated scenes only.")
+    section.text(f"Model: {predictor.config.architecture.hparams}; trained on simulated scenes only.")
     section.text("'holds' asks the scene's geometry whether the top grasp closes on the object: contacts "
                  "inside the friction cone and between the jaws, jaws and palm clear. The rectangle metric only "
                  "compares it with a sample of the true grasps.")

@@ -1,14 +1,15 @@
 """Running a grasp model bundle on images: the same preprocessing and extraction everywhere.
 
-:class:`GraspPredictor` wraps a bundle (torch) or its ONNX export (onnxruntime) behind one call,
-``predict(rgb, depth) -> Grasps`` in the original image's pixels.
+:class:`GraspPredictor` is the grasp job's :class:`graspkit.nn.contract.Predictor`: a bundle (torch)
+or its ONNX export (onnxruntime) behind one call, ``predict(rgb, depth) -> Prediction`` with the
+grasps in the original image's pixels.
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,20 +18,18 @@ from graspkit.geometry import Grasps
 from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 from graspkit.grasp.model import OUTPUTS
 from graspkit.grasp.transform import Frame, GraspTransform, workspace_mask
+from graspkit.io.errors import DataFormatError
+from graspkit.nn.contract import ONNX_FILE, BundleConfig, Engine, Predictor, blas_single_thread, resolve_bundle
 from graspkit.nn.views import check_views, config_views, view_average
 
 log = logging.getLogger(__name__)
 
 DEFAULT_MODEL = "grasp-default"
-ONNX_FILE = "model.onnx"
-BACKENDS = ("torch", "onnx")
 
 
 def resolve_model_dir(model: str | Path | None) -> Path:
-    """``--model DIR`` or the default model shipped in the package."""
-    from graspkit.nn.bundle import packaged_model
-
-    return Path(model) if model else packaged_model(DEFAULT_MODEL)
+    """``--model`` (a shipped model's name or a bundle folder) or the default model shipped in the package."""
+    return resolve_bundle(model, DEFAULT_MODEL)
 
 
 def turn_back_angle(name: str, m: np.ndarray, k: int, mirrored: bool) -> np.ndarray:
@@ -46,76 +45,78 @@ def turn_back_angle(name: str, m: np.ndarray, k: int, mirrored: bool) -> np.ndar
 
 @dataclass
 class Prediction:
-    grasps: Grasps  # original image pixels, best first
+    """The grasp job's typed result: grasps of one RGB-D image, best first."""
+
+    grasps: Grasps  # original image pixels (x column, y row, angle rad, opening / jaw px), best first
     maps: dict[str, np.ndarray]  # (S, S) each, network-input pixels
     frame: Frame
-    ms_forward: float
-    ms_total: float
+    ms_forward: float  # milliseconds in the network (all test-time views)
+    ms_total: float  # milliseconds from the image to the grasps
     workspace: np.ndarray | None = None  # (S, S) bool: where peaks were allowed (None: everywhere)
 
+    def to_dict(self) -> dict:
+        """JSON-able: the grasps in image pixels (``x``, ``y``, ``opening``, ``jaw`` px; ``angle`` rad;
+        ``quality`` the network's) and the timings in ms; the maps stay out."""
+        g = self.grasps
+        return {"grasps": [{"x": float(g.x[i]), "y": float(g.y[i]), "angle": float(g.angle[i]),
+                            "opening": float(g.opening[i]), "jaw": float(g.jaw[i]), "quality": float(g.quality[i])}
+                           for i in range(len(g))],
+                "ms_forward": round(self.ms_forward, 3), "ms_total": round(self.ms_total, 3)}
 
-@dataclass
-class GraspPredictor:
-    """A loaded grasp model: ``backend`` ``torch`` (the bundle) or ``onnx`` (``model.onnx`` beside it)."""
 
-    transform: GraspTransform
-    extraction: ExtractionSettings
-    run: object  # callable: (B, C, S, S) float32 array -> dict of (B, 1, S, S) arrays
-    config: dict = field(default_factory=dict)
-    backend: str = "torch"
-    views: int = 1  # test-time views averaged (nn.views; inference.views in the config)
+class GraspPredictor(Predictor):
+    """A loaded grasp model behind the contract: torch (the bundle) or onnx (``model.onnx`` beside it,
+    else a checked export of its weights).
+
+    ``run`` (a batch ``(B, C, S, S)`` -> dict of ``(B, 1, S, S)`` maps) may be given instead of an
+    engine, so that training's validation and tests run the very same pre-processing and extraction.
+    """
+
+    job = "grasp"
+    default_model = DEFAULT_MODEL
+    output_names = OUTPUTS
+
+    def __init__(self, transform: GraspTransform, extraction: ExtractionSettings, run=None, *,
+                 engine: Engine | None = None, views: int = 1) -> None:
+        self.transform, self.extraction, self.views = transform, extraction, check_views(views)
+        self.engine = engine
+        self.run = run if run is not None else (engine.run if engine is not None else None)
 
     @classmethod
-    def load(cls, model: str | Path | None = None, backend: str = "torch", device: str = "cpu",
-             onnx_path: str | Path | None = None, threads: int | None = None,
-             views: int | None = None) -> "GraspPredictor":
-        from graspkit.io.errors import DataFormatError
+    def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
+        t = _transform_of(config)
+        return (len(t.channels), t.input_size, t.input_size)
 
-        folder = resolve_model_dir(model)
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if backend == "torch":
-            import torch
-
-            from graspkit.nn.bundle import load_bundle
-
-            bundle = load_bundle(folder, device)
-            config, net = bundle.config, bundle.model
-            dev = next(net.parameters()).device
-
-            def run(x: np.ndarray) -> dict[str, np.ndarray]:
-                with torch.no_grad():
-                    out = net(torch.from_numpy(x).to(dev))
-                return {k: v.cpu().numpy() for k, v in out.items()}
-        else:
-            from graspkit.nn.bundle import read_config
-            from graspkit.nn.export import OnnxModel
-
-            config = read_config(folder)
-            path = Path(onnx_path) if onnx_path else folder / ONNX_FILE
-            if not path.is_file():
-                raise FileNotFoundError(f"{path}: no ONNX export; run `graspkit grasp export --onnx --model {folder}`")
-            run = OnnxModel(path, threads=threads)
+    @classmethod
+    def from_engine(cls, engine: Engine, views: int | None = None) -> "GraspPredictor":
+        config = engine.config
+        transform = _transform_of(config)
         try:
-            transform = GraspTransform.from_dict(config["preprocessing"])
-            extraction = ExtractionSettings.from_dict(config.get("extraction", {}))
+            extraction = ExtractionSettings.from_dict(config.extraction or {})
         except (KeyError, TypeError, ValueError) as exc:
-            raise DataFormatError(f"not a grasp model config ({exc})", path=folder / "config.json",
-                                  field="preprocessing") from None
-        views = config_views(config, folder / "config.json") if views is None else check_views(views)
-        return cls(transform=transform, extraction=extraction, run=run, config=config, backend=backend, views=views)
+            raise DataFormatError(f"not a grasp extraction ({exc})", path=config.where, field="extraction") from None
+        views = config_views({"inference": config.inference or {}}, config.where) if views is None else check_views(views)
+        return cls(transform, extraction, engine=engine, views=views)
 
-    def predict(self, rgb: np.ndarray, depth: np.ndarray, frame: Frame | None = None,
+    @property
+    def config(self) -> BundleConfig | None:
+        """The bundle's typed config (``None`` for a predictor built around ``run``)."""
+        return self.engine.config if self.engine is not None else None
+
+    @property
+    def backend(self) -> str:
+        return self.engine.backend if self.engine is not None else "torch"
+
+    def predict(self, rgb, depth: np.ndarray | None = None, frame: Frame | None = None,
                 top_k: int | None = None) -> Prediction:
-        """Best grasps of one RGB ``(H, W, 3)`` uint8 + depth ``(H, W)`` metres image."""
+        """Best grasps of one RGB ``(H, W, 3)`` uint8 + depth ``(H, W)`` metres image (also as one
+        ``(rgb, depth)`` tuple, the protocol's single input)."""
         from dataclasses import replace
 
-        from threadpoolctl import threadpool_limits
-
+        if depth is None:
+            rgb, depth = rgb
         t0 = time.perf_counter()
-        # NumPy's BLAS threads keep spinning after the table fit and steal the cores the network
-        # needs next (measured: ~100 ms forwards instead of ~20 ms); the fit is small, one thread is enough
-        with threadpool_limits(limits=1, user_api="blas"):
+        with blas_single_thread():  # the table fit is small; see graspkit.nn.contract
             x, frame, table = self.transform.prepare_with_table(rgb, depth, frame)
             workspace = workspace_mask(table.support) if self.extraction.workspace else None
         t1 = time.perf_counter()
@@ -128,3 +129,10 @@ class GraspPredictor:
         t3 = time.perf_counter()
         return Prediction(grasps=grasps, maps=maps, frame=frame, ms_forward=(t2 - t1) * 1e3, ms_total=(t3 - t0) * 1e3,
                           workspace=workspace)
+
+
+def _transform_of(config: BundleConfig) -> GraspTransform:
+    try:
+        return GraspTransform.from_dict(config.preprocessing)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataFormatError(f"not a grasp model config ({exc})", path=config.where, field="preprocessing") from None

@@ -147,7 +147,8 @@ PRESETS: dict[str, dict] = {
 }
 
 
-@register_architecture(ARCHITECTURE)
+@register_architecture(ARCHITECTURE, example=({"in_channels": 4, "channels": 8, "blocks": 1, "stem_kernel": 5, "stem_stride": 2,
+                                                   "se": True, "decoder_scse": True}, (4, 64, 64)))
 def build_grasp_net(**hparams) -> GraspNet:
     return GraspNet(**hparams)
 

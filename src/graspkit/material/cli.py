@@ -101,10 +101,10 @@ def evaluate(
     if split not in ("all", "train", "val", "test"):
         fail(f"--split must be all, train, val or test, got {split!r}")
     with user_errors():
-        clf = MaterialClassifier.load(model, settings().device)
+        clf = MaterialClassifier.load(model, device=settings().device)
         ds = load_image_folder(data, clf.classes, size=clf.transform.size)
         if split != "all":  # the bundle's own split of DATA (seeded as in training)
-            seed = int(clf.config.get("training", {}).get("split_seed", 0))
+            seed = int(clf.config.training.get("split_seed", 0))
             ds = ds.subset(split_indices(ds.labels, seed)[split])
         report = evaluate_classifier(clf.model, clf.transform, ds, clf.device)
         report["split"] = split
@@ -140,7 +140,7 @@ def predict(
 
     with user_errors():
         pictures = [read_rgb(p) for p in images]
-        clf = MaterialClassifier.load(model, settings().device, backend=backend)
+        clf = MaterialClassifier.load(model, device=settings().device, backend=backend)
         results = [{"file": str(p), **r} for p, r in zip(images, clf.classify(pictures))]
     emit({"results": results}, as_json, lambda: make_table(
         "material", ["file", "material", "confidence"], [[r["file"], r["material"], r["confidence"]] for r in results]))

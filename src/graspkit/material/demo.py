@@ -20,7 +20,7 @@ def run_demo(section, ctx) -> str:
 
     seed = int(ctx.rng("material").integers(0, 2**31 - 1))
     try:
-        clf = MaterialClassifier.load(None, ctx.device)
+        clf = MaterialClassifier.load(None, device=ctx.device)
     except FileNotFoundError as exc:
         section.text(f"No material model is shipped in this build: {exc}")
         return "no default material model"

@@ -61,7 +61,7 @@ class MaterialLeNet(nn.Module):
         return {"probabilities": p, "label": p.argmax(dim=1)}
 
 
-@register_architecture("material.lenet")
+@register_architecture("material.lenet", example=({"num_classes": 3, "channels": [4, 4, 8], "dense": 8, "input_size": 32}, (3, 32, 32)))
 def build_lenet(num_classes: int = 2, channels: list[int] | tuple[int, ...] = (32, 32, 64), dense: int = 64,
                 dropout: float = 0.5, input_size: int = 150) -> MaterialLeNet:
     return MaterialLeNet(num_classes, tuple(channels), dense, dropout, input_size)

@@ -1,78 +1,87 @@
-"""Material of picked objects from their images, with the shipped default model or any bundle."""
+"""Material of picked objects from their images: the material job's :class:`graspkit.nn.contract.Predictor`,
+with the shipped default model or any bundle."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from graspkit.material.evaluate import predict_probabilities
 from graspkit.material.transform import MaterialTransform
+from graspkit.nn.contract import BundleConfig, Engine, Predictor
 
 DEFAULT_MODEL = "material-default"
 
 
-@dataclass
-class MaterialClassifier:
-    """A loaded bundle plus its stored transform; ``classify`` answers one record per image."""
+@dataclass(frozen=True)
+class MaterialResult:
+    """The material of one image."""
 
-    model: Any
-    transform: MaterialTransform
-    classes: list[str]
-    device: Any = "cpu"
-    config: dict[str, Any] = field(default_factory=dict)  # the bundle's config (training, metrics, ...)
-    onnx: Any = None  # an OnnxModel when loaded with backend="onnx"
+    material: str                      # the most probable class
+    confidence: float                  # its probability, in [0, 1]
+    probabilities: dict[str, float]    # every class's probability (softmax), summing to 1
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"material": self.material, "confidence": self.confidence, "probabilities": dict(self.probabilities)}
+
+
+class MaterialClassifier(Predictor):
+    """A loaded bundle plus its stored transform; ``predict`` answers one :class:`MaterialResult` per image.
+
+    ``backend="onnx"`` runs onnxruntime on ``threads`` threads (a checked export made at load, a
+    second or two): about 5x faster per image on a CPU than eager torch (benchmarks/material_accuracy.py).
+    """
+
+    job = "material"
+    default_model = DEFAULT_MODEL
+    output_names = ("logits",)
+    batch_size = 64
+
+    def __init__(self, engine: Engine, transform: MaterialTransform, classes: list[str]) -> None:
+        self.engine, self.transform, self.classes = engine, transform, classes
 
     @classmethod
-    def load(cls, path: str | Path | None = None, device: str = "cpu", backend: str = "torch",
-             threads: int | None = None) -> "MaterialClassifier":
-        """Load a bundle folder (default: the model shipped in the package).
+    def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
+        size = MaterialTransform.from_config(config.preprocessing).size
+        return (3, size, size)
 
-        ``backend="onnx"`` exports the model once (a second or two) into a temporary folder and runs
-        it with onnxruntime on ``threads`` threads: about 5x faster per image on a CPU than eager torch
-        (benchmarks/material_accuracy.py).
-        """
-        import graspkit.material.model  # noqa: F401  (registers the architecture)
-        from graspkit.nn.bundle import load_bundle, packaged_model
-        from graspkit.runtime import resolve_device
+    @classmethod
+    def from_engine(cls, engine: Engine) -> "MaterialClassifier":
+        from graspkit.io.errors import DataFormatError
 
-        dev = resolve_device(device)
-        bundle = load_bundle(path or packaged_model(DEFAULT_MODEL), dev)
-        if not bundle.classes:
-            raise ValueError(f"{bundle.path}: the bundle names no classes")
-        clf = cls(bundle.model, MaterialTransform.from_config(bundle.preprocessing), bundle.classes, dev,
-                  bundle.config)
-        if backend == "onnx":
-            clf.onnx = _export(clf, threads)
-        elif backend != "torch":
-            raise ValueError(f"backend must be 'torch' or 'onnx', got {backend!r}")
-        return clf
+        if len(engine.config.classes) < 2:
+            raise DataFormatError("the bundle names fewer than two classes", path=engine.config.where, field="classes")
+        return cls(engine, MaterialTransform.from_config(engine.config.preprocessing), list(engine.config.classes))
+
+    @property
+    def model(self):
+        """The torch network (``None`` when onnxruntime runs it)."""
+        return self.engine.model
+
+    @property
+    def device(self):
+        return self.engine.device
 
     def probabilities(self, images: np.ndarray | list[np.ndarray]) -> np.ndarray:
         """``(N, C)`` class probabilities for uint8 RGB images of any size."""
-        batch = np.stack([self.transform.resize(np.asarray(im)) for im in images])
-        if self.onnx is not None:
-            logits = self.onnx(self.transform.to_array(batch))["logits"]
-            e = np.exp(logits - logits.max(axis=1, keepdims=True))
-            return e / e.sum(axis=1, keepdims=True)
-        return predict_probabilities(self.model, self.transform, batch, self.device)
+        logits = self.engine.run(self.transform.to_array(images), self.batch_size)["logits"]
+        e = np.exp(logits - logits.max(axis=1, keepdims=True))
+        return e / e.sum(axis=1, keepdims=True)
 
-    def classify(self, images: np.ndarray | list[np.ndarray]) -> list[dict[str, Any]]:
+    def predict(self, inputs: np.ndarray) -> MaterialResult:
+        """The material of one uint8 RGB image ``(H, W, 3)``."""
+        return self.predict_many([inputs])[0]
+
+    def predict_many(self, images: np.ndarray | list[np.ndarray]) -> list[MaterialResult]:
         p = self.probabilities(images)
-        return [{"material": self.classes[int(k)], "confidence": float(row[k]),
-                 "probabilities": {c: float(v) for c, v in zip(self.classes, row)}}
+        return [MaterialResult(self.classes[int(k)], float(row[k]), {c: float(v) for c, v in zip(self.classes, row)})
                 for row, k in zip(p, p.argmax(axis=1))]
 
+    def classify(self, images: np.ndarray | list[np.ndarray]) -> list[dict[str, Any]]:
+        """:meth:`predict_many` as JSON-able dicts."""
+        return [r.to_dict() for r in self.predict_many(images)]
 
-def _export(clf: MaterialClassifier, threads: int | None):
-    """The classifier as an onnxruntime session (the exported file is removed once loaded)."""
-    import tempfile
 
-    from graspkit.nn.export import OnnxModel, export_onnx
-
-    example = clf.transform.to_tensor(np.zeros((1, clf.transform.size, clf.transform.size, 3), np.uint8))
-    with tempfile.TemporaryDirectory(prefix="graspkit-material-") as folder:
-        path = export_onnx(clf.model.cpu(), example, Path(folder) / "material.onnx", ["logits"])
-        return OnnxModel(path, threads=threads)
+__all__ = ["DEFAULT_MODEL", "MaterialClassifier", "MaterialResult"]

@@ -28,26 +28,41 @@ from graspkit.io.jsonfile import read_json_file
 if TYPE_CHECKING:
     import torch
 
+    from graspkit.nn.contract import BundleConfig
+
 log = logging.getLogger(__name__)
 
 WEIGHTS = "model.safetensors"
 CONFIG = "config.json"
 CARD = "card.md"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # the schema of config.json: graspkit.nn.contract.SCHEMA_VERSION
 
 _ARCHITECTURES: dict[str, Callable[..., "torch.nn.Module"]] = {}
+#: name -> (small hyper-parameters, one input's shape (C, H, W)): what the registry test builds and runs
+EXAMPLES: dict[str, tuple[dict[str, Any], tuple[int, ...]]] = {}
 
 
-def register_architecture(name: str):
-    """Decorator: register ``builder(**hparams) -> nn.Module`` under ``name`` (e.g. ``"grasp.grconvnet"``)."""
+def register_architecture(name: str, example: tuple[dict[str, Any], tuple[int, ...]] | None = None):
+    """Decorator: register ``builder(**hparams) -> nn.Module`` under ``name`` (e.g. ``"grasp.grconvnet"``).
+
+    ``example``: small hyper-parameters and the input shape they take, so that a test can build,
+    save, load, run and export every registered architecture (tests/foundation/test_contract.py).
+    """
 
     def deco(builder):
         if name in _ARCHITECTURES and _ARCHITECTURES[name] is not builder:
             raise ValueError(f"architecture {name!r} is registered twice")
         _ARCHITECTURES[name] = builder
+        if example is not None:
+            EXAMPLES[name] = (dict(example[0]), tuple(example[1]))
         return builder
 
     return deco
+
+
+def architectures() -> list[str]:
+    """The registered architecture names (of the modules imported so far)."""
+    return sorted(_ARCHITECTURES)
 
 
 def build_model(name: str, module: str | None = None, **hparams) -> "torch.nn.Module":
@@ -69,6 +84,20 @@ class Bundle:
     config: dict[str, Any]
     path: Path | None = None
     card: str = ""
+
+    @property
+    def spec(self) -> "BundleConfig":
+        """The typed, validated config (:class:`graspkit.nn.contract.BundleConfig`)."""
+        from graspkit.nn.contract import BundleConfig
+
+        return BundleConfig.from_dict(self.config, (self.path / CONFIG) if self.path else None)
+
+    @property
+    def model_device(self) -> "torch.device":
+        import torch
+
+        p = next(iter(self.model.parameters()), None)
+        return p.device if p is not None else torch.device("cpu")
 
     @property
     def preprocessing(self) -> dict[str, Any]:
@@ -94,6 +123,7 @@ def make_config(architecture: str, hparams: dict[str, Any], **sections: Any) -> 
     return {
         "format_version": FORMAT_VERSION,
         "graspkit_version": __version__,
+        "job": architecture.split(".", 1)[0],
         "architecture": {"name": architecture, "module": module, "hparams": dict(hparams)},
         **sections,
     }
@@ -105,7 +135,7 @@ def save_bundle(path: str | Path, model: "torch.nn.Module", config: dict[str, An
 
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    _check_config(config, path / CONFIG)
+    config = _check_config(config, path / CONFIG)
     with atomic_path(path / WEIGHTS) as tmp:
         save_model(model, str(tmp), metadata={"format": "pt", "architecture": config["architecture"]["name"]})
     write_json(path / CONFIG, config)
@@ -143,24 +173,19 @@ def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundl
 
 
 def read_config(path: str | Path) -> dict[str, Any]:
-    """The checked ``config.json`` of a bundle folder, without loading weights (e.g. for ONNX runs)."""
+    """The validated ``config.json`` of a bundle folder, migrated to the current schema, without
+    loading weights (e.g. for ONNX runs). :class:`graspkit.nn.contract.BundleConfig` is its typed form."""
     where = Path(path) / CONFIG
     if not where.is_file():
         raise DataFormatError(f"missing {CONFIG}; a bundle holds {WEIGHTS}, {CONFIG} and {CARD}", path=path)
-    config = read_json_file(where, "model config")
-    _check_config(config, where)
-    return config
+    return _check_config(read_json_file(where, "model config"), where)
 
 
-def _check_config(config: dict[str, Any], where: Path) -> None:
-    arch = config.get("architecture")
-    if not isinstance(arch, dict) or not isinstance(arch.get("name"), str):
-        raise DataFormatError("expected an 'architecture' object with a 'name'", path=where, field="architecture")
-    if not isinstance(arch.get("hparams", {}), dict):
-        raise DataFormatError("expected an object of hyper-parameters", path=where, field="architecture.hparams")
-    if config.get("format_version", FORMAT_VERSION) > FORMAT_VERSION:
-        raise DataFormatError(f"bundle format {config['format_version']} is newer than this graspkit "
-                              f"understands ({FORMAT_VERSION})", path=where, field="format_version")
+def _check_config(config: dict[str, Any], where: Path) -> dict[str, Any]:
+    """``config`` validated field by field and migrated to the current schema (a new dict)."""
+    from graspkit.nn.contract import BundleConfig
+
+    return BundleConfig.from_dict(config, where).to_dict()
 
 
 def packaged_model(name: str) -> Path:

@@ -38,9 +38,8 @@ def _predictor(model: Path | None, kind: str, threshold: float | None, views: in
     """The model of ``--model`` (or the shipped one of ``--kind``) on the CLI's device."""
     from graspkit.cli.common import settings
     from graspkit.points.predict import Predictor
-    from graspkit.runtime import resolve_device
 
-    pred = Predictor.load(model, kind, device=str(resolve_device(settings().device)), views=views)
+    pred = Predictor.load(model, kind, device=settings().device, views=views)
     if threshold is not None:
         pred.threshold = threshold
     return pred
@@ -151,9 +150,9 @@ def evaluate(
         ev = evaluate_maps(maps["heatmap"], data_set.grasp, data_set.points, t.classes, t.stride,
                            pred.locator_radius, pred.threshold, tolerance,
                            centre_pred=maps.get("cog"), centre_targets=data_set.centres)
-        result = {**ev.to_json(), "model": str(pred.bundle.path), "data": str(data), "views": pred.views}
+        result = {**ev.to_json(), "model": str(pred.path), "data": str(data), "views": pred.views}
         if png is not None:
-            save_figure(confusion_figure(ev, f"{Path(str(pred.bundle.path)).name} on {data.name}"), png)
+            save_figure(confusion_figure(ev, f"{Path(str(pred.path)).name} on {data.name}"), png)
             result["png"] = str(png)
 
     def table():
@@ -193,13 +192,13 @@ def predict(
         for path in images:
             img = pred.transform.read_image(path)
             res = pred.predict(img)
-            entry = {"image": str(path), "points": res.points}
+            entry = {"image": str(path), "points": [p.to_dict() for p in res.points]}
             if out is not None:
                 png = out / f"{path.stem}-overlay.png"
                 save_figure(overlay(img, res.points, pred.classes), png)
                 entry["overlay"] = str(png)
             results.append(entry)
-        doc = {"model": str(pred.bundle.path), "classes": pred.classes, "images": results}
+        doc = {"model": str(pred.path), "classes": pred.classes, "images": results}
         if out is not None:
             write_json(out / "points.json", doc)
     rows = [[Path(r["image"]).name, p["type"], p["x"], p["y"], p["score"]] for r in results for p in r["points"]]

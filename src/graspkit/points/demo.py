@@ -14,13 +14,13 @@ def run_demo(section, ctx) -> str:
 
     from graspkit.points.dataset import PointTransform
     from graspkit.points.evaluate import evaluate_maps
-    from graspkit.points.predict import Predictor, overlay
+    from graspkit.points.predict import GraspPoint, Predictor, overlay
     from graspkit.points.targets import schematic_rgb
     from graspkit.sim import conveyor, supports
     from graspkit.runtime import resolve_device
 
     rng = ctx.rng("points")
-    device = str(resolve_device(ctx.device))
+    device = ctx.device
     rows, results = [], []
     scenes = {
         "conveyor": [conveyor.render_scene(rng, s) for s in conveyor.ALL_SURFACES],
@@ -44,7 +44,7 @@ def run_demo(section, ctx) -> str:
         fig, axes = plt.subplots(2, len(items), figsize=(2.6 * len(items), 5.4))
         for j, (img, _) in enumerate(items):
             dets = pred.detect(maps["heatmap"][j])
-            pts = [{"x": d.x, "y": d.y, "type": t.classes[d.type], "score": d.score} for d in dets]
+            pts = [GraspPoint(d.x, d.y, t.classes[d.type], d.score) for d in dets]
             axes[0, j].imshow(overlay(img, pts, t.classes, labels[j]))
             axes[0, j].set_title(f"image {j + 1}", fontsize=8)
             axes[1, j].imshow(schematic_rgb(maps["heatmap"][j]))
@@ -55,7 +55,7 @@ def run_demo(section, ctx) -> str:
                       f"{kind}: located grasp points (crosses, colour = type; white rings = labels) and the "
                       f"network's schematic (72 x 72; colours as paper 002).")
         j = ev.to_json()
-        rows.append([kind, pred.bundle.config["architecture"]["name"], ev.n_points, j["accuracy"], j["iou"],
+        rows.append([kind, pred.config.architecture.name, ev.n_points, j["accuracy"], j["iou"],
                      j.get("centre_iou", "-"), j["false_positives"]])
         results.append(f"{kind} {j['accuracy'] * 100:.0f} % of {ev.n_points} points")
     section.table(["scenario", "model", "labelled points", "accuracy", "grasp IoU", "centre IoU", "false peaks"], rows)

@@ -91,12 +91,14 @@ class TwoStage(nn.Module):
         return {**out, "cog": cog}
 
 
-@register_architecture("points.unet")
+@register_architecture("points.unet", example=({"in_channels": 3, "out_channels": 2, "depth": 2, "filters": 4}, (3, 32, 32)))
 def build_unet(**hparams) -> ScalableUNet:
     return ScalableUNet(**hparams)
 
 
-@register_architecture("points.two_stage")
+@register_architecture("points.two_stage", example=({"stage1": {"in_channels": 1, "out_channels": 1, "depth": 2, "filters": 4},
+                                                    "stage2": {"in_channels": 1, "out_channels": 2, "depth": 2, "filters": 4}},
+                                                   (1, 32, 32)))
 def build_two_stage(stage1: dict, stage2: dict) -> TwoStage:
     return TwoStage(stage1, stage2)
 

@@ -1,19 +1,22 @@
 """Prediction: image -> schematic (network) -> grasp points (locator), plus an overlay picture.
 
-:class:`Predictor` wraps a loaded bundle (or an ONNX export of it) with the bundle's transform,
-so that eval, predict and the demo run exactly the same preprocessing.
+:class:`Predictor` is the points job's :class:`graspkit.nn.contract.Predictor`: a loaded bundle (or
+an ONNX export of it) with the bundle's transform, so that eval, predict and the demo run exactly
+the same preprocessing.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
+from graspkit.nn.contract import BundleConfig, Engine, blas_single_thread
+from graspkit.nn.contract import Predictor as BasePredictor
 from graspkit.nn.views import check_views, config_views, view_average
 from graspkit.points.dataset import PointTransform
 from graspkit.points.locator import Detection, locate
@@ -52,8 +55,8 @@ def network_maps(model, x: np.ndarray, batch: int = 16) -> dict[str, np.ndarray]
 
 def export_points_onnx(model, example: np.ndarray, path: str | Path) -> Path:
     """Export a points network to ONNX with its output maps (all but ``logits``), in the order the
-    network returns them, for :class:`Predictor`'s onnxruntime path. ``example``: a normalised
-    batch ``(B, C, S, S)``."""
+    network returns them. ``example``: a normalised batch ``(B, C, S, S)``. A bundle exports with
+    :meth:`Predictor.export_onnx` (checked against torch); this is for a bare network."""
     import torch
 
     from graspkit.nn.export import export_onnx
@@ -64,76 +67,121 @@ def export_points_onnx(model, example: np.ndarray, path: str | Path) -> Path:
     return export_onnx(model, x, path, output_names=outputs)
 
 
+@dataclass(frozen=True)
+class GraspPoint:
+    """One located grasp point of a known object type."""
+
+    x: float       # image column, pixels of the caller's image
+    y: float       # image row, pixels
+    type: str      # the object type (one of the model's classes)
+    score: float   # the schematic's peak value, in [0, 1]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
 @dataclass
 class PointPrediction:
-    """Points of one image in its own pixels, plus the schematic(s) at output resolution."""
+    """The points job's typed result: points of one image in its own pixels, plus the schematic(s)
+    at output resolution."""
 
-    points: list[dict[str, Any]]
+    points: list[GraspPoint]
     heatmap: np.ndarray                # (K, h, w)
     cog: np.ndarray | None = None      # (K2, h, w) for two-stage models
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able: the points (the maps stay out)."""
+        return {"points": [p.to_dict() for p in self.points]}
 
-class Predictor:
+
+class Predictor(BasePredictor):
     """Runs a points bundle: ``maps(x)`` on normalised batches, ``predict(image)`` on one image."""
 
-    def __init__(self, bundle, threads: int | None = None, onnx_path: str | Path | None = None,
-                 views: int | None = None) -> None:
-        self.bundle = bundle
-        if views is None:
-            views = config_views(bundle.config, Path(bundle.path or ".") / "config.json")
-        self.views = check_views(views)
-        self.model = bundle.model.eval()
-        self.transform = PointTransform.from_config(bundle.preprocessing)
-        self.threshold = float(bundle.thresholds.get("peak", 0.5))
-        self.locator_radius = float(bundle.thresholds.get("locator_radius", self.transform.radius / self.transform.stride))
-        self.threads = threads
-        self.onnx = None
+    job = "points"
+    default_model = DEFAULT_MODELS["conveyor"]
+    output_names = ("heatmap",)
+
+    def __init__(self, engine: Engine, views: int | None = None) -> None:
+        config = engine.config
+        self.engine = engine
+        self.views = config_views({"inference": config.inference or {}}, config.where) if views is None \
+            else check_views(views)
+        self.transform = PointTransform.from_config(config.preprocessing)
+        self.threshold = config.threshold("peak", 0.0, 1.0)
+        self.locator_radius = config.threshold("locator_radius", 0.0)
+
+    @classmethod
+    def load(cls, name_or_path: str | Path | None = None, kind: str = "conveyor", **kw: Any) -> "Predictor":
+        """A bundle (name or folder), or the shipped model of ``kind`` (``conveyor`` or ``supports``)."""
+        if name_or_path is None:
+            if kind not in DEFAULT_MODELS:
+                raise ValueError(f"kind must be one of {list(DEFAULT_MODELS)}, got {kind!r}")
+            name_or_path = DEFAULT_MODELS[kind]
+        return super().load(name_or_path, **kw)
+
+    @classmethod
+    def from_bundle(cls, bundle, threads: int | None = None, onnx_path: str | Path | None = None,
+                    views: int | None = None) -> "Predictor":
+        """Around an already loaded :class:`graspkit.nn.bundle.Bundle` (torch, or ``onnx_path``)."""
+        config = bundle.spec
+        names = cls.outputs_of(config)
         if onnx_path is not None:
             from graspkit.nn.export import OnnxModel
 
-            self.onnx = OnnxModel(onnx_path, threads=threads)
+            engine = Engine(bundle.path, config, names, onnx=OnnxModel(onnx_path, threads=threads), threads=threads)
+        else:
+            engine = Engine(bundle.path, config, names, model=bundle.model.eval(), device=bundle.model_device,
+                            threads=threads)
+        return cls(engine, views)
 
     @classmethod
-    def load(cls, model: str | Path | None, kind: str = "conveyor", device: str = "cpu", **kw) -> "Predictor":
-        from graspkit.nn.bundle import load_bundle, packaged_model
+    def outputs_of(cls, config: BundleConfig) -> tuple[str, ...]:
+        return ("heatmap", "cog") if config.architecture.name == "points.two_stage" else ("heatmap",)
 
-        if model is None:
-            if kind not in DEFAULT_MODELS:
-                raise ValueError(f"kind must be one of {list(DEFAULT_MODELS)}, got {kind!r}")
-            model = packaged_model(DEFAULT_MODELS[kind])
-        return cls(load_bundle(model, device), **kw)
+    @classmethod
+    def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
+        t = PointTransform.from_config(config.preprocessing)
+        return (t.n_channels, t.input_size, t.input_size)
+
+    @classmethod
+    def from_engine(cls, engine: Engine, views: int | None = None) -> "Predictor":
+        return cls(engine, views)
 
     @property
     def classes(self) -> list[str]:
         return self.transform.classes
 
+    @property
+    def model(self):
+        """The torch network (``None`` when onnxruntime runs it)."""
+        return self.engine.model
+
+    @property
+    def path(self) -> Path | None:
+        return self.engine.folder
+
     def maps(self, x: np.ndarray, batch: int = 16) -> dict[str, np.ndarray]:
         """Normalised input ``(N, C, S, S)`` -> ``{"heatmap": (N, K, s, s)[, "cog": ...]}``, averaged
         over the bundle's test-time views (:func:`view_average`)."""
-        return view_average(lambda v: self._maps_once(v, batch), x, self.views)
-
-    def _maps_once(self, x: np.ndarray, batch: int) -> dict[str, np.ndarray]:
-        if self.onnx is None:
-            return network_maps(self.model, x, batch)
-        return batched_maps(self.onnx, x, batch)
+        return view_average(lambda v: self.engine.run(v, batch), x, self.views)
 
     def detect(self, heatmap: np.ndarray) -> list[Detection]:
         return locate(heatmap, self.locator_radius, self.threshold, self.transform.stride)
 
     def predict(self, image: np.ndarray) -> PointPrediction:
         """Points of one image (RGB ``(H, W, 3)`` or grey ``(H, W)`` uint8) in that image's pixels."""
-        prepared, sx, sy = self.transform.prepare(image)
-        maps = self.maps(self.transform.normalise(prepared[None]))
+        with blas_single_thread():
+            prepared, sx, sy = self.transform.prepare(image)
+            x = self.transform.normalise(prepared[None])
+        maps = self.maps(x)
         heat = maps["heatmap"][0]
-        points = []
-        for d in self.detect(heat):
-            points.append({"x": (d.x + 0.5) / sx - 0.5, "y": (d.y + 0.5) / sy - 0.5, "type": self.classes[d.type],
-                           "score": d.score})
+        points = [GraspPoint((d.x + 0.5) / sx - 0.5, (d.y + 0.5) / sy - 0.5, self.classes[d.type], float(d.score))
+                  for d in self.detect(heat)]
         cog = maps["cog"][0] if "cog" in maps else None
         return PointPrediction(points, heat, cog)
 
 
-def overlay(image: np.ndarray, points: list[dict[str, Any]], classes: list[str],
+def overlay(image: np.ndarray, points: list[GraspPoint], classes: list[str],
             truth: list | None = None) -> np.ndarray:
     """RGB uint8 picture: the image with one coloured cross and label per predicted point
     (colours as paper 002's schematic) and, if given, the labelled points as white circles."""
@@ -146,10 +194,10 @@ def overlay(image: np.ndarray, points: list[dict[str, Any]], classes: list[str],
     for t in truth or []:
         cv2.circle(img, (int(round(t.x)), int(round(t.y))), 7 * scale, (255, 255, 255), 1, cv2.LINE_AA)
     for p in points:
-        k = classes.index(p["type"])
-        c = (int(round(p["x"])), int(round(p["y"])))
+        k = classes.index(p.type)
+        c = (int(round(p.x)), int(round(p.y)))
         col = colours[k] if colours[k] != (255, 255, 255) else (255, 255, 0)
         cv2.drawMarker(img, c, (0, 0, 0), cv2.MARKER_CROSS, 14 * scale, 4 * scale)
         cv2.drawMarker(img, c, col, cv2.MARKER_CROSS, 14 * scale, 2 * scale)
-        cv2.putText(img, p["type"], (c[0] + 6, c[1] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, col, 1, cv2.LINE_AA)
+        cv2.putText(img, p.type, (c[0] + 6, c[1] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, col, 1, cv2.LINE_AA)
     return img

@@ -78,7 +78,7 @@ def _classify(images: list[np.ndarray], device: str) -> list[dict] | None:
     from graspkit.material.predict import MaterialClassifier
 
     try:
-        clf = MaterialClassifier.load(None, device)
+        clf = MaterialClassifier.load(None, device=device)
     except FileNotFoundError as exc:
         log.warning("no material model: %s", exc)
         return None

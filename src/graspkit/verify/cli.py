@@ -235,7 +235,7 @@ def eval_cmd(
 
     s = common.settings()
     with common.user_errors(), common.progress():
-        v = Verifier.load(model, device="cpu" if s.device == "auto" else s.device)
+        v = Verifier.load(model, device=s.device)
         pairs, info = load_many(data, v.transform.grid, skip_bad=skip_bad)
         if len(pairs) == 0:
             raise ValueError(f"{data}: no evaluable pairs")
@@ -279,7 +279,7 @@ def predict(
 
     s = common.settings()
     with common.user_errors():
-        v = Verifier.load(model, device="cpu" if s.device == "auto" else s.device, onnx=onnx)
+        v = Verifier.load(model, device=s.device, backend="onnx" if onnx else "torch")
         if len(inputs) == 1:
             results = v.verify_table(inputs[0], skip_bad=skip_bad)
         elif len(inputs) == 2:

@@ -34,7 +34,7 @@ def run_demo(section, ctx) -> str:
 
     rng = ctx.rng("verify")
     scans, labels = simulate_sequence(int(rng.integers(10_000, 20_000)), ctx.seed, SimConfig(picks=(8, 8)))
-    verifier = Verifier.load(device="cpu")
+    verifier = Verifier.load(device=ctx.device)
     by_seq = {s.seq_num: s for s in scans}
     pairs = [(by_seq[lab.before_seq], by_seq[lab.after_seq]) for lab in labels]
     results = verifier.verify_pairs(pairs)

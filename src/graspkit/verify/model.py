@@ -120,7 +120,8 @@ class VerifyCNN(nn.Module):
         return torch.sigmoid(self.forward(x))
 
 
-@register_architecture(ARCHITECTURE)
+@register_architecture(ARCHITECTURE, example=({"in_channels": 4, "height": 24, "width": 32, "filters": [32, 32],
+                                                   "pooling": ["max", "avg"], "dense_units": 10}, (4, 24, 32)))
 def build_verify_cnn(in_channels: int = 3, height: int = 48, width: int = 64, filters: list[int] | None = None,
                      pooling: list[str] | None = None, dense_units: int = 100, dropout: float = 0.2) -> VerifyCNN:
     filters = list(filters or [32, 64])
