@@ -1,39 +1,17 @@
-"""The one sample type of the grasp job, and loading a dataset folder by format name."""
+"""The one sample type of the grasp job (defined in :mod:`graspkit.io.grasp_sample`, beside its
+readers), and loading a dataset folder by format name."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+from graspkit.io.grasp_sample import GraspSample
 
-from graspkit.geometry import Grasps
+__all__ = ["FORMATS", "GraspSample", "SampleRef", "find_samples", "split_folders", "split_record",
+           "bundle_seen_objects", "seen_objects", "SPLIT_FILE"]
 
 FORMATS = ("cornell", "jacquard")
-
-
-@dataclass
-class GraspSample:
-    """One RGB-D image with its ground-truth grasps, in the image's own pixel coordinates.
-
-    ``rgb`` ``(H, W, 3)`` uint8; ``depth`` ``(H, W)`` float32 metres, 0 = no data; ``grasps``
-    positive grasps; ``object_id`` names the object (object-wise splits group by it);
-    ``mask`` ``(H, W)`` bool object mask when the dataset has one.
-    """
-
-    rgb: np.ndarray
-    depth: np.ndarray
-    grasps: Grasps
-    object_id: str
-    name: str
-    source: str = ""
-    mask: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.rgb.ndim != 3 or self.rgb.shape[2] != 3:
-            raise ValueError(f"{self.name}: rgb must be (H, W, 3), got {self.rgb.shape}")
-        if self.depth.shape != self.rgb.shape[:2]:
-            raise ValueError(f"{self.name}: depth {self.depth.shape} and rgb {self.rgb.shape[:2]} differ in size")
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ import numpy as np
 
 from graspkit.geometry import Grasps
 from graspkit.io.errors import DataFormatError
+from graspkit.io.grasp_sample import GraspSample
 
 log = logging.getLogger(__name__)
 
@@ -152,11 +153,9 @@ def read_pcd_depth(path: str | Path, width: int = WIDTH, height: int = HEIGHT) -
     return depth.reshape(height, width)
 
 
-def read_cornell(files: CornellFiles):
-    """One :class:`graspkit.grasp.sample.GraspSample` (RGB, depth in metres, positive grasps)."""
+def read_cornell(files: CornellFiles) -> GraspSample:
+    """One :class:`graspkit.io.grasp_sample.GraspSample` (RGB, depth in metres, positive grasps)."""
     import cv2
-
-    from graspkit.grasp.sample import GraspSample
 
     bgr = cv2.imread(str(files.rgb), cv2.IMREAD_COLOR)
     if bgr is None:

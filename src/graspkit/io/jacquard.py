@@ -24,6 +24,7 @@ import numpy as np
 
 from graspkit.geometry import Grasps
 from graspkit.io.errors import DataFormatError
+from graspkit.io.grasp_sample import GraspSample
 
 log = logging.getLogger(__name__)
 
@@ -94,11 +95,9 @@ def _read_depth(path: Path) -> np.ndarray:
     return d
 
 
-def read_jacquard(files: JacquardFiles, depth: str = "perfect"):
-    """One :class:`graspkit.grasp.sample.GraspSample`; ``depth`` picks ``perfect`` or ``stereo``."""
+def read_jacquard(files: JacquardFiles, depth: str = "perfect") -> GraspSample:
+    """One :class:`graspkit.io.grasp_sample.GraspSample`; ``depth`` picks ``perfect`` or ``stereo``."""
     import cv2
-
-    from graspkit.grasp.sample import GraspSample
 
     if depth not in DEPTH_KINDS:
         raise ValueError(f"depth must be one of {DEPTH_KINDS}, got {depth!r}")
