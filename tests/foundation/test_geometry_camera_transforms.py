@@ -1,7 +1,5 @@
 """Cameras, rigid transforms, scanner coordinates and the image -> robot grasp, by hand and round trip."""
 
-import json
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -9,7 +7,6 @@ from scipy.spatial.transform import Rotation
 from graspkit.geometry import (Grasps, PinholeCamera, apply_transform, cartesian_to_spherical, compose,
                                image_to_robot_grasps, invert_transform, make_transform, rotate_vectors,
                                spherical_to_cartesian, transform_from_euler)
-from graspkit.io import DataFormatError
 
 CAM = PinholeCamera(fx=500.0, fy=400.0, cx=320.0, cy=240.0, width=640, height=480)
 
@@ -46,14 +43,7 @@ def test_camera_from_fov_and_scaled():
     assert (half.width - 0.5 - half.cx) / half.fx == pytest.approx((cam.width - 0.5 - cam.cx) / cam.fx)
 
 
-def test_camera_load_and_errors(tmp_path):
-    good = tmp_path / "cam.json"
-    good.write_text(json.dumps({"K": CAM.K.tolist(), "width": 640, "height": 480}))
-    assert PinholeCamera.load(good) == CAM
-    bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"fx": 1, "fy": 1, "cx": 0, "width": 4, "height": 4}))
-    with pytest.raises(DataFormatError, match=r"bad.json, field 'cy'"):
-        PinholeCamera.load(bad)
+def test_camera_errors():
     with pytest.raises(ValueError, match="focal lengths must be > 0"):
         PinholeCamera(fx=0, fy=1, cx=0, cy=0, width=2, height=2)
     with pytest.raises(ValueError, match="behind the camera"):

@@ -1,5 +1,6 @@
 """Atomic writes, error messages, the HTML report, run-time helpers and the Open3D loader."""
 
+import json
 import os
 import subprocess
 import sys
@@ -8,7 +9,9 @@ import numpy as np
 import pytest
 
 from graspkit import runtime
+from graspkit.geometry import PinholeCamera
 from graspkit.io import DataFormatError, atomic_path, write_json, write_text
+from graspkit.io.camera_file import read_camera
 from graspkit.report import Report
 
 
@@ -43,6 +46,17 @@ def test_data_format_error_names_the_place():
     assert (e.path, e.line, e.field) == ("scans/a.tsv", 12, "distances/mm")
     assert str(DataFormatError("bad")) == "bad"
     assert isinstance(e, ValueError)
+
+
+def test_read_camera_and_errors(tmp_path):
+    cam = PinholeCamera(fx=500.0, fy=400.0, cx=320.0, cy=240.0, width=640, height=480)
+    good = tmp_path / "cam.json"
+    good.write_text(json.dumps({"K": cam.K.tolist(), "width": 640, "height": 480}))
+    assert read_camera(good) == cam
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"fx": 1, "fy": 1, "cx": 0, "width": 4, "height": 4}))
+    with pytest.raises(DataFormatError, match=r"bad.json, field 'cy'"):
+        read_camera(bad)
 
 
 def test_report_writes_html_and_images(tmp_path):

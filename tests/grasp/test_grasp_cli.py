@@ -134,7 +134,8 @@ def test_onnx_gives_the_same_grasps_as_torch(tiny_model, sim_dir, tmp_path):
 
 
 def test_predict_image_and_robot_frame(tiny_model, sim_dir, tmp_path):
-    from graspkit.geometry import PinholeCamera, Grasps, image_to_robot_grasps
+    from graspkit.geometry import Grasps, image_to_robot_grasps
+    from graspkit.io.camera_file import read_camera
     from graspkit.io.jacquard import find_jacquard
 
     folder, _ = tiny_model
@@ -154,7 +155,7 @@ def test_predict_image_and_robot_frame(tiny_model, sim_dir, tmp_path):
     g0 = out["image"][0]
     if depth[round(g0["y"]), round(g0["x"])] > 0:
         g = Grasps.from_arrays([g0["x"]], [g0["y"]], [g0["angle"]], [g0["opening"]], [g0["jaw"]], [g0["quality"]])
-        ref = image_to_robot_grasps(g, depth, PinholeCamera.load(tmp_path / "K.json"), np.array(cam["T_world_camera"]))
+        ref = image_to_robot_grasps(g, depth, read_camera(tmp_path / "K.json"), np.array(cam["T_world_camera"]))
         np.testing.assert_allclose(out["robot"][0]["position"], ref.position[0], atol=1e-9)
         assert -0.05 < ref.position[0][2] < 0.3  # on (or just above) the simulated table at z = 0
 

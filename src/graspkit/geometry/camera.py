@@ -6,9 +6,7 @@ Camera frame: +x right along image columns, +y down along rows, +z forward along
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -56,23 +54,6 @@ class PinholeCamera:
         """Square pixels, principal point at the image centre, vertical field of view in degrees."""
         f = (height / 2) / np.tan(np.deg2rad(fov_y_deg) / 2)
         return cls(f, f, (width - 1) / 2, (height - 1) / 2, width, height)
-
-    @classmethod
-    def load(cls, path: str | Path) -> "PinholeCamera":
-        """Read ``{"fx", "fy", "cx", "cy", "width", "height"}`` or ``{"K": 3x3, "width", "height"}`` JSON."""
-        from graspkit.io.errors import DataFormatError
-
-        path = Path(path)
-        try:
-            d = json.loads(path.read_text())
-            if "K" in d:
-                return cls.from_matrix(d["K"], d["width"], d["height"])
-            return cls(**{k: d[k] for k in ("fx", "fy", "cx", "cy", "width", "height")})
-        except KeyError as exc:
-            raise DataFormatError("expected keys fx, fy, cx, cy, width, height (or K, width, height)",
-                                  path=path, field=str(exc.args[0])) from None
-        except (json.JSONDecodeError, TypeError, ValueError) as exc:
-            raise DataFormatError(f"not valid camera intrinsics JSON ({exc})", path=path) from None
 
     def to_dict(self) -> dict:
         return asdict(self)

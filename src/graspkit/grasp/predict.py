@@ -47,7 +47,8 @@ def read_pose(path: str | Path) -> np.ndarray:
 
 def predict_files(predictor, rgb_path, depth_path, intrinsics=None, camera_pose=None, top_k: int = 5) -> dict:
     """Grasps of one image pair as a JSON-able dict (``image`` list; ``robot`` list when intrinsics are given)."""
-    from graspkit.geometry import PinholeCamera, image_to_robot_grasps
+    from graspkit.geometry import image_to_robot_grasps
+    from graspkit.io.camera_file import read_camera
 
     rgb, depth = read_rgb(rgb_path), read_depth(depth_path)
     if rgb.shape[:2] != depth.shape:
@@ -62,7 +63,7 @@ def predict_files(predictor, rgb_path, depth_path, intrinsics=None, camera_pose=
     if camera_pose is not None and intrinsics is None:
         raise ValueError("--camera-pose needs --intrinsics to lift grasps into 3-D")
     if intrinsics is not None:
-        cam = PinholeCamera.load(intrinsics)
+        cam = read_camera(intrinsics)
         T = read_pose(camera_pose) if camera_pose is not None else None
         keep = [i for i in range(len(g)) if _has_depth(depth, g.x[i], g.y[i])]
         robot = image_to_robot_grasps(g[keep], depth, cam, T) if keep else None

@@ -26,6 +26,7 @@ import numpy as np
 
 from graspkit.geometry.camera import PinholeCamera
 from graspkit.io.atomic import write_bytes
+from graspkit.io.camera_file import read_camera
 from graspkit.io.errors import DataFormatError
 
 log = logging.getLogger(__name__)
@@ -293,7 +294,7 @@ def read_cloud(path: str | Path, intrinsics: str | Path | PinholeCamera | None =
     if suffix in DEPTH_SUFFIXES:
         if intrinsics is None:
             raise DataFormatError("a depth image needs camera intrinsics (--intrinsics camera.json)", path=path)
-        cam = intrinsics if isinstance(intrinsics, PinholeCamera) else PinholeCamera.load(intrinsics)
+        cam = intrinsics if isinstance(intrinsics, PinholeCamera) else read_camera(intrinsics)
         depth = read_depth_image(path, depth_scale)
         if depth.shape != (cam.height, cam.width):
             raise DataFormatError(f"depth is {depth.shape[1]}x{depth.shape[0]}, the intrinsics say "
