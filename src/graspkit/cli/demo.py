@@ -43,7 +43,7 @@ class DemoContext:
 
 
 def run_demo(out: str | Path) -> dict:
-    from graspkit.cli.common import progress, settings
+    from graspkit.console import progress, settings
     from graspkit.runtime import track
 
     s = settings()

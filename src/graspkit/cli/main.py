@@ -14,7 +14,7 @@ import typer
 from typer.core import TyperGroup
 
 from graspkit import __version__
-from graspkit.cli import common
+from graspkit import console as common
 
 #: job name -> (module holding its Typer ``app``, one-line help shown by ``graspkit --help``)
 JOBS: dict[str, tuple[str, str]] = {

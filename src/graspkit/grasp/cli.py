@@ -9,7 +9,7 @@ from typing import Optional
 
 import typer
 
-from graspkit.cli import common
+from graspkit import console as common
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 VIEWS = typer.Option(None, help="Test-time views averaged: 1, 4 (quarter turns) or 8 (and mirror images); "

@@ -27,7 +27,7 @@ def simulate(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Simulate images of picked objects in front of the classification camera."""
-    from graspkit.cli.common import emit, progress, settings, user_errors
+    from graspkit.console import emit, progress, settings, user_errors
     from graspkit.runtime import track
     from graspkit.sim.material_images import write_material_dataset
 
@@ -57,7 +57,7 @@ def train(
 
     import torch
 
-    from graspkit.cli.common import emit, make_table, progress, settings, user_errors
+    from graspkit.console import emit, make_table, progress, settings, user_errors
     from graspkit.material.train import TrainSettings, train_material
     from graspkit.runtime import resolve_device
 
@@ -91,7 +91,7 @@ def evaluate(
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
     """Accuracy per class and the confusion matrix on un-augmented images."""
-    from graspkit.cli.common import emit, fail, make_table, settings, user_errors
+    from graspkit.console import emit, fail, make_table, settings, user_errors
     from graspkit.io.atomic import write_json
     from graspkit.material.data import load_image_folder, split_indices
     from graspkit.material.evaluate import confusion_figure, evaluate_classifier
@@ -134,7 +134,7 @@ def predict(
     as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
 ) -> None:
     """Material of each image, with its confidence."""
-    from graspkit.cli.common import emit, make_table, settings, user_errors
+    from graspkit.console import emit, make_table, settings, user_errors
     from graspkit.material.data import read_rgb
     from graspkit.material.predict import MaterialClassifier
 

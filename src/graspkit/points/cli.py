@@ -28,7 +28,7 @@ def _split(value: str | None) -> list[str] | None:
 
 
 def _check_kind(kind: str) -> None:
-    from graspkit.cli.common import fail
+    from graspkit.console import fail
 
     if kind not in ("conveyor", "supports"):
         fail(f"--kind must be 'conveyor' or 'supports', got {kind!r}")
@@ -36,7 +36,7 @@ def _check_kind(kind: str) -> None:
 
 def _predictor(model: Path | None, kind: str, threshold: float | None, views: int | None = None):
     """The model of ``--model`` (or the shipped one of ``--kind``) on the CLI's device."""
-    from graspkit.cli.common import settings
+    from graspkit.console import settings
     from graspkit.points.predict import Predictor
     from graspkit.runtime import resolve_device
 
@@ -59,7 +59,7 @@ def simulate(
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Simulate a labelled dataset (deterministic for a given --seed)."""
-    from graspkit.cli.common import emit, progress, settings, user_errors
+    from graspkit.console import emit, progress, settings, user_errors
     from graspkit.points.simulate import simulate as run
 
     _check_kind(kind)
@@ -99,7 +99,7 @@ def train(
     """Train a points model (scalable U-Net, one- or two-stage) with graspkit's training loop."""
     import torch
 
-    from graspkit.cli.common import emit, make_table, progress, settings, user_errors
+    from graspkit.console import emit, make_table, progress, settings, user_errors
     from graspkit.points.train import TrainSettings, train as run
 
     _check_kind(kind)
@@ -136,7 +136,7 @@ def evaluate(
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Confusion matrix (paper 002) and IoU (paper 003) of a model on a labelled set."""
-    from graspkit.cli.common import emit, make_table, progress, stdout, user_errors
+    from graspkit.console import emit, make_table, progress, stdout, user_errors
 
     _check_kind(kind)
     with user_errors(), progress():
@@ -180,7 +180,7 @@ def predict(
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Grasp points (x, y in image pixels, type, score) of each image, with an overlay PNG."""
-    from graspkit.cli.common import emit, make_table, user_errors
+    from graspkit.console import emit, make_table, user_errors
 
     _check_kind(kind)
     with user_errors():

@@ -48,7 +48,7 @@ def segment(
     """Workspace filter, support-plane removal and clustering: the objects of CLOUD."""
     import numpy as np
 
-    from graspkit.cli.common import emit, make_table, settings, user_errors
+    from graspkit.console import emit, make_table, settings, user_errors
     from graspkit.io.atomic import atomic_path
     from graspkit.scene.pipeline import segment_cloud
 
@@ -85,7 +85,7 @@ def plan(
     as_json: bool = typer.Option(False, "--json", help="Print the plan as JSON (key 'objects')."),
 ) -> None:
     """Pick plan: per object (highest first) the tool, grasp position, normal, dimensions and reason."""
-    from graspkit.cli.common import emit, make_table, settings, user_errors
+    from graspkit.console import emit, make_table, settings, user_errors
     from graspkit.report.html import save_figure
     from graspkit.scene.figure import plan_figure
     from graspkit.scene.pipeline import plan_picks
@@ -113,7 +113,7 @@ def simulate(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Simulate RGB-D scenes of boxes, cartons, bottles and bags with ground truth per point."""
-    from graspkit.cli.common import emit, progress, settings, user_errors
+    from graspkit.console import emit, progress, settings, user_errors
     from graspkit.runtime import track
     from graspkit.scene.config import load_config
     from graspkit.scene.simulate import write_scene_set
@@ -133,7 +133,7 @@ def evaluate(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Objects found (point-set IoU >= 0.5), right tool, time per step, over simulated scenes."""
-    from graspkit.cli.common import emit, fail, make_table, progress, settings, user_errors
+    from graspkit.console import emit, fail, make_table, progress, settings, user_errors
     from graspkit.io.atomic import write_json
     from graspkit.runtime import track
     from graspkit.scene.config import load_config

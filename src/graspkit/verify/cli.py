@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from graspkit.cli import common
+from graspkit import console as common
 
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 

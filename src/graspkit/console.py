@@ -1,7 +1,8 @@
 """What every CLI command shares: global settings, logging, progress bars, table/JSON output.
 
 Only the CLI configures logging and progress bars; library code just logs and calls
-:func:`graspkit.runtime.track`.
+:func:`graspkit.runtime.track`. This module sits below the jobs (each job's ``cli.py`` uses it)
+and below ``graspkit.cli`` (which imports the jobs' commands), so it imports neither.
 """
 
 from __future__ import annotations
