@@ -41,6 +41,22 @@ class DemoContext:
         """A generator per step, so that one step's draws never shift another's."""
         return np.random.default_rng([self.seed, sum(map(ord, step))])
 
+    def classify_materials(self, images: list[np.ndarray]) -> list[dict] | None:
+        """The material job's shipped model on ``images`` (``None`` when no model is shipped).
+
+        The scene step asks for this; the call lives here, at the top of the stack, because one job
+        never imports another."""
+        if not images:
+            return []
+        from graspkit.material.predict import MaterialClassifier
+
+        try:
+            clf = MaterialClassifier.load(None, self.device)
+        except FileNotFoundError as exc:
+            log.warning("no material model: %s", exc)
+            return None
+        return clf.classify(images)
+
 
 def run_demo(out: str | Path) -> dict:
     from graspkit.console import progress, settings

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import logging
 from dataclasses import asdict
 
 import numpy as np
 
-log = logging.getLogger(__name__)
-
 
 def run_demo(section, ctx) -> str:
-    """Simulate a bin scene, plan the picks, classify each picked object's image; fill ``section``."""
+    """Simulate a bin scene, plan the picks, classify each picked object's image; fill ``section``.
+
+    ``ctx`` is the demo's :class:`graspkit.cli.demo.DemoContext`: the material classification comes
+    from it (``ctx.classify_materials``), so this job does not import the material job."""
     from graspkit.scene.config import SceneConfig
     from graspkit.scene.evaluate import score_scene
     from graspkit.scene.figure import plan_figure
@@ -41,7 +41,7 @@ def run_demo(section, ctx) -> str:
         images.append(img)
         rows.append([o.rank, t.kind if t else "(no match)", o.choice.tool, t.tool if t else "",
                      ", ".join(f"{v:.3f}" for v in o.choice.position), t.material if t else ""])
-    materials = _classify([im for im in images if im is not None], ctx.device)
+    materials = ctx.classify_materials([im for im in images if im is not None])
     k = 0
     for row, im in zip(rows, images):
         if im is None:
@@ -70,19 +70,6 @@ def _truth_of_clusters(plan, truth: np.ndarray, valid: np.ndarray) -> dict[int, 
         if len(ids):
             out[o.cluster] = int(np.bincount(ids).argmax())
     return out
-
-
-def _classify(images: list[np.ndarray], device: str) -> list[dict] | None:
-    if not images:
-        return []
-    from graspkit.material.predict import MaterialClassifier
-
-    try:
-        clf = MaterialClassifier.load(None, device)
-    except FileNotFoundError as exc:
-        log.warning("no material model: %s", exc)
-        return None
-    return clf.classify(images)
 
 
 def _strip(images: list[np.ndarray], rows: list[list]):
