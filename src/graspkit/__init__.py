@@ -5,11 +5,6 @@ Importing the package is cheap: it pulls in no torch, open3d or other heavy depe
 what it needs when used.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
-
-try:
-    __version__ = _version("graspkit")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+from graspkit._version import __version__
 
 __all__ = ["__version__"]

@@ -13,7 +13,7 @@ import click
 import typer
 from typer.core import TyperGroup
 
-from graspkit import __version__
+from graspkit._version import __version__
 from graspkit import console as common
 
 #: job name -> (module holding its Typer ``app``, one-line help shown by ``graspkit --help``)

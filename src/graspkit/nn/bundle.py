@@ -86,7 +86,7 @@ class Bundle:
 def make_config(architecture: str, hparams: dict[str, Any], **sections: Any) -> dict[str, Any]:
     """The config of a model built as ``build_model(architecture, **hparams)``, plus named sections
     (``preprocessing``, ``outputs``, ``classes``, ``thresholds``, ``metrics``, ``training``...)."""
-    from graspkit import __version__
+    from graspkit._version import __version__
 
     if architecture not in _ARCHITECTURES:
         raise KeyError(f"unknown architecture {architecture!r}; registered: {sorted(_ARCHITECTURES)}")

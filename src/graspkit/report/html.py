@@ -96,7 +96,7 @@ class Report:
         return s
 
     def write(self) -> Path:
-        from graspkit import __version__
+        from graspkit._version import __version__
 
         stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
         toc = "".join(f'<li><a href="#{_slug(s.title)}">{html.escape(s.title)}</a></li>' for s in self.sections)
