@@ -175,11 +175,3 @@ def read_cornell(files: CornellFiles) -> GraspSample:
     grasps = read_rectangles(files.positives)
     return GraspSample(rgb=np.ascontiguousarray(bgr[:, :, ::-1]), depth=depth, grasps=grasps,
                        object_id=files.name, name=files.name, source=str(files.rgb.parent))
-
-
-def write_rectangles(path: str | Path, grasps: Grasps) -> Path:
-    """Write grasps as a Cornell rectangle file (4 ``x y`` lines each), atomically."""
-    from graspkit.io.atomic import write_text
-
-    lines = [f"{x:.3f} {y:.3f}" for rect in grasps.corners() for x, y in rect]
-    return write_text(path, "\n".join(lines) + ("\n" if lines else ""))

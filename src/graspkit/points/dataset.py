@@ -41,10 +41,6 @@ class PointTransform:
     def n_channels(self) -> int:
         return 3 if self.channels == "rgb" else 1
 
-    @property
-    def output_size(self) -> int:
-        return self.input_size // self.stride
-
     def to_config(self) -> dict[str, Any]:
         return asdict(self)
 

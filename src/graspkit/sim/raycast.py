@@ -58,10 +58,6 @@ class MeshScene:
         self._o3d_ids.append(int(self._scene.add_triangles(mesh)))
         return len(self._o3d_ids) - 1
 
-    def add_legacy(self, mesh) -> int:
-        """Add an ``open3d.geometry.TriangleMesh``."""
-        return self.add(np.asarray(mesh.vertices), np.asarray(mesh.triangles))
-
     @staticmethod
     def _rays(origins: np.ndarray, directions: np.ndarray):
         """Open3D's ``(N, 6)`` ray tensor of broadcast ``(*S, 3)`` origins and directions, and ``S``."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -99,10 +99,6 @@ def _longest_run(mask: np.ndarray) -> int:
         run = run + 1 if m else 0
         best = max(best, run)
     return best
-
-
-def config_dict(cfg: FilterConfig) -> dict:
-    return asdict(cfg)
 
 
 __all__ = ["FilterConfig", "FilterResult", "REASONS", "filter_scans", "rejection_reason"]
