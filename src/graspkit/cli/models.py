@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from graspkit.cli import common
+from graspkit import console as common
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 

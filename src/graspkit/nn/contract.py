@@ -195,7 +195,7 @@ def provenance(command: str, **extra: Any) -> dict[str, Any]:
     """How a model was made: the command line, graspkit / torch versions, machine, date (UTC)."""
     import datetime
 
-    from graspkit import __version__
+    from graspkit._version import __version__
 
     try:
         import torch
