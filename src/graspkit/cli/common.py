@@ -38,8 +38,12 @@ def settings() -> Settings:
 
 def configure(device: str, seed: int, verbose: bool | None) -> None:
     global _settings
+    from graspkit.nn.distributed import is_main  # reads torchrun's environment only (no torch import)
+
     _settings = Settings(device=device, seed=seed, verbose=verbose)
     level = logging.DEBUG if verbose else logging.WARNING if verbose is False else logging.INFO
+    if not is_main():  # under torchrun rank 0 tells the story; the others only warn
+        level = max(level, logging.WARNING)
     from rich.logging import RichHandler
 
     logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]",
@@ -56,7 +60,9 @@ def progress() -> Iterator[None]:
 
     from graspkit import runtime
 
-    if _settings.verbose is False or not console.is_terminal and not _force_progress():
+    from graspkit.nn.distributed import is_main
+
+    if _settings.verbose is False or not is_main() or not console.is_terminal and not _force_progress():
         yield
         return
     bar = Progress(SpinnerColumn(), TextColumn("[progress.description]{task.description}"), BarColumn(),
@@ -77,7 +83,13 @@ def _force_progress() -> bool:
 
 
 def emit(data: Any, as_json: bool, table: Callable[[], Table | str] | None = None) -> None:
-    """Print a result: JSON on stdout with ``--json``, else a Rich table (or text)."""
+    """Print a result: JSON on stdout with ``--json``, else a Rich table (or text).
+
+    Under torchrun only rank 0 prints (every process computed the same result)."""
+    from graspkit.nn.distributed import is_main
+
+    if not is_main():
+        return
     if as_json:
         sys.stdout.write(json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n")
         return

@@ -85,6 +85,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     from graspkit.grasp.evaluate import evaluate
     from graspkit.grasp.inference import GraspPredictor
     from graspkit.grasp.losses import grasp_loss
+    from graspkit.nn import distributed as dist
     from graspkit.nn.bundle import build_model, make_config, save_bundle
     from graspkit.nn.train import fit
     from graspkit.runtime import resolve_device, seed_everything
@@ -97,8 +98,9 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
         raise ValueError(f"quality_jaw must be in (0, 1], got {cfg.quality_jaw}")
     if cfg.quality_profile not in QUALITY_PROFILES:
         raise ValueError(f"quality_profile must be one of {QUALITY_PROFILES}, got {cfg.quality_profile!r}")
+    dist.per_process_batch(cfg.batch_size)  # under torchrun the batch is shared by the processes
     seed_everything(cfg.seed)
-    device = resolve_device(cfg.device)
+    device = dist.process_device(resolve_device(cfg.device))
     parts = split_folders(cfg.data, cfg.format, cfg.depth, cfg.split_by, cfg.seed)
     train_refs, val_refs = parts["train"], parts["val"]
     if cfg.max_train:
@@ -126,8 +128,9 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     def train_batches(epoch: int):
         rng = np.random.default_rng([cfg.seed, epoch])
         order = rng.permutation(len(train_samples))
-        for i in range(0, len(order) - cfg.batch_size + 1, cfg.batch_size):
-            x, y = make_batch(transform, cfg.augmentation, [train_samples[j] for j in order[i:i + cfg.batch_size]], rng,
+        rng = dist.process_rng(rng, cfg.seed, epoch)  # under torchrun each process augments its own way
+        for idx in dist.shard_batches(order, cfg.batch_size, drop_last=True):  # this process's share
+            x, y = make_batch(transform, cfg.augmentation, [train_samples[j] for j in idx], rng,
                               cfg.quality_jaw, cfg.quality_profile)
             yield torch.from_numpy(x).to(device), torch.from_numpy(y).to(device)
 
@@ -157,8 +160,11 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
                                    "history": result.history})
     card = model_card(cfg, hparams, n_params, metrics, len(train_samples), len(val_samples), seconds, command)
     model.cpu()
-    bundle = save_bundle(out, model, config, card)
-    write_json(Path(bundle) / SPLIT_FILE, split_record(parts, cfg.split_by, cfg.seed, cfg.data))
+    bundle = Path(out)
+    if dist.is_main():  # under torchrun every process holds the same weights; one writes them
+        bundle = save_bundle(out, model, config, card)
+        write_json(Path(bundle) / SPLIT_FILE, split_record(parts, cfg.split_by, cfg.seed, cfg.data))
+    dist.barrier()
     return TrainResult(bundle=bundle, best_epoch=result.best_epoch, metrics=metrics, parameters=n_params,
                        seconds=seconds, history=result.history)
 

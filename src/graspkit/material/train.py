@@ -22,6 +22,7 @@ from graspkit.material.data import SPLIT_FRACTIONS, MaterialDataset, load_image_
 from graspkit.material.evaluate import evaluate_classifier
 from graspkit.material.model import build_lenet
 from graspkit.material.transform import MaterialTransform
+from graspkit.nn import distributed as dist
 from graspkit.nn.bundle import make_config, save_bundle
 from graspkit.nn.train import fit
 from graspkit.runtime import seed_everything
@@ -49,8 +50,8 @@ def _batches(data: MaterialDataset, transform: MaterialTransform, settings: Trai
              epoch: int) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
     rng = np.random.default_rng([settings.seed, epoch])  # same order when a run is resumed
     order = rng.permutation(len(data))
-    for i in range(0, len(order), settings.batch_size):
-        idx = order[i:i + settings.batch_size]
+    rng = dist.process_rng(rng, settings.seed, epoch)  # under torchrun each process augments its own way
+    for idx in dist.shard_batches(order, settings.batch_size):  # this process's share of each batch
         images = settings.augmentation.batch(data.images[idx], rng)
         yield transform.to_tensor(images), torch.from_numpy(data.labels[idx])
 
@@ -61,6 +62,8 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
                    command: str = "") -> dict:
     """Train on ``data_dir`` (a folder per class), save a bundle to ``out_dir``; returns its metrics."""
     s = settings or TrainSettings()
+    device = dist.process_device(device)
+    dist.per_process_batch(s.batch_size)  # a batch that the processes cannot share fails before loading
     seed_everything(s.seed)
     torch.manual_seed(s.seed)
     transform = MaterialTransform()
@@ -101,7 +104,9 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
     config = make_config(ARCHITECTURE, hparams, preprocessing=transform.to_config(), classes=data.classes,
                          outputs={"logits": "(N, C); softmax gives class probabilities"},
                          metrics=metrics, training=training)
-    save_bundle(out_dir, model.cpu(), config, model_card(config, test_report))
+    if dist.is_main():  # under torchrun every process holds the same weights; one writes them
+        save_bundle(out_dir, model.cpu(), config, model_card(config, test_report))
+    dist.barrier()
     return metrics
 
 

@@ -144,13 +144,28 @@ def per_process_batch(batch_size: int) -> int:
     return batch_size // w
 
 
-def process_seed(*seed: int) -> "list[int]":
-    """A NumPy seed sequence for draws that must differ between processes (augmentation).
+def process_rng(rng: "np.random.Generator", *seed: int) -> "np.random.Generator":
+    """The generator for draws that must differ between processes (augmentation).
 
-    Single-process it is ``seed`` itself, so the draws are those of a plain run.
+    Single-process: ``rng`` itself, so the draws are those of a plain run. Distributed: a generator
+    seeded with ``seed`` and the rank (otherwise every process would augment its share alike).
     """
-    return [*seed, rank()] if is_distributed() else list(seed)
+    if not is_distributed():
+        return rng
+    import numpy as np
+
+    return np.random.default_rng([*seed, rank()])
+
+
+def process_device(device: "torch.device | str") -> "torch.device":
+    """``device`` for this process: a bare ``cuda`` becomes ``cuda:LOCAL_RANK`` under torchrun."""
+    import torch
+
+    device = torch.device(device)
+    if is_distributed() and device.type == "cuda" and device.index is None:
+        return torch.device("cuda", local_rank())
+    return device
 
 
 __all__ = ["active", "barrier", "broadcast_object", "is_distributed", "is_main", "local_rank", "per_process_batch",
-           "process_seed", "rank", "setup", "shard_batches", "world_size"]
+           "process_device", "process_rng", "rank", "setup", "shard_batches", "world_size"]

@@ -82,9 +82,11 @@ class Augmenter:
             self.masks = np.stack([object_mask(im) for im in data.images]).astype(np.float32)
 
     def batch(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        from graspkit.nn.distributed import per_process_batch
+
         s, st = self.s.crop, self.t.stride
         n = len(self.data.images)
-        idx = rng.integers(0, n, self.s.batch)
+        idx = rng.integers(0, n, per_process_batch(self.s.batch))  # under torchrun: this process's share
         grid = (self.t.input_size - s) // st
         imgs, grasp, cog = [], [], []
         for i in idx:
@@ -140,6 +142,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
     """Train a points model on a simulated (or any points-format) set, save a bundle to ``out_dir``."""
     import torch
 
+    from graspkit.nn import distributed as dist
     from graspkit.nn.bundle import make_config, save_bundle
     from graspkit.nn.train import fit
     from graspkit.points.model import ScalableUNet, TwoStage, count_parameters
@@ -149,6 +152,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
     if s.pipeline not in PIPELINES:
         raise ValueError(f"pipeline must be one of {PIPELINES}, got {s.pipeline!r}")
     check_views(s.views)
+    dist.per_process_batch(s.batch)  # under torchrun the batch is shared by the processes
     seed_everything(s.seed)
     t = default_transform(kind, s.output_stride)
     t0 = time.perf_counter()
@@ -163,7 +167,8 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
 
     def batches_for(key: int):
         def batches(epoch: int):
-            rng = np.random.default_rng([s.seed, key, epoch])
+            # draws with replacement: under torchrun each process draws its own share of each batch
+            rng = dist.process_rng(np.random.default_rng([s.seed, key, epoch]), s.seed, key, epoch)
             for _ in range(s.steps):
                 yield aug.batch(rng)
         return batches
@@ -252,8 +257,10 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
                                                     "n_val": len(val_set.images), "history": history,
                                                     "parameters": count_parameters(model)})
     card = model_card(kind, s, metrics, len(train_set.images), len(val_set.images), count_parameters(model), command)
-    save_bundle(out_dir, model, config, card)
-    log.info("trained %s %s in %.1f min: %s", kind, s.pipeline, minutes, metrics)
+    if dist.is_main():  # under torchrun every process holds the same weights; one writes them
+        save_bundle(out_dir, model, config, card)
+        log.info("trained %s %s in %.1f min: %s", kind, s.pipeline, minutes, metrics)
+    dist.barrier()
     return {"model": str(out_dir), "minutes": minutes, **ev}
 
 

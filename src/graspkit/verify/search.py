@@ -136,6 +136,11 @@ def run_search(pairs: PairSet, settings: SearchSettings, grid, device="cpu") -> 
     from graspkit.verify.model import build_verify_cnn
     from graspkit.verify.train import fit_parts, full_hparams
 
+    from graspkit.nn.distributed import is_distributed
+
+    if is_distributed():
+        raise ValueError("verify search: start each worker as its own process (same --storage and --study-name), "
+                         "not under torchrun")
     train_idx, _ = split_by_sequence(pairs.groups, 0.3, settings.seed)  # the test 30 % is never searched on
     train = pairs.subset(train_idx)
     fit_idx, val_idx = split_by_sequence(train.groups, 0.15, settings.seed + 1)

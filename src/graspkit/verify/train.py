@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from graspkit.nn import distributed as dist
 from graspkit.nn.bundle import make_config, save_bundle
 from graspkit.nn.train import FitResult, fit
 from graspkit.verify.data import PairSet, split_by_sequence
@@ -130,8 +131,7 @@ def fit_parts(x_fit: np.ndarray, y_fit: np.ndarray, x_val: np.ndarray, y_val: np
         rng = np.random.default_rng([seed, epoch])
         order = rng.permutation(len(xf))
         flips = rng.random(len(xf)) < 0.5 if augment else np.zeros(len(xf), bool)
-        for i in range(0, len(order), batch_size):
-            idx = order[i:i + batch_size]
+        for idx in dist.shard_batches(order, batch_size):  # under torchrun: this process's share
             if len(idx) < 2:  # batch norm needs two samples
                 continue
             xb = xf[idx].clone()
@@ -169,6 +169,8 @@ def train_verifier(pairs: PairSet, grid: RangeGrid, hparams: dict | None = None,
     """
     from graspkit.runtime import seed_everything
 
+    device = dist.process_device(device)
+    dist.per_process_batch(settings.batch_size)  # under torchrun the batch is shared by the processes
     if init is not None:
         check_warm_start(init, hparams, grid, settings.context)
         hparams = init.hparams
@@ -217,7 +219,10 @@ def save_verifier(path: str | Path, outcome: TrainOutcome, hparams: dict, settin
         metrics={"test": _scalars(outcome.test_metrics), "calibration_on_validation": outcome.calibration},
         training={**asdict(settings), "best_epoch": outcome.fit.best_epoch, "split": outcome.split,
                   **(extra_training or {})})
-    return save_bundle(path, outcome.model.cpu(), config, card)
+    if dist.is_main():  # under torchrun every process holds the same weights; one writes them
+        save_bundle(path, outcome.model.cpu(), config, card)
+    dist.barrier()
+    return Path(path)
 
 
 def _scalars(m: dict) -> dict:
