@@ -97,9 +97,14 @@ def convert(
 @app.command()
 def search(
     data: list[Path] = typer.Option(..., "--data", help="Simulated data folder(s) (sequences/*.tsv + labels.csv)."),
-    storage: str = typer.Option(..., "--storage", help="sqlite:///FILE, postgresql://..., journal:PATH or FILE.log."),
-    study_name: str = typer.Option("verify-cnn", "--study-name"),
-    n_trials: int = typer.Option(10, "--n-trials", min=1, help="Trials this worker runs."),
+    storage: str = typer.Option("sqlite:///verify-search.db", "--storage",
+                                help="Where the study lives: sqlite:///FILE (embedded, one machine), "
+                                     "postgresql://USER[:PASSWORD]@HOST[:PORT]/DB (workers on several machines), "
+                                     "journal:PATH or FILE.log."),
+    study_name: str = typer.Option("verify-cnn", "--study-name",
+                                   help="Study to create or join: workers with the same --storage and --study-name "
+                                        "share one search."),
+    n_trials: int = typer.Option(10, "--n-trials", min=1, help="Trials this worker runs (each worker its own)."),
     total_trials: Optional[int] = typer.Option(None, "--total-trials", help="Stop when the study has this many finished."),
     max_epochs: int = typer.Option(9, "--max-epochs", min=1, help="Hyperband's maximum resource (epochs)."),
     max_params: int = typer.Option(5_000_000, "--max-params", help="Prune members with more parameters."),
@@ -115,10 +120,11 @@ def search(
     """Hyperband search of the paper's CNN space (Optuna); resumable, several workers per study."""
     from graspkit.runtime import resolve_device
     from graspkit.verify.data import load_many
-    from graspkit.verify.search import SearchSettings, run_search, write_best
+    from graspkit.verify.search import SearchSettings, open_storage, run_search, write_best
 
     s = common.settings()
     with common.user_errors(), common.progress():
+        open_storage(storage)  # a wrong URL or a server that does not answer fails before the data is loaded
         grid = _grid(width, height)
         pairs, _ = load_many(data, grid)
         summary = run_search(pairs, SearchSettings(storage=storage, study_name=study_name, n_trials=n_trials,

@@ -16,10 +16,13 @@ per pair exceed ``max_macs``) are pruned before they are built (recorded as
 256-filter, 1000-unit member on a 48 x 64 input would need ~800 M weights and ~7 G MACs per pair,
 which no CPU search here can train.
 
-Workers share a study through a storage URL: ``sqlite:///study.db`` or ``postgresql://...``
-(Optuna RDB storage), or ``journal:PATH`` / a ``*.log`` path (Optuna's journal file, safe for
-several processes on one machine). Re-running the same command resumes: the study is loaded and
-trials continue until ``total_trials`` are finished (complete or pruned); a trial that was
+Workers share a study through a storage URL: ``sqlite:///study.db`` (the default,
+``sqlite:///verify-search.db``: embedded, one machine) or ``postgresql://...`` (a server that workers
+on several machines join), both Optuna RDB storage, or ``journal:PATH`` / a ``*.log`` path (Optuna's
+journal file, safe for several processes on one machine). Every worker opens the study named
+``study_name`` with ``load_if_exists``, so starting the same command on several machines (different
+``worker_id``) makes them one search; each runs ``n_trials`` trials. Re-running the same command
+resumes: the study is loaded and trials continue until ``total_trials`` are finished (complete or pruned); a trial that was
 interrupted stays ``RUNNING`` and does not count, so its budget is run again.
 """
 
@@ -41,9 +44,12 @@ from graspkit.verify.model import SearchSpace, count_macs, count_parameters, fea
 log = logging.getLogger(__name__)
 
 
+DEFAULT_STORAGE = "sqlite:///verify-search.db"  # embedded: one file in the working folder
+
+
 @dataclass
 class SearchSettings:
-    storage: str
+    storage: str = DEFAULT_STORAGE  # or postgresql://... to share one study across machines
     study_name: str = "verify-cnn"
     n_trials: int = 10  # trials this worker runs
     total_trials: int | None = None  # stop when the study holds this many finished trials
@@ -58,7 +64,13 @@ class SearchSettings:
 
 
 def open_storage(url: str):
-    """An Optuna storage from a URL (RDB URL, ``journal:PATH`` or a ``*.log``/``*.journal`` path)."""
+    """An Optuna storage from a URL (RDB URL, ``journal:PATH`` or a ``*.log``/``*.journal`` path).
+
+    ``sqlite:///FILE`` is embedded (one machine); ``postgresql://USER[:PASSWORD]@HOST[:PORT]/DB`` is
+    a server that workers on several machines share (a bare ``postgresql://`` uses psycopg 3, the
+    ``graspkit[postgres]`` extra). Mistakes (a malformed URL, an unknown database, a missing driver,
+    a server that does not answer) raise ``ValueError`` naming ``--storage``, password hidden.
+    """
     import optuna
     from optuna.storages.journal import JournalFileBackend, JournalStorage
 
@@ -68,10 +80,41 @@ def open_storage(url: str):
         path = url
     else:
         if "://" not in url:
-            raise ValueError(f"storage {url!r}: expected sqlite:///FILE, postgresql://..., journal:PATH or FILE.log")
-        return optuna.storages.RDBStorage(url)
+            raise ValueError(f"--storage {url!r}: expected sqlite:///FILE, postgresql://..., journal:PATH or FILE.log")
+        return _rdb_storage(optuna, url)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     return JournalStorage(JournalFileBackend(path))
+
+
+def _rdb_storage(optuna, url: str):
+    import sqlalchemy.exc
+    from sqlalchemy.engine import make_url
+
+    try:
+        parsed = make_url(url)
+    except sqlalchemy.exc.ArgumentError:
+        raise ValueError(f"--storage: {url.split('@')[-1]!r} is not a database URL "
+                         "(expected sqlite:///FILE or postgresql://USER@HOST[:PORT]/DB)") from None
+    shown = parsed.render_as_string(hide_password=True)
+    if parsed.drivername in ("postgresql", "postgres"):  # psycopg 3 whatever SQLAlchemy's default
+        parsed = parsed.set(drivername="postgresql+psycopg")
+    if parsed.get_backend_name() == "sqlite" and parsed.database not in (None, "", ":memory:"):
+        Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        engine = {"pool_pre_ping": True}  # a worker outlives a dropped connection to a server
+        if parsed.get_backend_name() == "postgresql" and "connect_timeout" not in parsed.query:
+            engine["connect_args"] = {"connect_timeout": 15}  # an unreachable host fails, not hangs
+        return optuna.storages.RDBStorage(parsed.render_as_string(hide_password=False), engine_kwargs=engine)
+    except sqlalchemy.exc.NoSuchModuleError:
+        raise ValueError(f"--storage {shown}: unknown database kind {parsed.drivername!r} "
+                         "(expected sqlite:///FILE or postgresql://...)") from None
+    except ImportError:
+        hint = " (pip install 'graspkit[postgres]')" if parsed.get_backend_name() == "postgresql" else ""
+        raise ValueError(f"--storage {shown}: the database driver for {parsed.drivername!r} is not installed"
+                         f"{hint}") from None
+    except sqlalchemy.exc.SQLAlchemyError as exc:
+        reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
+        raise ValueError(f"--storage {shown}: cannot open the study database ({reason})") from None
 
 
 def suggest_hparams(trial, space: SearchSpace = SearchSpace()) -> dict[str, Any]:
@@ -253,5 +296,5 @@ def read_hparams(text_or_path: str) -> dict[str, Any]:
             "dropout": float(hp["dropout"])}
 
 
-__all__ = ["SearchSettings", "hparams_from_params", "open_storage", "read_hparams", "run_search", "study_summary",
+__all__ = ["DEFAULT_STORAGE", "SearchSettings", "hparams_from_params", "open_storage", "read_hparams", "run_search", "study_summary",
            "draw_params", "draw_within_budget", "suggest_hparams", "write_best"]
