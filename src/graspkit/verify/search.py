@@ -104,7 +104,7 @@ def _rdb_storage(optuna, url: str):
         engine = {"pool_pre_ping": True}  # a worker outlives a dropped connection to a server
         if parsed.get_backend_name() == "postgresql" and "connect_timeout" not in parsed.query:
             engine["connect_args"] = {"connect_timeout": 15}  # an unreachable host fails, not hangs
-        return optuna.storages.RDBStorage(parsed.render_as_string(hide_password=False), engine_kwargs=engine)
+        return _open_rdb(optuna, parsed.render_as_string(hide_password=False), engine)
     except sqlalchemy.exc.NoSuchModuleError:
         raise ValueError(f"--storage {shown}: unknown database kind {parsed.drivername!r} "
                          "(expected sqlite:///FILE or postgresql://...)") from None
@@ -115,6 +115,27 @@ def _rdb_storage(optuna, url: str):
     except sqlalchemy.exc.SQLAlchemyError as exc:
         reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
         raise ValueError(f"--storage {shown}: cannot open the study database ({reason})") from None
+
+
+def _open_rdb(optuna, url: str, engine_kwargs: dict, attempts: int = 5):
+    """``RDBStorage(url)``, again when another worker created the tables at the same moment.
+
+    Workers started together on an empty PostgreSQL database race to create Optuna's schema; the
+    loser's transaction fails on a duplicate key (its DDL rolls back) and, tried again, finds the
+    tables made.
+    """
+    import random
+    import time
+
+    import sqlalchemy.exc
+
+    for attempt in range(attempts):
+        try:
+            return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs)
+        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError):
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.2 + random.random())
 
 
 def suggest_hparams(trial, space: SearchSpace = SearchSpace()) -> dict[str, Any]:
