@@ -39,7 +39,7 @@ def settings() -> Settings:
 
 def configure(device: str, seed: int, verbose: bool | None) -> None:
     global _settings
-    from graspkit.nn.distributed import is_main  # reads torchrun's environment only (no torch import)
+    from graspkit.runtime import is_main  # reads torchrun's environment only (no torch import)
 
     _settings = Settings(device=device, seed=seed, verbose=verbose)
     level = logging.DEBUG if verbose else logging.WARNING if verbose is False else logging.INFO
@@ -61,7 +61,7 @@ def progress() -> Iterator[None]:
 
     from graspkit import runtime
 
-    from graspkit.nn.distributed import is_main
+    from graspkit.runtime import is_main
 
     if _settings.verbose is False or not is_main() or not console.is_terminal and not _force_progress():
         yield
@@ -87,7 +87,7 @@ def emit(data: Any, as_json: bool, table: Callable[[], Table | str] | None = Non
     """Print a result: JSON on stdout with ``--json``, else a Rich table (or text).
 
     Under torchrun only rank 0 prints (every process computed the same result)."""
-    from graspkit.nn.distributed import is_main
+    from graspkit.runtime import is_main
 
     if not is_main():
         return

@@ -7,6 +7,7 @@ called :func:`enable_progress`, so that importing or calling graspkit from Pytho
 from __future__ import annotations
 
 import logging
+import os as _os
 import random
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -36,6 +37,34 @@ def resolve_device(device: str = "auto") -> "torch.device":
             raise ValueError(f"device {device!r} was asked for, but CUDA is not available here")
         return torch.device(device)
     raise ValueError(f"device must be one of {DEVICES} (or cuda:N), got {device!r}")
+
+
+# ---- who this process is under torchrun (environment only: no torch import) ---------------------
+
+def world_size() -> int:
+    """Processes taking part (``WORLD_SIZE``; 1 when not launched by ``torchrun``)."""
+    return int(_os.environ.get("WORLD_SIZE", "1") or 1)
+
+
+def rank() -> int:
+    """This process's global rank (``RANK``; 0 when not launched by ``torchrun``)."""
+    return int(_os.environ.get("RANK", "0") or 0)
+
+
+def local_rank() -> int:
+    """This process's rank on its machine (``LOCAL_RANK``): the CUDA device it uses."""
+    return int(_os.environ.get("LOCAL_RANK", "0") or 0)
+
+
+def is_distributed() -> bool:
+    """True when launched by ``torchrun`` with more than one process."""
+    return world_size() > 1
+
+
+def is_main() -> bool:
+    """True on the process that writes files, logs and prints (rank 0, or the only process)."""
+    return rank() == 0
+
 
 
 def seed_everything(seed: int) -> np.random.Generator:

@@ -9,7 +9,7 @@ from torch import nn
 
 from graspkit.io import DataFormatError
 from graspkit.nn.bundle import (CARD, CONFIG, WEIGHTS, build_model, load_bundle, make_config,
-                                register_architecture, save_bundle)
+                                register_architecture, save_bundle, update_bundle)
 from graspkit.nn.export import OnnxModel, export_onnx
 from graspkit.nn.train import fit
 
@@ -40,7 +40,7 @@ def test_bundle_round_trip(tmp_path):
     cfg = make_config("test.tiny_net", {"channels": 3}, preprocessing={"mean": 0.5, "std": 2.0},
                       classes=["a", "b"], thresholds={"p": 0.3})
     save_bundle(tmp_path / "b", m, cfg, "# tiny\ntrained by a test")
-    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == sorted([WEIGHTS, CONFIG, CARD])
+    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == sorted([WEIGHTS, CONFIG, CARD, "manifest.json"])
     b = load_bundle(tmp_path / "b")
     x = torch.randn(2, 1, 6, 6)
     torch.testing.assert_close(b.model(x)["logits"], m(x)["logits"], rtol=0, atol=0)
@@ -57,9 +57,10 @@ def test_bundle_errors(tmp_path):
     # weights that do not fit the architecture in the config
     cfg = json.loads((tmp_path / "b" / CONFIG).read_text())
     cfg["architecture"]["hparams"]["channels"] = 5
-    (tmp_path / "b" / CONFIG).write_text(json.dumps(cfg))
+    update_bundle(tmp_path / "b", {CONFIG: cfg})  # a consistent manifest: the weights are what does not fit
     with pytest.raises(DataFormatError, match="do not fit architecture 'test.tiny_net'"):
         load_bundle(tmp_path / "b")
+    (tmp_path / "b" / "manifest.json").unlink()  # a bundle from before manifests: its files are read as they are
     (tmp_path / "b" / CONFIG).write_text("{not json")
     with pytest.raises(DataFormatError, match=r"config.json, line 1: invalid JSON"):
         load_bundle(tmp_path / "b")

@@ -78,6 +78,7 @@ def test_bundle_keeps_its_split_and_says_what_it_saw(tiny_model, sim_dir, tmp_pa
     # an object-wise bundle: its stored split and the one recomputed from its folders agree
     other = tmp_path / "obj"
     shutil.copytree(folder, other)
+    (other / "manifest.json").unlink()  # its files are edited by hand below, as an older bundle's could be
     config = json.loads((other / "config.json").read_text())
     config["training"].update(split_by="object", seed=2, data=[str(sim_dir)])
     (other / "config.json").write_text(json.dumps(config))

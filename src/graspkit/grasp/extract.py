@@ -121,9 +121,8 @@ def set_extraction(folder, changes: dict, command: str) -> ExtractionSettings:
     from datetime import datetime, timezone
     from pathlib import Path
 
-    from graspkit.io.atomic import write_json, write_text
     from graspkit.io.errors import DataFormatError
-    from graspkit.nn.bundle import CARD, CONFIG, read_config
+    from graspkit.nn.bundle import CARD, CONFIG, read_config, update_bundle
 
     folder = Path(folder)
     config = read_config(folder)
@@ -145,6 +144,6 @@ def set_extraction(folder, changes: dict, command: str) -> ExtractionSettings:
     card = card_path.read_text() if card_path.is_file() else ""
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = ", ".join(f"{k} {a} -> {b}" for k, (a, b) in diff.items())
-    write_json(folder / CONFIG, config)
-    write_text(card_path, card.rstrip("\n") + f"\n\nExtraction changed {stamp} by `{command}`: {lines}.\n")
+    update_bundle(folder, {CONFIG: config,
+                           CARD: card.rstrip("\n") + f"\n\nExtraction changed {stamp} by `{command}`: {lines}.\n"})
     return new

@@ -20,7 +20,6 @@ from graspkit.grasp.model import ARCHITECTURE, OUTPUTS, count_parameters, preset
 from graspkit.grasp.sample import SPLIT_FILE, split_folders, split_record
 from graspkit.grasp.targets import QUALITY_PROFILES, grasp_maps
 from graspkit.grasp.transform import GraspTransform
-from graspkit.io.atomic import write_json
 
 log = logging.getLogger(__name__)
 
@@ -162,8 +161,8 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     model.cpu()
     bundle = Path(out)
     if dist.is_main():  # under torchrun every process holds the same weights; one writes them
-        bundle = save_bundle(out, model, config, card)
-        write_json(Path(bundle) / SPLIT_FILE, split_record(parts, cfg.split_by, cfg.seed, cfg.data))
+        bundle = save_bundle(out, model, config, card,
+                             extras={SPLIT_FILE: split_record(parts, cfg.split_by, cfg.seed, cfg.data)})
     dist.barrier()
     return TrainResult(bundle=bundle, best_epoch=result.best_epoch, metrics=metrics, parameters=n_params,
                        seconds=seconds, history=result.history)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from graspkit.io.atomic import atomic_path, write_json, write_text
+from graspkit.io.atomic import MANIFEST, atomic_folder, read_manifest, recover_folder, sha256_file, verify_manifest, write_manifest
 from graspkit.io.errors import DataFormatError
 from graspkit.io.jsonfile import read_json_file
 
@@ -129,19 +129,99 @@ def make_config(architecture: str, hparams: dict[str, Any], **sections: Any) -> 
     }
 
 
-def save_bundle(path: str | Path, model: "torch.nn.Module", config: dict[str, Any], card: str) -> Path:
-    """Write a bundle folder; each file is written atomically."""
+#: files made from the weights: dropped when a bundle is written again, checked against the
+#: weights they came from (the manifest's ``from_weights``) when used
+DERIVED = ("model.onnx",)
+
+
+def save_bundle(path: str | Path, model: "torch.nn.Module", config: dict[str, Any], card: str,
+                extras: dict[str, Any] | None = None) -> Path:
+    """Write a bundle folder as a whole: weights, config, card, ``extras`` (file name -> JSON data or
+    bytes) and ``manifest.json`` (SHA-256 of each) go into a temporary folder that then replaces
+    ``path`` (:func:`graspkit.io.atomic.atomic_folder`). Other things already in ``path`` (a
+    checkpoints folder, notes) are kept, except files derived from the old weights (``model.onnx``)."""
     from safetensors.torch import save_model
 
     path = Path(path)
-    path.mkdir(parents=True, exist_ok=True)
     config = _check_config(config, path / CONFIG)
-    with atomic_path(path / WEIGHTS) as tmp:
-        save_model(model, str(tmp), metadata={"format": "pt", "architecture": config["architecture"]["name"]})
-    write_json(path / CONFIG, config)
-    write_text(path / CARD, card if card.endswith("\n") else card + "\n")
+    files = {CONFIG: config, CARD: card if card.endswith("\n") else card + "\n", **(extras or {})}
+
+    def write(tmp: Path) -> None:
+        save_model(model, str(tmp / WEIGHTS), metadata={"format": "pt", "architecture": config["architecture"]["name"]})
+        for name, data in files.items():
+            _write_file(tmp / name, data)
+
+    _replace_bundle(path, write, drop=(*DERIVED, WEIGHTS, *files))
     log.info("saved model bundle %s", path)
     return path
+
+
+def update_bundle(path: str | Path, files: dict[str, Any], derived: dict[str, dict[str, str]] | None = None) -> Path:
+    """Replace some files of an existing bundle (name -> JSON data, text or bytes) as a whole, with a
+    new manifest; the other files are kept (hard links where possible). ``derived`` records what a
+    derived file was made from (see :data:`DERIVED`)."""
+    path = Path(path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: no such model bundle folder")
+    if CONFIG in files:
+        files = {**files, CONFIG: _check_config(files[CONFIG], path / CONFIG)}
+    old = read_manifest(path) or {}
+    keep = {n: {k: v for k, v in info.items() if k == "from_weights"} for n, info in old.items()
+            if n not in files and "from_weights" in info}
+    _replace_bundle(path, lambda tmp: [_write_file(tmp / n, d) for n, d in files.items()], drop=tuple(files),
+                    derived={**keep, **(derived or {})})
+    return path
+
+
+def _write_file(path: Path, data: Any) -> None:
+    if isinstance(data, bytes):
+        path.write_bytes(data)
+    elif isinstance(data, str):
+        path.write_text(data)
+    else:
+        import json
+
+        path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+
+
+def _replace_bundle(path: Path, write, drop: tuple[str, ...], derived: dict[str, dict[str, str]] | None = None) -> None:
+    import os
+    import shutil
+
+    with atomic_folder(path) as tmp:
+        write(tmp)
+        if path.is_dir():  # keep what the new write does not replace (hard links: no copy, no risk to the old)
+            for entry in path.iterdir():
+                if entry.name in drop or entry.name == MANIFEST or (tmp / entry.name).exists():
+                    continue
+                if entry.is_dir():
+                    shutil.copytree(entry, tmp / entry.name, copy_function=_link_or_copy)
+                else:
+                    _link_or_copy(entry, tmp / entry.name)
+        derived = {n: d for n, d in (derived or {}).items() if (tmp / n).exists()}
+        weights_sha = sha256_file(tmp / WEIGHTS) if (tmp / WEIGHTS).exists() else None
+        for name, info in derived.items():
+            if info.get("from_weights") not in (None, weights_sha):
+                log.warning("%s: %s was made from other weights", path, name)
+        write_manifest(tmp, derived)
+
+
+def _link_or_copy(src, dst) -> None:
+    import os
+    import shutil
+
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copy2(src, dst)
+
+
+def derived_file_is_current(path: str | Path, name: str) -> bool:
+    """Whether the bundle's derived file ``name`` (e.g. ``model.onnx``) was made from its current
+    weights, by the manifest (which :func:`load_bundle` and :func:`read_config` have verified)."""
+    files = read_manifest(path) or {}
+    info, weights = files.get(name), files.get(WEIGHTS)
+    return bool(info and weights and info.get("from_weights") == weights["sha256"])
 
 
 def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundle:
@@ -150,12 +230,13 @@ def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundl
     from safetensors.torch import load_model
 
     path = Path(path)
+    _recover(path)
     if not path.is_dir():
         raise FileNotFoundError(f"{path}: no such model bundle folder")
     for name in (WEIGHTS, CONFIG):
         if not (path / name).is_file():
             raise DataFormatError(f"missing {name}; a bundle holds {WEIGHTS}, {CONFIG} and {CARD}", path=path)
-    config = read_config(path)
+    config = read_config(path)  # verifies the manifest too
     arch = config["architecture"]
     model = build_model(arch["name"], arch.get("module"), **arch.get("hparams", {}))
     try:
@@ -174,11 +255,28 @@ def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundl
 
 def read_config(path: str | Path) -> dict[str, Any]:
     """The validated ``config.json`` of a bundle folder, migrated to the current schema, without
-    loading weights (e.g. for ONNX runs). :class:`graspkit.nn.contract.BundleConfig` is its typed form."""
-    where = Path(path) / CONFIG
+    loading weights (e.g. for ONNX runs). :class:`graspkit.nn.contract.BundleConfig` is its typed form.
+
+    Every file that the bundle's ``manifest.json`` lists is checked against its SHA-256 first, so a
+    damaged, truncated or half-replaced bundle is refused naming the file.
+    """
+    folder = Path(path)
+    _recover(folder)
+    where = folder / CONFIG
     if not where.is_file():
         raise DataFormatError(f"missing {CONFIG}; a bundle holds {WEIGHTS}, {CONFIG} and {CARD}", path=path)
+    if verify_manifest(folder, required=(WEIGHTS, CONFIG)) is None:
+        log.debug("%s: no %s (a bundle written before graspkit 0.1 manifests); its files are not checked",
+                  folder, MANIFEST)
     return _check_config(read_json_file(where, "model config"), where)
+
+
+def _recover(folder: Path) -> None:
+    """Undo a bundle swap that a crash interrupted (best effort: a read-only place is left alone)."""
+    try:
+        recover_folder(folder)
+    except OSError:
+        pass
 
 
 def _check_config(config: dict[str, Any], where: Path) -> dict[str, Any]:

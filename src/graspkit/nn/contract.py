@@ -23,6 +23,7 @@ What is written here once, for all jobs:
 from __future__ import annotations
 
 import abc
+import logging
 import math
 import platform
 import tempfile
@@ -50,6 +51,7 @@ KNOWN_SECTIONS = ("preprocessing", "outputs", "classes", "thresholds", "metrics"
                   "inference")
 
 P = TypeVar("P", bound="Predictor")
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -250,10 +252,15 @@ class Engine:
         if threads is not None and threads < 0:
             raise ValueError(f"threads must be >= 0, got {threads}")
         if backend == "onnx":
+            from graspkit.nn.bundle import derived_file_is_current
+
             path = Path(onnx_path) if onnx_path else folder / ONNX_FILE
             if onnx_path and not path.is_file():
                 raise FileNotFoundError(f"{path}: no such ONNX file")
-            if path.is_file():
+            if not onnx_path and path.is_file() and not derived_file_is_current(folder, ONNX_FILE):
+                log.warning("%s: %s is not recorded as made from these weights; exporting them afresh "
+                            "(`graspkit <job> export` writes a current one)", folder, ONNX_FILE)
+            elif path.is_file():
                 from graspkit.nn.export import OnnxModel
 
                 config = BundleConfig.from_dict(read_config(folder), folder / "config.json")
@@ -294,6 +301,8 @@ class Engine:
 
         if self.model is None:
             raise ValueError("this model runs in onnxruntime already; load it with backend='torch' to export")
+        if self.folder is not None and Path(path).resolve() == (Path(self.folder) / ONNX_FILE).resolve():
+            return self._export_into_bundle(input_shape, atol)
         import torch
 
         example = torch.zeros(1, *input_shape)
@@ -314,6 +323,19 @@ class Engine:
         finally:
             self.model.to(self.device)
         return Path(path)
+
+    def _export_into_bundle(self, input_shape: Sequence[int], atol: float) -> Path:
+        """``model.onnx`` inside the bundle, written with a new manifest that records the weights it
+        came from (so a later retraining cannot leave a stale export that onnx runs silently)."""
+        from graspkit.nn.bundle import WEIGHTS, update_bundle
+        from graspkit.io.atomic import sha256_file
+
+        folder = Path(self.folder)
+        with tempfile.TemporaryDirectory(prefix="graspkit-onnx-") as tmp:
+            exported = self.export_onnx(Path(tmp) / ONNX_FILE, input_shape, atol)
+            update_bundle(folder, {ONNX_FILE: exported.read_bytes()},
+                          derived={ONNX_FILE: {"from_weights": sha256_file(folder / WEIGHTS)}})
+        return folder / ONNX_FILE
 
     def to_onnx(self, input_shape: Sequence[int]) -> "Engine":
         """An onnxruntime engine of this torch network, exported (and checked) in a temporary folder."""

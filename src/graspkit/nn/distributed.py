@@ -27,29 +27,9 @@ if TYPE_CHECKING:
     import torch
 
 
-def world_size() -> int:
-    """Processes taking part (``WORLD_SIZE``; 1 when not launched by ``torchrun``)."""
-    return int(os.environ.get("WORLD_SIZE", "1") or 1)
-
-
-def rank() -> int:
-    """This process's global rank (``RANK``; 0 when not launched by ``torchrun``)."""
-    return int(os.environ.get("RANK", "0") or 0)
-
-
-def local_rank() -> int:
-    """This process's rank on its machine (``LOCAL_RANK``): the CUDA device it uses."""
-    return int(os.environ.get("LOCAL_RANK", "0") or 0)
-
-
-def is_distributed() -> bool:
-    """True when launched by ``torchrun`` with more than one process."""
-    return world_size() > 1
-
-
-def is_main() -> bool:
-    """True on the process that writes files, logs and prints (rank 0, or the only process)."""
-    return rank() == 0
+# who this process is: read from torchrun's environment by graspkit.runtime (the bottom layer, so
+# that the console can ask too), re-exported here beside the collective operations
+from graspkit.runtime import is_distributed, is_main, local_rank, rank, world_size  # noqa: E402,F401
 
 
 def setup(device: "torch.device | str | None" = None) -> bool:
