@@ -125,3 +125,166 @@ def user_errors() -> Iterator[None]:
         if _settings.verbose:
             raise
         fail(str(exc))
+
+
+# --- the grammar every job shares -------------------------------------------------------------
+#
+# ``graspkit <job> simulate --n N --out DIR``, ``train DATA... --out MODEL``, ``eval DATA...``,
+# ``predict INPUTS...`` and ``export --out FILE.onnx``, with the same option names everywhere:
+# ``--model`` (a shipped model's name or a bundle folder, passed as given to ``Predictor.load``),
+# ``--device``, ``--backend torch|onnx``, ``--batch-size``, ``--json`` (parameter ``as_json``) and
+# ``--out``. The options below are shared so that their names and help cannot drift apart.
+
+DEVICE_HELP = "auto | cpu | cuda[:N] for this command (default: graspkit --device)."
+BACKEND_HELP = "torch | onnx: which runtime runs the network."
+
+
+def model_option(help: str = "A shipped model's name (`graspkit models list`) or a bundle folder "
+                             "(default: the job's shipped model).") -> Any:
+    return typer.Option(None, "--model", help=help)
+
+
+def device_option() -> Any:
+    return typer.Option(None, "--device", help=DEVICE_HELP)
+
+
+def backend_option(help: str = BACKEND_HELP) -> Any:
+    return typer.Option("torch", "--backend", help=help)
+
+
+def json_option(help: str = "Print the result as JSON.") -> Any:
+    return typer.Option(False, "--json", help=help)
+
+
+def data_alias_option() -> Any:
+    """The old ``--data DIR`` spelling, hidden but still working: recorded commands keep running."""
+    return typer.Option(None, "--data", hidden=True, help="Old spelling of the DATA argument.")
+
+
+def check_device(value: str, hint: str = "--device") -> str:
+    if value not in ("auto", "cpu") and not value.startswith("cuda"):
+        raise typer.BadParameter(f"expected auto, cpu or cuda[:N], got {value!r}", param_hint=hint)
+    return value
+
+
+def device(option: str | None = None) -> str:
+    """The device of a command: its own ``--device`` if given, else the global ``graspkit --device``.
+
+    The one place the CLI decides a device; it stays a name (``auto`` included) for
+    ``Predictor.load(device=...)`` and the trainers, which resolve it themselves.
+    """
+    if option is None:
+        return _settings.device
+    try:
+        return check_device(option)
+    except typer.BadParameter as exc:
+        fail(f"--device: {exc.message}")
+        raise  # pragma: no cover - fail raised
+
+
+def backend(value: str) -> str:
+    if value not in ("torch", "onnx"):
+        fail(f"--backend must be torch or onnx, got {value!r}")
+    return value
+
+
+def data_paths(positional: Any, alias: Any, what: str = "DATA", single: bool = False) -> Any:
+    """The DATA argument merged with its hidden ``--data`` alias; a clear error when neither is given.
+
+    ``single``: the command takes one folder (returned as a path, not a list)."""
+    def as_list(v: Any) -> list:
+        return [] if v is None else list(v) if isinstance(v, (list, tuple)) else [v]
+
+    paths = as_list(positional) + as_list(alias)
+    if not paths:
+        fail(f"missing argument {what}: give the data folder(s) (see --help)")
+    if single:
+        if len(paths) > 1:
+            fail(f"expected one {what} folder, got {len(paths)}: {', '.join(map(str, paths))}")
+        return paths[0]
+    return paths
+
+
+#: Options left out of a recorded command line: they change what is shown, never what is made.
+_NOT_RECORDED = {"verbose", "version", "as_json"}
+
+
+def command_line(ctx: Any = None) -> str:
+    """The canonical command line of the running command, shell-quoted: what a model card records.
+
+    Rebuilt from the click context (not ``sys.argv``), so that it is the same whichever spelling
+    was typed: ``graspkit``, the global options (``--seed`` always), the sub-commands, then every
+    parameter given (not left at its default; ``--quiet``/``--verbose`` and ``--json`` only change
+    what is shown and are left out) in declaration order; flags by their flag name,
+    repeated options repeated, arguments in place; a hidden ``--data`` alias is written as the DATA
+    argument it stands for, other hidden (old) spellings are left out.
+    """
+    import shlex
+
+    ctx = ctx or _current_context()
+    chain = []
+    while ctx is not None:
+        chain.append(ctx)
+        ctx = ctx.parent
+    parts = ["graspkit"]
+    for depth, c in enumerate(reversed(chain)):
+        if depth:
+            parts.append(c.info_name)
+        params = c.command.params
+        has_alias = any(p.name == "data_alias" for p in params)
+        for p in params:
+            if p.name in _NOT_RECORDED or getattr(p, "hidden", False):
+                continue
+            value = c.params.get(p.name)
+            given = _given(c, p.name)
+            if p.name == "data" and has_alias:
+                extra = c.params.get("data_alias")
+                if extra is not None and _given(c, "data_alias"):
+                    value = [*(_as_list(value) if given else []), *_as_list(extra)]
+                    given = True
+            if not given and not (depth == 0 and p.name == "seed"):
+                continue
+            parts += _render(p, value)
+    return " ".join(shlex.quote(a) for a in parts)
+
+
+def _current_context() -> Any:
+    try:  # typer >= 0.22 runs its own (vendored) click
+        from typer._click.globals import get_current_context
+    except ImportError:  # pragma: no cover - older typer on the click package
+        from click import get_current_context
+    return get_current_context()
+
+
+def _given(ctx: Any, name: str) -> bool:
+    """Whether parameter ``name`` was given (command line, environment, prompt), not left at its default."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name != "DEFAULT"
+
+
+def _as_list(value: Any) -> list:
+    return [] if value is None else list(value) if isinstance(value, (list, tuple)) else [value]
+
+
+def _render(param: Any, value: Any) -> list[str]:
+    if param.param_type_name == "argument":
+        return [_text(v) for v in _as_list(value)]
+    name = next((o for o in param.opts if o.startswith("--")), param.opts[0])
+    if param.is_flag and not param.count:
+        if value:
+            return [name]
+        off = next((o for o in param.secondary_opts if o.startswith("--")), None)
+        return [off] if off else []
+    if value is None:
+        return []
+    if param.multiple:  # repeated: --data A --data B
+        return [a for v in value for a in (name, *(_text(x) for x in _as_list(v)))]
+    if param.nargs != 1:
+        return [name, *(_text(x) for x in value)]
+    return [name, _text(value)]
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)

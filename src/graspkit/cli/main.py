@@ -78,22 +78,21 @@ def main_callback(
     verbose: Optional[bool] = typer.Option(None, "--verbose/--quiet", help="More logging / no logging or progress bars."),
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
 ) -> None:
-    if device not in ("auto", "cpu") and not device.startswith("cuda"):
-        raise typer.BadParameter(f"expected auto, cpu or cuda[:N], got {device!r}", param_hint="--device")
+    common.check_device(device)
     common.configure(device=device, seed=seed, verbose=verbose)
 
 
 @app.command()
 def demo(
     out: str = typer.Option("graspkit-demo", "--out", help="Folder for the HTML report and its pictures."),
-    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary of every step."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary of every step."),
 ) -> None:
     """Run every capability end to end on simulated data and write an HTML report."""
     from graspkit.cli.demo import run_demo
 
     with common.user_errors():
         summary = run_demo(out)
-    common.emit(summary, json_out, lambda: common.make_table(
+    common.emit(summary, as_json, lambda: common.make_table(
         f"graspkit demo -> {summary['report']}", ["step", "seconds", "result"],
         [[s["step"], s["seconds"], s["result"]] for s in summary["steps"]]))
 
