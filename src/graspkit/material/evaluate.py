@@ -58,11 +58,23 @@ def evaluate_classifier(model: "torch.nn.Module", transform: MaterialTransform, 
     """Score ``model`` on ``data`` as it is (no augmentation); adds ``loss`` and ``ms_per_image``."""
     t0 = time.perf_counter()
     p = predict_probabilities(model, transform, data.images, device)
-    dt = time.perf_counter() - t0
+    return score_probabilities(p, data, time.perf_counter() - t0)
+
+
+def evaluate_predictor(classifier: Any, data: MaterialDataset) -> dict[str, Any]:
+    """:func:`evaluate_classifier` through a loaded :class:`~graspkit.material.predict.MaterialClassifier`,
+    so that it runs whichever backend the classifier does (torch or onnxruntime); the same report."""
+    t0 = time.perf_counter()
+    p = classifier.probabilities(data.images) if len(data) else np.zeros((0, len(data.classes)), np.float32)
+    return score_probabilities(p, data, time.perf_counter() - t0)
+
+
+def score_probabilities(p: np.ndarray, data: MaterialDataset, seconds: float) -> dict[str, Any]:
+    """The report of class probabilities ``p`` ``(N, C)`` on ``data``: scores, loss, errors, ms per image."""
     pred = p.argmax(axis=1)
     report = scores_from_confusion(confusion_matrix(data.labels, pred, len(data.classes)), data.classes)
     report["loss"] = float(-np.mean(np.log(np.clip(p[np.arange(len(p)), data.labels], 1e-12, 1))))
-    report["ms_per_image"] = 1000 * dt / max(len(data), 1)
+    report["ms_per_image"] = 1000 * seconds / max(len(data), 1)
     report["errors"] = [{"file": data.files[i], "true": data.classes[data.labels[i]],
                          "predicted": data.classes[pred[i]], "p": float(p[i, pred[i]])}
                         for i in np.flatnonzero(pred != data.labels)]

@@ -159,5 +159,43 @@ def plot_confusion(matrix, title: str = "confusion"):
     return fig
 
 
-__all__ = ["Calibration", "FN_LIMIT", "FP_LIMIT", "calibrate_threshold", "errors_by_mode", "evaluate_scores",
+def evaluate_verifier(verifier, pairs, out, load_info: dict | None = None) -> dict:
+    """``graspkit verify eval``: score ``verifier`` on ``pairs``, write ``out/metrics.json``, ``roc.png``,
+    ``confusion.png`` and an HTML report (each plot drawn once, for both the report and its PNG)."""
+    import shutil
+    from pathlib import Path
+
+    from graspkit.io.atomic import write_json
+    from graspkit.report import Report
+
+    out = Path(out)
+    if len(pairs) == 0:
+        raise ValueError("no evaluable pairs")
+    v = verifier
+    p = v.p_failure(v.transform.standardise(pairs.raw))
+    m = evaluate_scores(p, pairs.labels, v.threshold, pairs.modes)
+    best = calibrate_threshold(p, pairs.labels)
+    m["model"] = str(v.path)
+    if load_info is not None:
+        m["load"] = load_info
+    m["criteria_statement"] = (f"FN {m['fn_rate']:.2%} (< 5 %) and FP {m['fp_rate']:.2%} (< 1 %) at the model's "
+                               f"threshold {v.threshold:.3f}: " + ("met" if m["criteria_met"] else "NOT met"))
+    m["threshold_on_this_data"] = {"threshold": best.threshold, "fn_rate": best.fn_rate, "fp_rate": best.fp_rate,
+                                   "met": best.met, "note": "calibrated on the evaluated data itself (optimistic)"}
+    report = Report("graspkit verify eval", out)
+    sec = report.section("verification")
+    sec.text(m["criteria_statement"])
+    roc = sec.image("roc", plot_roc(p, pairs.labels, v.threshold, f"ROC ({len(p)} pairs)"))
+    confusion = sec.image("confusion", plot_confusion(m["confusion"]["matrix"]))
+    sec.table(["mode", "pairs", "errors", "FN", "FP"],
+              [[k, d["pairs"], d["errors"], d["false_negatives"], d["false_positives"]]
+               for k, d in m["per_mode"].items()])
+    shutil.copyfile(roc, out / "roc.png")
+    shutil.copyfile(confusion, out / "confusion.png")
+    m["report"] = str(report.write())
+    write_json(out / "metrics.json", m)
+    return m
+
+
+__all__ = ["Calibration", "FN_LIMIT", "FP_LIMIT", "calibrate_threshold", "errors_by_mode", "evaluate_scores", "evaluate_verifier",
            "plot_confusion", "plot_roc", "roc_auc", "roc_curve"]

@@ -97,6 +97,38 @@ def check_warm_start(init: WarmStart, hparams: dict | None, grid: RangeGrid, con
                          f"({'with' if init.transform.context else 'without'} --context)")
 
 
+@dataclass
+class TrainPlan:
+    """What a training run uses once the options and a warm start are reconciled."""
+
+    hparams: dict
+    grid: RangeGrid
+    context: bool
+    warm: WarmStart | None
+
+
+def plan_training(init: str | Path | None, hparams: dict | None, width: int | None, height: int | None,
+                  context: bool | None) -> TrainPlan:
+    """Reconcile the training options with a warm start (``--init``).
+
+    Without ``init``: unset options take the defaults (:data:`DEFAULT_HPARAMS`, 64 x 48 cells, no
+    context). With it, unset options take the bundle's values and set ones must agree with it
+    (:func:`check_warm_start`, checked before the slow projection of every scan).
+    """
+    warm = load_warm_start(init) if init else None
+    if warm is None:
+        return TrainPlan(dict(hparams) if hparams is not None else dict(DEFAULT_HPARAMS),
+                         RangeGrid(width=64 if width is None else width, height=48 if height is None else height),
+                         bool(context), None)
+    from dataclasses import replace
+
+    g = warm.transform.grid
+    grid = replace(g, width=g.width if width is None else width, height=g.height if height is None else height)
+    context = warm.transform.context if context is None else context
+    check_warm_start(warm, hparams, grid, context)
+    return TrainPlan(warm.hparams, grid, context, warm)
+
+
 def full_hparams(hparams: dict, grid: RangeGrid, in_channels: int) -> dict:
     return {"in_channels": in_channels, "height": grid.height, "width": grid.width, **hparams}
 
