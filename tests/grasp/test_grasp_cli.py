@@ -27,14 +27,14 @@ def _flat(text: str) -> str:
 @pytest.fixture(scope="module")
 def tiny_model(sim_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("grasp-model")
-    r = _run("--seed", "1", "grasp", "train", "--data", str(sim_dir), "--out", str(out / "m"), "--epochs", "1",
+    r = _run("--seed", "1", "grasp", "train", str(sim_dir), "--out", str(out / "m"), "--epochs", "1",
              "--split-by", "image", *TINY, "--json")
     assert r.exit_code == 0, r.output
     return out / "m", json.loads(r.stdout)
 
 
 def test_simulate_writes_jacquard_files(tmp_path):
-    r = _run("--seed", "2", "grasp", "simulate", "--scenes", "2", "--size", "64", "--out", str(tmp_path), "--json")
+    r = _run("--seed", "2", "grasp", "simulate", "--n", "2", "--size", "64", "--out", str(tmp_path), "--json")
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["scenes"] == 2
     from graspkit.io.jacquard import find_jacquard, read_jacquard
@@ -51,8 +51,8 @@ def test_train_resume_and_bundle(tiny_model, sim_dir):
     config = json.loads((folder / "config.json").read_text())
     assert config["preprocessing"]["width_scale"] == 32.0  # input_size / 2, stored once
     assert config["training"]["batch_size"] == 8 and config["training"]["lr"] == 1e-3
-    assert "graspkit" in (folder / "card.md").read_text()
-    # resume: a second epoch continues from the checkpoint of the first
+    assert f"graspkit --seed 1 grasp train {sim_dir} --out {folder}" in (folder / "card.md").read_text()
+    # resume: a second epoch continues from the checkpoint of the first (--data: the old spelling of DATA)
     r = _run("--seed", "1", "grasp", "train", "--data", str(sim_dir), "--out", str(folder), "--epochs", "2",
              "--split-by", "image", *TINY, "--resume", "--json")
     assert r.exit_code == 0, r.output
@@ -115,7 +115,7 @@ def test_onnx_gives_the_same_grasps_as_torch(tiny_model, sim_dir, tmp_path):
     from graspkit.grasp.sample import find_samples
 
     folder, _ = tiny_model
-    r = _run("grasp", "export", "--onnx", "--model", str(folder), "--out", str(tmp_path / "m.onnx"), "--json")
+    r = _run("grasp", "export", "--model", str(folder), "--out", str(tmp_path / "m.onnx"), "--json")
     assert r.exit_code == 0, r.output
     pt = GraspPredictor.load(folder)
     ox = GraspPredictor.load(folder, backend="onnx", onnx_path=tmp_path / "m.onnx")

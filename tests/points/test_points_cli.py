@@ -24,17 +24,17 @@ def _ok(args):
 @pytest.mark.slow
 @pytest.mark.parametrize("kind, pipeline, views", [("conveyor", "one-stage", "1"), ("supports", "two-stage", "4")])
 def test_simulate_train_eval_predict(tmp_path, kind, pipeline, views):
-    _ok(["--seed", "3", "points", "simulate", "--kind", kind, "--images", "4", "--out", str(tmp_path / "train")])
-    _ok(["--seed", "4", "points", "simulate", "--kind", kind, "--images", "2", "--out", str(tmp_path / "val")])
-    _ok(["points", "train", "--kind", kind, "--data", str(tmp_path / "train"), "--val", str(tmp_path / "val"),
+    _ok(["--seed", "3", "points", "simulate", "--kind", kind, "--n", "4", "--out", str(tmp_path / "train")])
+    _ok(["--seed", "4", "points", "simulate", "--kind", kind, "--images", "2", "--out", str(tmp_path / "val")])  # --images: the old spelling of --n
+    _ok(["points", "train", str(tmp_path / "train"), "--kind", kind, "--val", str(tmp_path / "val"),
          "--out", str(tmp_path / "model"), "--pipeline", pipeline, "--depth", "2", "--filters", "2",
          "--stage1-depth", "2", "--stage1-filters", "2", "--epochs", "1", "--stage1-epochs", "1", "--steps", "2",
-         "--batch", "2", "--crop", "64", "--views", views])
+         "--batch-size", "2", "--crop", "64", "--views", views])
     card = (tmp_path / "model" / "card.md").read_text()
     assert "points train" in card and "--pipeline " + pipeline in card
     config = json.loads((tmp_path / "model" / "config.json").read_text())
-    assert config["inference"] == {"views": int(views)} and (("--views " + views) in card) == (views != "1")
-    res = _ok(["points", "eval", "--kind", kind, "--model", str(tmp_path / "model"), "--data", str(tmp_path / "val"),
+    assert config["inference"] == {"views": int(views)} and ("--views " + views) in card
+    res = _ok(["points", "eval", str(tmp_path / "val"), "--kind", kind, "--model", str(tmp_path / "model"),
                "--json", "--png", str(tmp_path / "cm.png")])
     doc = json.loads(res.stdout)
     assert 0.0 <= doc["accuracy"] <= 1.0 and doc["n_images"] == 2 and doc["views"] == int(views)
@@ -51,12 +51,12 @@ def test_simulate_train_eval_predict(tmp_path, kind, pipeline, views):
 
 
 def test_bad_label_file_is_a_one_line_error(tmp_path):
-    _ok(["points", "simulate", "--kind", "conveyor", "--images", "1", "--out", str(tmp_path / "d")])
+    _ok(["points", "simulate", "--kind", "conveyor", "--n", "1", "--out", str(tmp_path / "d")])
     path = tmp_path / "d" / "labels.json"
     doc = json.loads(path.read_text())
     doc["images"][0]["points"][0]["type"] = "spanner"
     path.write_text(json.dumps(doc))
-    res = runner.invoke(app, ["points", "eval", "--data", str(tmp_path / "d"), "--model", str(tmp_path / "nope")])
+    res = runner.invoke(app, ["points", "eval", str(tmp_path / "d"), "--model", str(tmp_path / "nope")])
     assert res.exit_code == 2
     assert "nope" in _flat(res) and "no such model bundle" in _flat(res)
     (tmp_path / "m").mkdir()
@@ -69,7 +69,7 @@ def test_bad_label_file_is_a_one_line_error(tmp_path):
 
 def test_bad_views_are_refused(tmp_path):
     _ok(["points", "simulate", "--kind", "conveyor", "--images", "1", "--out", str(tmp_path / "d")])
-    res = runner.invoke(app, ["points", "eval", "--data", str(tmp_path / "d"), "--views", "3"])
+    res = runner.invoke(app, ["points", "eval", str(tmp_path / "d"), "--views", "3"])
     assert res.exit_code == 2 and "views must be one of [1, 4, 8]" in _flat(res)
 
 

@@ -20,16 +20,16 @@ def run(*args):
 
 def test_train_eval_predict(tiny_data, tmp_path):
     model = tmp_path / "model"
-    res = run("verify", "train", "--data", tiny_data, "--out", model, "--epochs", "2", "--batch-size", "8", "--json")
+    res = run("verify", "train", tiny_data, "--out", model, "--epochs", "2", "--batch-size", "8", "--json")
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert out["split"]["leakage_free"] and set(out["test"]) >= {"fn_rate", "fp_rate", "roc_auc", "confusion"}
     cfg = json.loads((model / "config.json").read_text())
     assert cfg["preprocessing"]["g_std_mm"] > 0 and 0 <= cfg["thresholds"]["p_failure"] <= 1
-    assert f"verify train --data {tiny_data}" in (model / "card.md").read_text()
+    assert f"verify train {tiny_data} --out {model} --epochs 2 --batch-size 8" in (model / "card.md").read_text()
 
     ev = tmp_path / "eval"
-    res = run("verify", "eval", "--data", tiny_data, "--model", model, "--out", ev, "--json")
+    res = run("verify", "eval", tiny_data, "--model", model, "--out", ev, "--json")
     assert res.exit_code == 0, res.output
     m = json.loads(res.stdout)
     assert (ev / "roc.png").stat().st_size > 1000 and (ev / "confusion.png").is_file()
@@ -47,7 +47,7 @@ def test_train_eval_predict(tiny_data, tmp_path):
     # the same pair from two scan files gives the same answer, also through onnxruntime
     write_scan_file(tmp_path / "b.scan", scans[0])
     write_scan_file(tmp_path / "a.scan", scans[1])
-    for extra in ([], ["--onnx"]):
+    for extra in ([], ["--backend", "onnx"]):
         res = run("verify", "predict", tmp_path / "b.scan", tmp_path / "a.scan", "--model", model, "--json", *extra)
         assert res.exit_code == 0, res.output
         one = json.loads(res.stdout)
@@ -56,7 +56,7 @@ def test_train_eval_predict(tiny_data, tmp_path):
 
 def test_context_model_trains_and_predicts_through_torch_and_onnx(tiny_data, tmp_path):
     model = tmp_path / "ctx"
-    res = run("verify", "train", "--data", tiny_data, "--out", model, "--epochs", "1", "--batch-size", "8",
+    res = run("verify", "train", tiny_data, "--out", model, "--epochs", "1", "--batch-size", "8",
               "--context", "--json")
     assert res.exit_code == 0, res.output
     cfg = json.loads((model / "config.json").read_text())
@@ -66,7 +66,7 @@ def test_context_model_trains_and_predicts_through_torch_and_onnx(tiny_data, tmp
     write_scan_file(tmp_path / "b.scan", scans[0])
     write_scan_file(tmp_path / "a.scan", scans[1])
     p = []
-    for extra in ([], ["--onnx"]):
+    for extra in ([], ["--onnx"]):  # --onnx: the old spelling of --backend onnx, still accepted
         res = run("verify", "predict", tmp_path / "b.scan", tmp_path / "a.scan", "--model", model, "--json", *extra)
         assert res.exit_code == 0, res.output
         p.append(json.loads(res.stdout)["p_failure"])
@@ -99,7 +99,7 @@ def test_simulate_p_arm_sets_the_arm_nuisance_rate(tmp_path):
     from graspkit.io.container_scans import read_pick_labels
 
     out = tmp_path / "arm"
-    res = run("verify", "simulate", "--sequences", 1, "--picks-min", 2, "--picks-max", 2, "--p-arm", 1.0,
+    res = run("verify", "simulate", "--n", 1, "--picks-min", 2, "--picks-max", 2, "--p-arm", 1.0,
               "--out", out, "--json")
     assert res.exit_code == 0, res.output
     labels = read_pick_labels(out / "labels.csv")
@@ -113,13 +113,13 @@ def test_init_fine_tunes_from_a_bundle_keeping_its_transform(tiny_data, tmp_path
     from safetensors.numpy import load_file
 
     base, tuned, fresh = tmp_path / "base", tmp_path / "tuned", tmp_path / "fresh"
-    assert run("verify", "train", "--data", tiny_data, "--out", base, "--epochs", "1", "--batch-size", "8",
+    assert run("verify", "train", tiny_data, "--out", base, "--epochs", "1", "--batch-size", "8",
                "--width", "40", "--height", "24").exit_code == 0
     # another split seed gives another fit part: a fresh model refits the standardisation ...
-    assert run("--seed", "1", "verify", "train", "--data", tiny_data, "--out", fresh, "--epochs", "1",
+    assert run("--seed", "1", "verify", "train", tiny_data, "--out", fresh, "--epochs", "1",
                "--batch-size", "8", "--width", "40", "--height", "24").exit_code == 0
     # ... a warm start keeps the bundle's, and with lr 0 Adam leaves every weight where it was
-    res = run("--seed", "1", "verify", "train", "--data", tiny_data, "--out", tuned, "--epochs", "1",
+    res = run("--seed", "1", "verify", "train", tiny_data, "--out", tuned, "--epochs", "1",
               "--batch-size", "8", "--init", base, "--lr", "0")
     assert res.exit_code == 0, res.output
     cfg = {k: json.loads((m / "config.json").read_text()) for k, m in (("base", base), ("tuned", tuned), ("fresh", fresh))}
@@ -132,15 +132,16 @@ def test_init_fine_tunes_from_a_bundle_keeping_its_transform(tiny_data, tmp_path
     assert learnt and all(np.array_equal(w0[k], w1[k]) for k in learnt)
 
     # options that contradict the bundle are refused, naming what clashes
-    res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", base, "--width", "64")
+    res = run("verify", "train", tiny_data, "--out", tmp_path / "x", "--init", base, "--width", "64")
     assert res.exit_code != 0 and "grid" in res.output and not (tmp_path / "x").exists()
-    res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", base, "--context")
+    res = run("verify", "train", tiny_data, "--out", tmp_path / "x", "--init", base, "--context")
     assert res.exit_code != 0 and "--context" in res.output
 
 
 def test_init_refuses_a_bundle_that_is_no_verifier(tiny_data, tmp_path):
     from graspkit.nn.bundle import packaged_model
 
+    # --data: the old spelling of the DATA argument, still accepted (model cards record it)
     res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", packaged_model("grasp-default"))
     assert res.exit_code != 0 and "architecture.name" in res.output and "verify.cnn" in res.output
     assert not (tmp_path / "x").exists()

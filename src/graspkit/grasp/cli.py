@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 from typing import Optional
 
@@ -21,13 +19,9 @@ def grasp() -> None:
     """Where should a parallel gripper grasp? Antipodal grasps from RGB-D (paper 004)."""
 
 
-def _command_line() -> str:
-    return "graspkit " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-
-
 @app.command()
 def simulate(
-    scenes: int = typer.Option(100, "--scenes", min=1, help="Number of tabletop scenes to render."),
+    n: int = typer.Option(100, "--n", "--scenes", min=1, help="Number of tabletop scenes to render."),
     out: Path = typer.Option(..., "--out", help="Folder to write the Jacquard-format files to."),
     start: int = typer.Option(0, help="Index of the first scene (scene i depends only on the seed and i)."),
     size: int = typer.Option(320, help="Image width and height in pixels."),
@@ -35,7 +29,7 @@ def simulate(
                                   "(--no-dressing: the first simulator's scenes)."),
     shapes: str = typer.Option("classic", help="Procedural shapes drawn from: classic (the first eight), all "
                                "(+ bottle, lid, mug, lattice, blob, tool) or a comma list."),
-    json_out: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+    as_json: bool = common.json_option("Print a JSON summary."),
 ) -> None:
     """Render RGB-D tabletop scenes (YCB + procedural objects) with antipodal ground-truth grasps."""
     from graspkit.sim.tabletop import SIMULATION_FILE, scene_config, shape_set, write_scenes
@@ -43,20 +37,21 @@ def simulate(
     s = common.settings()
     with common.user_errors(), common.progress():
         config = scene_config(size, dressing, shape_set(shapes))
-        files = write_scenes(out, scenes, seed=s.seed, config=config, start=start)
+        files = write_scenes(out, n, seed=s.seed, config=config, start=start)
         from graspkit.io.atomic import write_json
 
-        write_json(out / SIMULATION_FILE, {"command": _command_line(), "seed": s.seed, "scenes": scenes,
+        write_json(out / SIMULATION_FILE, {"command": common.command_line(), "seed": s.seed, "scenes": n,
                                            "start": start, "size": size, "dressing": dressing,
                                            "shapes": list(config.shapes)})
     summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
-    common.emit(summary, json_out, lambda: common.make_table("simulated scenes", ["key", "value"],
+    common.emit(summary, as_json, lambda: common.make_table("simulated scenes", ["key", "value"],
                                                              [[k, v] for k, v in summary.items()]))
 
 
 @app.command()
 def train(
-    data: list[Path] = typer.Option(..., "--data", help="Dataset folder (repeatable)."),
+    data: Optional[list[Path]] = typer.Argument(None, help="Dataset folder(s).", metavar="DATA",
+                                                show_default=False),
     out: Path = typer.Option(..., "--out", help="Folder for the trained model bundle."),
     format: str = typer.Option("jacquard", "--format", help="cornell | jacquard"),
     depth: str = typer.Option("stereo", help="Jacquard depth to train on: perfect | stereo."),
@@ -64,7 +59,7 @@ def train(
     variant: str = typer.Option("lean", help="grconvnet | improved | lean"),
     channels: Optional[int] = typer.Option(None, help="Override the variant's base channel count."),
     epochs: int = typer.Option(10, min=1),
-    batch_size: int = typer.Option(8, min=1),
+    batch_size: int = typer.Option(8, "--batch-size", min=1),
     lr: float = typer.Option(1e-3),
     schedule: str = typer.Option("cosine", help="cosine | none: learning-rate schedule over the epochs."),
     input_size: int = typer.Option(224),
@@ -77,7 +72,9 @@ def train(
     checkpoints: Optional[Path] = typer.Option(None, help="Checkpoint folder (default: OUT/checkpoints)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint."),
     threads: Optional[int] = typer.Option(None, help="Torch CPU threads."),
-    json_out: bool = typer.Option(False, "--json"),
+    device: Optional[str] = common.device_option(),
+    as_json: bool = common.json_option(),
+    data_alias: Optional[list[Path]] = common.data_alias_option(),
 ) -> None:
     """Train a grasp network (Smooth L1, RAdam) keeping the best epoch by validation accuracy."""
     from graspkit.grasp.augment import Augmentation
@@ -85,38 +82,42 @@ def train(
     from graspkit.grasp.train import train as run_train
     from graspkit.runtime import torch_threads
 
+    data = common.data_paths(data, data_alias)
     s = common.settings()
     cfg = TrainConfig(data=[str(d) for d in data], format=format, depth=depth, split_by=split_by, seed=s.seed,
                       variant=variant, channels=channels, epochs=epochs, batch_size=batch_size, lr=lr, schedule=schedule,
                       input_size=input_size, max_train=max_train, quality_jaw=quality_jaw,
-                      quality_profile=quality_profile, device=s.device,
+                      quality_profile=quality_profile, device=common.device(device),
                       augmentation=Augmentation(train_size=train_size))
     with common.user_errors(), common.progress(), torch_threads(threads):
         res = run_train(cfg, out, checkpoint_dir=checkpoints or out / "checkpoints", resume=resume,
-                        command=_command_line())
+                        command=common.command_line())
     summary = {"bundle": str(res.bundle), "best_epoch": res.best_epoch, **res.metrics,
                "parameters": res.parameters, "minutes": round(res.seconds / 60, 2)}
-    common.emit(summary, json_out, lambda: common.make_table("grasp training", ["key", "value"],
+    common.emit(summary, as_json, lambda: common.make_table("grasp training", ["key", "value"],
                                                              [[k, v] for k, v in summary.items()]))
 
 
 @app.command("eval")
 def eval_cmd(
-    path: Path = typer.Argument(..., help="Dataset folder, laid out as the dataset is (flat or nested)."),
+    data: Path = typer.Argument(..., help="Dataset folder, laid out as the dataset is (flat or nested).",
+                                metavar="DATA"),
     format: str = typer.Option(..., "--format", help="cornell | jacquard"),
     split: str = typer.Option("all", "--split", help="all | train | val | test"),
     split_by: str = typer.Option("object", help="image | object (for --split other than all)."),
-    model: Optional[Path] = typer.Option(None, "--model", help="Model bundle folder (default: the shipped model)."),
+    model: Optional[str] = common.model_option(),
     depth: str = typer.Option("perfect", help="Jacquard depth: perfect | stereo."),
     protocol: str = typer.Option("fixed", help="fixed (labels unseen) | label-centred (GR-ConvNet's Cornell crop)."),
     crop: Optional[float] = typer.Option(None, help="Override the bundle's crop (fraction of the shorter side)."),
-    backend: str = typer.Option("torch", help="torch | onnx"),
+    backend: str = common.backend_option(),
+    device: Optional[str] = common.device_option(),
     views: Optional[int] = VIEWS,
     vis: Optional[Path] = typer.Option(None, "--vis", help="Save a PNG per image (maps and rectangles) here."),
     per_image: bool = typer.Option(False, help="Include per-image results in the JSON."),
     holds: bool = typer.Option(False, "--holds", help="Folders from `grasp simulate` only: also the share of "
                                "top grasps that hold by the scene's geometry (re-renders each scene)."),
-    json_out: bool = typer.Option(False, "--json"),
+    out_file: Optional[Path] = typer.Option(None, "--out", help="Also write the result (as --json prints it) here."),
+    as_json: bool = common.json_option(),
 ) -> None:
     """Rectangle-metric accuracy (IoU > 0.25, angle < 30°) of the top grasp per image."""
     from graspkit.grasp.evaluate import evaluate
@@ -128,14 +129,20 @@ def eval_cmd(
     if holds and format != "jacquard":
         common.fail("--holds checks simulated scenes, which are written in the jacquard format")
     with common.user_errors(), common.progress():
-        refs = select(find_samples(path, format, depth=depth), split, split_by, s.seed)
-        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device), views=views)
+        refs = select(find_samples(data, format, depth=depth), split, split_by, s.seed)
+        predictor = GraspPredictor.load(model, backend=common.backend(backend), device=common.device(device),
+                                        views=views)
         res = evaluate(predictor, refs, protocol=protocol, crop_fraction=crop, vis_dir=vis, holds=holds)
     out = res.to_dict()
     if not per_image:
         out.pop("per_image")
     out.update(format=format, split=split, split_by=split_by, backend=backend, views=predictor.views)
-    common.emit(out, json_out, lambda: common.make_table(
+    if out_file is not None:
+        from graspkit.io.atomic import write_json
+
+        with common.user_errors():
+            write_json(out_file, out)
+    common.emit(out, as_json, lambda: common.make_table(
         f"grasp eval ({format}, {split}, protocol {protocol})", ["metric", "value"],
         [["accuracy", res.accuracy], ["images", res.n], ["ms per image", res.ms_per_image],
          ["ms forward", res.ms_forward]] + ([] if res.holds is None else [["top grasp holds", res.holds]])))
@@ -147,21 +154,22 @@ def predict(
     depth: Path = typer.Argument(..., help="Depth: float tiff (m), 16-bit PNG (mm) or .npy (m)."),
     intrinsics: Optional[Path] = typer.Option(None, help="Camera intrinsics JSON (fx, fy, cx, cy, width, height)."),
     camera_pose: Optional[Path] = typer.Option(None, help="T_robot_camera JSON (4x4)."),
-    model: Optional[Path] = typer.Option(None, "--model"),
+    model: Optional[str] = common.model_option(),
     top_k: int = typer.Option(5, min=1),
-    backend: str = typer.Option("torch", help="torch | onnx"),
+    backend: str = common.backend_option(),
+    device: Optional[str] = common.device_option(),
     views: Optional[int] = VIEWS,
-    json_out: bool = typer.Option(False, "--json"),
+    as_json: bool = common.json_option(),
 ) -> None:
     """The best grasps of one RGB-D image (pixels; robot frame with --intrinsics and --camera-pose)."""
     from graspkit.grasp.inference import GraspPredictor
     from graspkit.grasp.predict import predict_files
 
-    s = common.settings()
     with common.user_errors():
-        predictor = GraspPredictor.load(model, backend=backend, device=_device(s.device), views=views)
+        predictor = GraspPredictor.load(model, backend=common.backend(backend), device=common.device(device),
+                                        views=views)
         out = predict_files(predictor, rgb, depth, intrinsics, camera_pose, top_k=top_k)
-    common.emit(out, json_out, lambda: common.make_table(
+    common.emit(out, as_json, lambda: common.make_table(
         "grasps (image pixels)", ["#", "x", "y", "angle (deg)", "opening", "quality"],
         [[i, g["x"], g["y"], float(__import__("math").degrees(g["angle"])), g["opening"], g["quality"]]
          for i, g in enumerate(out["image"])]))
@@ -169,19 +177,18 @@ def predict(
 
 @app.command()
 def export(
-    onnx: bool = typer.Option(False, "--onnx", help="Export to ONNX (the only format so far)."),
-    model: Optional[Path] = typer.Option(None, "--model"),
+    model: Optional[str] = common.model_option(),
     out: Optional[Path] = typer.Option(None, "--out", help="ONNX file (default: model.onnx in the bundle)."),
-    json_out: bool = typer.Option(False, "--json"),
+    device: Optional[str] = common.device_option(),
+    as_json: bool = common.json_option(),
+    onnx: bool = typer.Option(False, "--onnx", hidden=True, help="Accepted for compatibility (ONNX is the format)."),
 ) -> None:
-    """Export a grasp bundle for onnxruntime (``--backend onnx`` in eval and predict)."""
+    """Export a grasp bundle to ONNX (checked against torch) for ``--backend onnx`` in eval and predict."""
     from graspkit.grasp.export import export_bundle_onnx
 
-    if not onnx:
-        common.fail("choose an export format: --onnx")
     with common.user_errors():
-        path = export_bundle_onnx(model, out)
-    common.emit({"onnx": str(path)}, json_out)
+        path = export_bundle_onnx(model, out, device=common.device(device))
+    common.emit({"onnx": str(path)}, as_json)
 
 
 @app.command()
@@ -197,7 +204,7 @@ def configure(
     threshold: Optional[float] = typer.Option(None, help="Least smoothed quality of a peak."),
     top_k: Optional[int] = typer.Option(None, min=1, help="Most grasps returned."),
     workspace: Optional[bool] = typer.Option(None, "--workspace/--no-workspace", help="Peaks only on the table."),
-    json_out: bool = typer.Option(False, "--json"),
+    as_json: bool = common.json_option(),
 ) -> None:
     """Change a bundle's stored grasp extraction (the weights stay): eval, predict and demo then use it."""
     from graspkit.grasp.extract import set_extraction
@@ -216,24 +223,19 @@ def configure(
     if not changes:
         common.fail("nothing to change: give at least one setting (see --help)")
     with common.user_errors():
-        new = set_extraction(model, changes, _command_line())
-    common.emit(new.to_dict(), json_out, lambda: common.make_table(
+        new = set_extraction(model, changes, common.command_line())
+    common.emit(new.to_dict(), as_json, lambda: common.make_table(
         "extraction settings", ["setting", "value"], [[k, v] for k, v in new.to_dict().items()]))
 
 
 @app.command()
-def info(json_out: bool = typer.Option(False, "--json")) -> None:
+def info(as_json: bool = common.json_option()) -> None:
     """Parameter counts and hyper-parameters of the model variants."""
     from graspkit.grasp.model import PRESETS, build_grasp_net, count_parameters
 
     rows = [{"variant": name, "parameters": count_parameters(build_grasp_net(**p)), **p} for name, p in PRESETS.items()]
-    common.emit(rows, json_out, lambda: common.make_table("grasp model variants", ["variant", "parameters", "channels",
+    common.emit(rows, as_json, lambda: common.make_table("grasp model variants", ["variant", "parameters", "channels",
                                                                                   "blocks", "stem_stride"],
                                                           [[r["variant"], r["parameters"], r["channels"], r["blocks"],
                                                             r["stem_stride"]] for r in rows]))
 
-
-def _device(device: str) -> str:
-    from graspkit.runtime import resolve_device
-
-    return str(resolve_device(device))

@@ -7,6 +7,8 @@ from typing import Optional
 
 import typer
 
+from graspkit.cli import common
+
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 
@@ -24,7 +26,7 @@ def simulate(
     out: Path = typer.Option(..., "--out", help="Folder to write <class>/<class>_<i>.png and index.csv into."),
     n: int = typer.Option(3000, "--n", min=1, help="Number of images (classes alternate, so balanced)."),
     classes: str = typer.Option("carton,plastic", help="Comma-separated materials to draw (simulated: carton, plastic)."),
-    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    as_json: bool = common.json_option(),
 ) -> None:
     """Simulate images of picked objects in front of the classification camera."""
     from graspkit.cli.common import emit, progress, settings, user_errors
@@ -40,40 +42,38 @@ def simulate(
 
 @app.command()
 def train(
-    data: Path = typer.Argument(..., help="Dataset folder: one sub-folder of images per class."),
+    data: Optional[Path] = typer.Argument(None, help="Dataset folder: one sub-folder of images per class.",
+                                          metavar="DATA", show_default=False),
     out: Path = typer.Option(..., "--out", help="Model bundle folder to write."),
     classes: Optional[str] = typer.Option(None, help="Comma-separated class folders to use (default: all)."),
     epochs: int = typer.Option(10, min=1, help="Training epochs (the best validation epoch is kept)."),
-    batch_size: int = typer.Option(16, min=1, help="Batch size (paper: 16)."),
+    batch_size: int = typer.Option(16, "--batch-size", min=1, help="Batch size (paper: 16)."),
     lr: float = typer.Option(0.01, help="SGD learning rate (paper: 0.01)."),
     momentum: float = typer.Option(0.9, help="SGD momentum (paper: 0, with 250 epochs; 0.9 converges in ~10)."),
     threads: int = typer.Option(0, help="Torch CPU threads (0 = torch's default)."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Keep per-epoch checkpoints here (enables --resume)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint in --checkpoint-dir."),
-    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
+    device: Optional[str] = common.device_option(),
+    as_json: bool = common.json_option("Print the metrics as JSON."),
+    data_alias: Optional[Path] = common.data_alias_option(),
 ) -> None:
     """Train the modified LeNet (SGD, batch 16, 60/20/20 split, rotation + illumination augmentation)."""
-    import shlex
-
     import torch
 
     from graspkit.cli.common import emit, make_table, progress, settings, user_errors
     from graspkit.material.train import TrainSettings, train_material
     from graspkit.runtime import resolve_device
 
+    data = common.data_paths(data, data_alias, single=True)
     if threads:
         torch.set_num_threads(threads)
     s = settings()
-    parts = ["graspkit", "--seed", str(s.seed), "material", "train", str(data), "--out", str(out), "--epochs",
-             str(epochs), "--batch-size", str(batch_size), "--lr", str(lr), "--momentum", str(momentum)]
-    parts += ["--classes", classes] if classes else []
-    parts += ["--threads", str(threads)] if threads else []
-    command = " ".join(shlex.quote(p) for p in parts)
+    command = common.command_line()
     with user_errors(), progress():
         metrics = train_material(data, out, _classes(classes),
                                  TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, momentum=momentum,
                                                seed=s.seed),
-                                 device=resolve_device(s.device), checkpoint_dir=checkpoint_dir, resume=resume,
+                                 device=resolve_device(common.device(device)), checkpoint_dir=checkpoint_dir, resume=resume,
                                  command=command)
     emit(metrics, as_json, lambda: make_table(
         f"material model -> {out}", ["class", "test recall", "test precision", "images"],
@@ -83,30 +83,36 @@ def train(
 
 @app.command("eval")
 def evaluate(
-    data: Path = typer.Argument(..., help="Dataset folder: one sub-folder of images per class."),
-    model: Optional[Path] = typer.Option(None, help="Model bundle folder (default: the shipped model)."),
+    data: Optional[Path] = typer.Argument(None, help="Dataset folder: one sub-folder of images per class.",
+                                          metavar="DATA", show_default=False),
+    model: Optional[str] = common.model_option(),
     split: str = typer.Option("all", help="all | train | val | test: the bundle's own 60/20/20 split of DATA, or all of it."),
     png: Optional[Path] = typer.Option(None, help="Write the confusion matrix as a PNG here."),
-    out: Optional[Path] = typer.Option(None, help="Write the full report (with misclassified files) as JSON here."),
-    as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write the full report (with misclassified files) as "
+                                                           "JSON here."),
+    device: Optional[str] = common.device_option(),
+    backend: str = common.backend_option(),
+    as_json: bool = common.json_option("Print the report as JSON."),
+    data_alias: Optional[Path] = common.data_alias_option(),
 ) -> None:
     """Accuracy per class and the confusion matrix on un-augmented images."""
-    from graspkit.cli.common import emit, fail, make_table, settings, user_errors
+    from graspkit.cli.common import emit, fail, make_table, user_errors
     from graspkit.io.atomic import write_json
     from graspkit.material.data import load_image_folder, split_indices
-    from graspkit.material.evaluate import confusion_figure, evaluate_classifier
+    from graspkit.material.evaluate import confusion_figure, evaluate_predictor
     from graspkit.material.predict import MaterialClassifier
     from graspkit.report.html import save_figure
 
+    data = common.data_paths(data, data_alias, single=True)
     if split not in ("all", "train", "val", "test"):
         fail(f"--split must be all, train, val or test, got {split!r}")
     with user_errors():
-        clf = MaterialClassifier.load(model, device=settings().device)
+        clf = MaterialClassifier.load(model, device=common.device(device), backend=common.backend(backend))
         ds = load_image_folder(data, clf.classes, size=clf.transform.size)
         if split != "all":  # the bundle's own split of DATA (seeded as in training)
             seed = int(clf.config.training.get("split_seed", 0))
             ds = ds.subset(split_indices(ds.labels, seed)[split])
-        report = evaluate_classifier(clf.model, clf.transform, ds, clf.device)
+        report = evaluate_predictor(clf, ds)
         report["split"] = split
         if png:
             save_figure(confusion_figure(report), png)
@@ -129,18 +135,35 @@ def evaluate(
 @app.command()
 def predict(
     images: list[Path] = typer.Argument(..., help="Image files (any size; resized to 150x150)."),
-    model: Optional[Path] = typer.Option(None, help="Model bundle folder (default: the shipped model)."),
-    backend: str = typer.Option("torch", help="torch | onnx (exported at start-up; ~5x faster per image on a CPU)."),
-    as_json: bool = typer.Option(False, "--json", help="Print the results as JSON."),
+    model: Optional[str] = common.model_option(),
+    device: Optional[str] = common.device_option(),
+    backend: str = common.backend_option("torch | onnx (exported at start-up; ~5x faster per image on a CPU)."),
+    as_json: bool = common.json_option("Print the results as JSON."),
 ) -> None:
     """Material of each image, with its confidence."""
-    from graspkit.cli.common import emit, make_table, settings, user_errors
+    from graspkit.cli.common import emit, make_table, user_errors
     from graspkit.material.data import read_rgb
     from graspkit.material.predict import MaterialClassifier
 
     with user_errors():
         pictures = [read_rgb(p) for p in images]
-        clf = MaterialClassifier.load(model, device=settings().device, backend=backend)
+        clf = MaterialClassifier.load(model, device=common.device(device), backend=common.backend(backend))
         results = [{"file": str(p), **r} for p, r in zip(images, clf.classify(pictures))]
     emit({"results": results}, as_json, lambda: make_table(
         "material", ["file", "material", "confidence"], [[r["file"], r["material"], r["confidence"]] for r in results]))
+
+
+@app.command()
+def export(
+    out: Path = typer.Option(..., "--out", help="ONNX file to write."),
+    model: Optional[str] = common.model_option(),
+    device: Optional[str] = common.device_option(),
+    as_json: bool = common.json_option(),
+    onnx: bool = typer.Option(False, "--onnx", hidden=True, help="Accepted for compatibility (ONNX is the format)."),
+) -> None:
+    """Export a material classifier to ONNX (checked against torch) for ``--backend onnx`` or other runtimes."""
+    from graspkit.material.predict import MaterialClassifier
+
+    with common.user_errors():
+        path = MaterialClassifier.load(model, device=common.device(device)).export_onnx(out)
+    common.emit({"onnx": str(path)}, as_json, lambda: f"wrote {path}")

@@ -7,12 +7,15 @@ from typing import Optional
 
 import typer
 
+from graspkit.cli import common
+
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 KIND_HELP = "conveyor (paper 002: four object types, RGB) or supports (paper 003: triangular supports, grey)."
 # options shared by eval and predict
 MODEL_KIND = typer.Option("conveyor", help="Which default model when --model is not given. " + KIND_HELP)
-MODEL_DIR = typer.Option(None, help="Model bundle folder (default: the shipped model of --kind).")
+MODEL_DIR = common.model_option("A shipped model's name (`graspkit models list`) or a bundle folder "
+                                 "(default: the shipped model of --kind).")
 PEAK_THRESHOLD = typer.Option(None, help="Peak threshold of the locator (default: the model's).")
 VIEWS = typer.Option(None, help="Test-time views averaged: 1 (the image), 4 (its quarter turns) or 8 (and their "
                                 "mirror images); default: the model's (inference.views).")
@@ -34,12 +37,12 @@ def _check_kind(kind: str) -> None:
         fail(f"--kind must be 'conveyor' or 'supports', got {kind!r}")
 
 
-def _predictor(model: Path | None, kind: str, threshold: float | None, views: int | None = None):
-    """The model of ``--model`` (or the shipped one of ``--kind``) on the CLI's device."""
-    from graspkit.cli.common import settings
+def _predictor(model: str | None, kind: str, threshold: float | None, views: int | None = None,
+               device: str | None = None, backend: str = "torch"):
+    """The model of ``--model`` (or the shipped one of ``--kind``) on the command's device."""
     from graspkit.points.predict import Predictor
 
-    pred = Predictor.load(model, kind, device=settings().device, views=views)
+    pred = Predictor.load(model, kind, device=common.device(device), backend=common.backend(backend), views=views)
     if threshold is not None:
         pred.threshold = threshold
     return pred
@@ -48,14 +51,14 @@ def _predictor(model: Path | None, kind: str, threshold: float | None, views: in
 @app.command()
 def simulate(
     kind: str = typer.Option(..., help=KIND_HELP),
-    images: int = typer.Option(100, min=1, help="Number of scenes to simulate."),
+    n: int = typer.Option(100, "--n", "--images", min=1, help="Number of scenes to simulate."),
     out: Path = typer.Option(..., help="Output folder (images/ + labels.json)."),
     surfaces: Optional[str] = typer.Option(None, help="conveyor: comma-separated surfaces (default: the five "
                                                       "training ones; 'cork' is the unseen one)."),
     backgrounds: Optional[str] = typer.Option(None, help="supports: also write each scene with these replaced "
                                                          "backgrounds (comma-separated: light,dark,black)."),
     cog_method: str = typer.Option("analytic", help="supports: centre-of-gravity labels, analytic or processed."),
-    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    as_json: bool = common.json_option(),
 ) -> None:
     """Simulate a labelled dataset (deterministic for a given --seed)."""
     from graspkit.cli.common import emit, progress, settings, user_errors
@@ -63,15 +66,16 @@ def simulate(
 
     _check_kind(kind)
     with user_errors(), progress():
-        path = run(kind, images, out, seed=settings().seed, surfaces=_split(surfaces),
+        path = run(kind, n, out, seed=settings().seed, surfaces=_split(surfaces),
                    backgrounds=_split(backgrounds), cog_method=cog_method)
-    emit({"labels": str(path), "images": images, "kind": kind}, json_out)
+    emit({"labels": str(path), "images": n, "kind": kind}, as_json)
 
 
 @app.command()
 def train(
+    data: Optional[Path] = typer.Argument(None, help="Training set folder (points label format).", metavar="DATA",
+                                          show_default=False),
     kind: str = typer.Option(..., help=KIND_HELP),
-    data: Path = typer.Option(..., help="Training set folder (points label format)."),
     val: Path = typer.Option(..., help="Validation set folder (read un-augmented)."),
     out: Path = typer.Option(..., help="Where to write the model bundle."),
     pipeline: str = typer.Option("one-stage", help="one-stage or two-stage (paper 003; needs centres)."),
@@ -82,7 +86,7 @@ def train(
     epochs: int = typer.Option(12, help="Epochs of the grasp-point network."),
     stage1_epochs: int = typer.Option(6, help="two-stage: epochs of the centre-of-gravity network."),
     steps: int = typer.Option(100, help="Batches per epoch."),
-    batch: int = typer.Option(12, help="Crops per batch."),
+    batch_size: int = typer.Option(12, "--batch-size", "--batch", help="Crops per batch."),
     crop: int = typer.Option(128, help="Training crop size in input pixels."),
     lr: float = typer.Option(3e-3, help="Adam learning rate (cosine schedule)."),
     peak_threshold: float = typer.Option(0.5, help="Locator peak threshold stored in the bundle."),
@@ -93,7 +97,9 @@ def train(
     threads: int = typer.Option(1, help="torch CPU threads."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Checkpoint folder (enables --resume)."),
     resume: bool = typer.Option(False, help="Continue from --checkpoint-dir."),
-    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    device: Optional[str] = common.device_option(),
+    as_json: bool = common.json_option(),
+    data_alias: Optional[Path] = common.data_alias_option(),
 ) -> None:
     """Train a points model (scalable U-Net, one- or two-stage) with graspkit's training loop."""
     import torch
@@ -101,49 +107,52 @@ def train(
     from graspkit.cli.common import emit, make_table, progress, settings, user_errors
     from graspkit.points.train import TrainSettings, train as run
 
+    data = common.data_paths(data, data_alias, single=True)
     _check_kind(kind)
+    if common.device(device).startswith("cuda"):  # auto stays: points training runs where it always has
+        common.fail("points training runs on the CPU only so far; leave --device at auto or cpu")
     torch.set_num_threads(threads)
     s = TrainSettings(pipeline=pipeline, depth=depth, filters=filters, stage1_depth=stage1_depth,
                       stage1_filters=stage1_filters, epochs=epochs, stage1_epochs=stage1_epochs, steps=steps,
-                      batch=batch, crop=crop, lr=lr, seed=settings().seed,
+                      batch=batch_size, crop=crop, lr=lr, seed=settings().seed,
                       peak_threshold=peak_threshold, output_stride=output_stride, views=views)
-    command = (f"OMP_NUM_THREADS={threads} graspkit --seed {s.seed} points train --kind {kind} --data {data} "
-               f"--val {val} --out {out} --pipeline {pipeline} --depth {depth} --filters {filters} "
-               + (f"--stage1-depth {stage1_depth} --stage1-filters {stage1_filters} --stage1-epochs {stage1_epochs} "
-                  if pipeline == "two-stage" else "")
-               + f"--epochs {epochs} --steps {steps} --batch {batch} --crop {crop} --lr {lr} --threads {threads}"
-               + (f" --peak-threshold {peak_threshold}" if peak_threshold != 0.5 else "")
-               + (f" --output-stride {output_stride}" if output_stride != 4 else "")
-               + (f" --views {views}" if views != 1 else ""))
+    command = common.command_line()
     with user_errors(), progress():
         res = run(kind, data, val, out, s, checkpoint_dir=checkpoint_dir, resume=resume, command=command)
     rows = [[k, v] for k, v in res.items() if not isinstance(v, dict)]
-    emit(res, json_out, lambda: make_table(f"trained {kind} ({pipeline})", ["metric", "value"], rows))
+    emit(res, as_json, lambda: make_table(f"trained {kind} ({pipeline})", ["metric", "value"], rows))
 
 
 @app.command("eval")
 def evaluate(
-    data: Path = typer.Option(..., help="Labelled set to evaluate on (read un-augmented)."),
+    data: Optional[Path] = typer.Argument(None, help="Labelled set to evaluate on (read un-augmented).",
+                                          metavar="DATA", show_default=False),
     kind: str = MODEL_KIND,
-    model: Optional[Path] = MODEL_DIR,
+    model: Optional[str] = MODEL_DIR,
     tolerance: float = typer.Option(1.5, help="Match radius in pixels of paper 002's 72 x 72 map (4 input "
                                                "pixels each; 1.5 = the labelled pixel or its 8 neighbours)."),
     threshold: Optional[float] = PEAK_THRESHOLD,
     views: Optional[int] = VIEWS,
     png: Optional[Path] = typer.Option(None, help="Write the confusion matrix as a PNG here."),
     limit: Optional[int] = typer.Option(None, help="Evaluate only the first N images."),
-    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Also write the result (as --json prints it) here."),
+    device: Optional[str] = common.device_option(),
+    backend: str = common.backend_option(),
+    as_json: bool = common.json_option(),
+    data_alias: Optional[Path] = common.data_alias_option(),
 ) -> None:
     """Confusion matrix (paper 002) and IoU (paper 003) of a model on a labelled set."""
     from graspkit.cli.common import emit, make_table, progress, stdout, user_errors
 
+    data = common.data_paths(data, data_alias, single=True)
     _check_kind(kind)
     with user_errors(), progress():
+        from graspkit.io.atomic import write_json
         from graspkit.points.dataset import load_set
         from graspkit.points.evaluate import confusion_figure, confusion_table, evaluate_maps
         from graspkit.report import save_figure
 
-        pred = _predictor(model, kind, threshold, views)
+        pred = _predictor(model, kind, threshold, views, device, backend)
         t = pred.transform
         data_set = load_set(data, t, limit=limit)
         maps = pred.maps(t.normalise(data_set.images))
@@ -154,6 +163,8 @@ def evaluate(
         if png is not None:
             save_figure(confusion_figure(ev, f"{Path(str(pred.path)).name} on {data.name}"), png)
             result["png"] = str(png)
+        if out is not None:
+            write_json(out, result)
 
     def table():
         headers, rows = confusion_table(ev)
@@ -165,18 +176,20 @@ def evaluate(
             summary.append(["centre-of-gravity IoU", ev.centre_iou])
         return make_table("summary", ["metric", "value"], summary)
 
-    emit(result, json_out, table)
+    emit(result, as_json, table)
 
 
 @app.command()
 def predict(
     images: list[Path] = typer.Argument(..., help="Image file(s) to find grasp points in."),
     kind: str = MODEL_KIND,
-    model: Optional[Path] = MODEL_DIR,
-    out: Optional[Path] = typer.Option(None, help="Folder for points.json and <image>-overlay.png."),
+    model: Optional[str] = MODEL_DIR,
+    out: Optional[Path] = typer.Option(None, "--out", help="Folder for points.json and <image>-overlay.png."),
     threshold: Optional[float] = PEAK_THRESHOLD,
     views: Optional[int] = VIEWS,
-    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    device: Optional[str] = common.device_option(),
+    backend: str = common.backend_option(),
+    as_json: bool = common.json_option(),
 ) -> None:
     """Grasp points (x, y in image pixels, type, score) of each image, with an overlay PNG."""
     from graspkit.cli.common import emit, make_table, user_errors
@@ -187,7 +200,7 @@ def predict(
         from graspkit.points.predict import overlay
         from graspkit.report import save_figure
 
-        pred = _predictor(model, kind, threshold, views)
+        pred = _predictor(model, kind, threshold, views, device, backend)
         results = []
         for path in images:
             img = pred.transform.read_image(path)
@@ -202,4 +215,22 @@ def predict(
         if out is not None:
             write_json(out / "points.json", doc)
     rows = [[Path(r["image"]).name, p["type"], p["x"], p["y"], p["score"]] for r in results for p in r["points"]]
-    emit(doc, json_out, lambda: make_table("grasp points", ["image", "type", "x", "y", "score"], rows))
+    emit(doc, as_json, lambda: make_table("grasp points", ["image", "type", "x", "y", "score"], rows))
+
+
+@app.command()
+def export(
+    out: Path = typer.Option(..., "--out", help="ONNX file to write."),
+    kind: str = MODEL_KIND,
+    model: Optional[str] = MODEL_DIR,
+    device: Optional[str] = common.device_option(),
+    as_json: bool = common.json_option(),
+    onnx: bool = typer.Option(False, "--onnx", hidden=True, help="Accepted for compatibility (ONNX is the format)."),
+) -> None:
+    """Export a points model to ONNX (checked against torch) for ``--backend onnx`` or other runtimes."""
+    from graspkit.points.predict import Predictor
+
+    _check_kind(kind)
+    with common.user_errors():
+        path = Predictor.load(model, kind, device=common.device(device)).export_onnx(out)
+    common.emit({"onnx": str(path)}, as_json, lambda: f"wrote {path}")

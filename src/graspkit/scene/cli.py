@@ -126,7 +126,8 @@ def simulate(
 
 @app.command("eval")
 def evaluate(
-    scenes: Path = typer.Argument(..., help="Folder of simulated scenes (scene_<i>/ with cloud.pcd, scene.json)."),
+    data: Path = typer.Argument(..., help="Folder of simulated scenes (scene_<i>/ with cloud.pcd, scene.json).",
+                                metavar="DATA"),
     config: Optional[Path] = typer.Option(None, "--config", help="Scene config for every scene (default: each "
                                                                  "scene's own config.json)."),
     out: Optional[Path] = typer.Option(None, help="Write the full report (per scene, per object) as JSON here."),
@@ -139,9 +140,9 @@ def evaluate(
     from graspkit.scene.config import load_config
     from graspkit.scene.evaluate import evaluate_scene_dir, summarise
 
-    dirs = sorted(p for p in scenes.glob("*") if (p / "scene.json").is_file()) if scenes.is_dir() else []
+    dirs = sorted(p for p in data.glob("*") if (p / "scene.json").is_file()) if data.is_dir() else []
     if not dirs:
-        fail(f"{scenes}: no scene folders (sub-folders with scene.json) found")
+        fail(f"{data}: no scene folders (sub-folders with scene.json) found")
     with user_errors(), progress():
         cfg = load_config(config) if config else None
         scores = [evaluate_scene_dir(d, cfg, settings().seed) for d in track(dirs, "scenes")]
