@@ -78,3 +78,19 @@ def test_shipped_default_model_sorts_fresh_simulated_images():
     samples = list(material_samples(60, seed=987_654))  # a seed the training set did not use
     pred = [r["material"] for r in clf.classify([s.image for s in samples])]
     assert np.mean([p == s.material for p, s in zip(pred, samples)]) >= 0.9
+
+
+def test_eval_on_onnxruntime_gives_the_same_report_and_export_writes_onnx(trained, tmp_path):
+    root, _ = trained
+    reports = []
+    for backend in ("torch", "onnx"):
+        r = runner.invoke(app, ["material", "eval", str(root / "data"), "--model", str(root / "model"),
+                                "--backend", backend, "--json"])
+        assert r.exit_code == 0, r.output
+        reports.append(json.loads(r.stdout))
+    assert reports[0]["confusion"] == reports[1]["confusion"]
+    assert reports[0]["loss"] == pytest.approx(reports[1]["loss"], abs=1e-4)
+    r = runner.invoke(app, ["material", "export", "--model", str(root / "model"), "--out", str(tmp_path / "m.onnx"),
+                            "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["onnx"] == str(tmp_path / "m.onnx") and (tmp_path / "m.onnx").stat().st_size > 1000

@@ -48,6 +48,12 @@ def test_simulate_train_eval_predict(tmp_path, kind, pipeline, views):
     assert pred["images"][0]["image"] == str(image)
     assert (tmp_path / "pred" / "000000-overlay.png").is_file()
     assert json.loads((tmp_path / "pred" / "points.json").read_text()) == pred
+    res = _ok(["points", "export", "--kind", kind, "--model", str(tmp_path / "model"), "--out",
+               str(tmp_path / "p.onnx"), "--json"])
+    assert json.loads(res.stdout)["onnx"] == str(tmp_path / "p.onnx")
+    res = _ok(["points", "predict", str(image), "--kind", kind, "--model", str(tmp_path / "model"),
+               "--backend", "onnx", "--json"])
+    assert len(json.loads(res.stdout)["images"][0]["points"]) == len(pred["images"][0]["points"])
 
 
 def test_bad_label_file_is_a_one_line_error(tmp_path):

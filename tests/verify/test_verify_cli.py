@@ -34,6 +34,12 @@ def test_train_eval_predict(tiny_data, tmp_path):
     m = json.loads(res.stdout)
     assert (ev / "roc.png").stat().st_size > 1000 and (ev / "confusion.png").is_file()
     assert m["pairs"] == sum(map(sum, m["confusion"]["matrix"])) and "criteria_statement" in m
+    res = run("verify", "eval", tiny_data, "--model", model, "--out", tmp_path / "eval-onnx", "--backend", "onnx",
+              "--json")
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["confusion"] == m["confusion"]
+    res = run("verify", "export", "--model", model, "--out", tmp_path / "v.onnx", "--json")
+    assert res.exit_code == 0, res.output and (tmp_path / "v.onnx").stat().st_size > 1000
 
     table = sorted(tiny_data.glob("sequences/*.tsv"))[0]
     res = run("verify", "predict", table, "--model", model, "--json")
