@@ -73,7 +73,8 @@ def train(
         metrics = train_material(data, out, _classes(classes),
                                  TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, momentum=momentum,
                                                seed=s.seed),
-                                 device=resolve_device(common.device(device)), checkpoint_dir=checkpoint_dir, resume=resume,
+                                 device=resolve_device(common.device(device)), checkpoint_dir=checkpoint_dir,
+                                 resume=resume,
                                  command=command)
     emit(metrics, as_json, lambda: make_table(
         f"material model -> {out}", ["class", "test recall", "test precision", "images"],

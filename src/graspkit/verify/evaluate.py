@@ -197,5 +197,5 @@ def evaluate_verifier(verifier, pairs, out, load_info: dict | None = None) -> di
     return m
 
 
-__all__ = ["Calibration", "FN_LIMIT", "FP_LIMIT", "calibrate_threshold", "errors_by_mode", "evaluate_scores", "evaluate_verifier",
-           "plot_confusion", "plot_roc", "roc_auc", "roc_curve"]
+__all__ = ["Calibration", "FN_LIMIT", "FP_LIMIT", "calibrate_threshold", "errors_by_mode", "evaluate_scores",
+           "evaluate_verifier", "plot_confusion", "plot_roc", "roc_auc", "roc_curve"]
