@@ -148,18 +148,11 @@ def evaluate(
     _check_kind(kind)
     with user_errors(), progress():
         from graspkit.io.atomic import write_json
-        from graspkit.points.dataset import load_set
-        from graspkit.points.evaluate import confusion_figure, confusion_table, evaluate_maps
+        from graspkit.points.evaluate import confusion_figure, confusion_table, evaluate_predictor
         from graspkit.report import save_figure
 
         pred = _predictor(model, kind, threshold, views, device, backend)
-        t = pred.transform
-        data_set = load_set(data, t, limit=limit)
-        maps = pred.maps(t.normalise(data_set.images))
-        ev = evaluate_maps(maps["heatmap"], data_set.grasp, data_set.points, t.classes, t.stride,
-                           pred.locator_radius, pred.threshold, tolerance,
-                           centre_pred=maps.get("cog"), centre_targets=data_set.centres)
-        result = {**ev.to_json(), "model": str(pred.path), "data": str(data), "views": pred.views}
+        ev, result = evaluate_predictor(pred, data, tolerance, limit)
         if png is not None:
             save_figure(confusion_figure(ev, f"{Path(str(pred.path)).name} on {data.name}"), png)
             result["png"] = str(png)
@@ -196,24 +189,10 @@ def predict(
 
     _check_kind(kind)
     with user_errors():
-        from graspkit.io.atomic import write_json
-        from graspkit.points.predict import overlay
-        from graspkit.report import save_figure
+        from graspkit.points.predict import predict_files
 
-        pred = _predictor(model, kind, threshold, views, device, backend)
-        results = []
-        for path in images:
-            img = pred.transform.read_image(path)
-            res = pred.predict(img)
-            entry = {"image": str(path), "points": [p.to_dict() for p in res.points]}
-            if out is not None:
-                png = out / f"{path.stem}-overlay.png"
-                save_figure(overlay(img, res.points, pred.classes), png)
-                entry["overlay"] = str(png)
-            results.append(entry)
-        doc = {"model": str(pred.path), "classes": pred.classes, "images": results}
-        if out is not None:
-            write_json(out / "points.json", doc)
+        doc = predict_files(_predictor(model, kind, threshold, views, device, backend), images, out)
+    results = doc["images"]
     rows = [[Path(r["image"]).name, p["type"], p["x"], p["y"], p["score"]] for r in results for p in r["points"]]
     emit(doc, as_json, lambda: make_table("grasp points", ["image", "type", "x", "y", "score"], rows))
 

@@ -177,3 +177,19 @@ def confusion_figure(ev: Evaluation, title: str = "confusion matrix"):
     ax.set_title(f"{title}\naccuracy {ev.accuracy:.4f}, IoU {ev.iou:.3f}")
     fig.tight_layout()
     return fig
+
+
+def evaluate_predictor(predictor, data_dir, tolerance: float = 1.5, limit: int | None = None):
+    """``graspkit points eval``: ``predictor`` on the labelled set ``data_dir`` (read un-augmented)
+    -> ``(Evaluation, JSON-able result)``."""
+    from pathlib import Path
+
+    from graspkit.points.dataset import load_set
+
+    t = predictor.transform
+    data_set = load_set(data_dir, t, limit=limit)
+    maps = predictor.maps(t.normalise(data_set.images))
+    ev = evaluate_maps(maps["heatmap"], data_set.grasp, data_set.points, t.classes, t.stride,
+                       predictor.locator_radius, predictor.threshold, tolerance,
+                       centre_pred=maps.get("cog"), centre_targets=data_set.centres)
+    return ev, {**ev.to_json(), "model": str(predictor.path), "data": str(Path(data_dir)), "views": predictor.views}

@@ -201,3 +201,25 @@ def overlay(image: np.ndarray, points: list[GraspPoint], classes: list[str],
         cv2.drawMarker(img, c, col, cv2.MARKER_CROSS, 14 * scale, 2 * scale)
         cv2.putText(img, p.type, (c[0] + 6, c[1] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, col, 1, cv2.LINE_AA)
     return img
+
+
+def predict_files(predictor: Predictor, images: list[str | Path], out: str | Path | None = None) -> dict[str, Any]:
+    """``graspkit points predict``: the points of each image file; with ``out``, an overlay PNG per
+    image and the returned document as ``out/points.json``."""
+    from graspkit.io.atomic import write_json
+    from graspkit.report import save_figure
+
+    results = []
+    for path in map(Path, images):
+        img = predictor.transform.read_image(path)
+        res = predictor.predict(img)
+        entry: dict[str, Any] = {"image": str(path), "points": [p.to_dict() for p in res.points]}
+        if out is not None:
+            png = Path(out) / f"{path.stem}-overlay.png"
+            save_figure(overlay(img, res.points, predictor.classes), png)
+            entry["overlay"] = str(png)
+        results.append(entry)
+    doc = {"model": str(predictor.path), "classes": predictor.classes, "images": results}
+    if out is not None:
+        write_json(Path(out) / "points.json", doc)
+    return doc
