@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import torch
 from typer.testing import CliRunner
 
 from graspkit.cli.main import app
@@ -133,6 +134,11 @@ def test_init_fine_tunes_from_a_bundle_keeping_its_transform(tiny_data, tmp_path
     assert cfg["tuned"]["preprocessing"] == cfg["base"]["preprocessing"]
     assert cfg["tuned"]["architecture"] == cfg["base"]["architecture"]
     assert cfg["tuned"]["training"]["init"] == str(base) and "Warm start" in (tuned / "card.md").read_text()
+    # the provenance record (nn.contract.provenance): the canonical command and what ran it
+    made = cfg["fresh"]["training"]
+    assert made["command"].startswith("graspkit --seed 1 verify train ") and made["command"].endswith("--height 24")
+    assert made["graspkit_version"] == cfg["fresh"]["graspkit_version"] and made["torch_version"] == torch.__version__
+    assert len(made["date"]) == 10 and "CPU" in made["machine"]
     w0, w1 = load_file(str(base / "model.safetensors")), load_file(str(tuned / "model.safetensors"))
     learnt = [k for k in w0 if not k.endswith(("running_mean", "running_var", "num_batches_tracked"))]
     assert learnt and all(np.array_equal(w0[k], w1[k]) for k in learnt)

@@ -20,6 +20,7 @@ from graspkit.grasp.model import ARCHITECTURE, OUTPUTS, count_parameters, preset
 from graspkit.grasp.sample import SPLIT_FILE, split_folders, split_record
 from graspkit.grasp.targets import QUALITY_PROFILES, grasp_maps
 from graspkit.grasp.transform import GraspTransform
+from graspkit.nn.contract import provenance
 
 log = logging.getLogger(__name__)
 
@@ -155,7 +156,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     config = make_config(ARCHITECTURE, hparams, preprocessing=transform.to_dict(), extraction=extraction.to_dict(),
                          outputs=list(OUTPUTS), thresholds={"quality": extraction.threshold}, metrics=metrics,
                          training={**cfg.to_dict(), "n_train": len(train_samples), "n_val": len(val_samples),
-                                   "parameters": n_params, "seconds": round(seconds, 1), "command": command,
+                                   "parameters": n_params, "seconds": round(seconds, 1), **provenance(command),
                                    "history": result.history})
     card = model_card(cfg, hparams, n_params, metrics, len(train_samples), len(val_samples), seconds, command)
     model.cpu()

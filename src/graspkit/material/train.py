@@ -24,6 +24,7 @@ from graspkit.material.model import build_lenet
 from graspkit.material.transform import MaterialTransform
 from graspkit.nn import distributed as dist
 from graspkit.nn.bundle import make_config, save_bundle
+from graspkit.nn.contract import provenance
 from graspkit.nn.train import fit
 from graspkit.runtime import seed_everything
 
@@ -100,7 +101,7 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
                 "split_fractions": list(s.fractions), "split_sizes": [len(train), len(val), len(test)],
                 "epochs": s.epochs, "batch_size": s.batch_size, "optimizer": "SGD", "lr": s.lr,
                 "momentum": s.momentum, "lr_schedule": "cosine" if s.cosine else "constant", "augmentation": asdict(s.augmentation), "torch_threads": torch.get_num_threads(),
-                "history": result.history, "command": command}
+                "history": result.history, **provenance(command)}
     config = make_config(ARCHITECTURE, hparams, preprocessing=transform.to_config(), classes=data.classes,
                          outputs={"logits": "(N, C); softmax gives class probabilities"},
                          metrics=metrics, training=training)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from graspkit.nn.contract import provenance
 from graspkit.nn.views import check_views, view_average
 from graspkit.points.dataset import LoadedSet, PointTransform, load_set
 from graspkit.points.evaluate import evaluate_maps
@@ -255,7 +256,7 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
                          metrics=metrics, training={"kind": kind, "settings": asdict(s), "train_dir": str(train_dir),
                                                     "val_dir": str(val_dir), "n_train": len(train_set.images),
                                                     "n_val": len(val_set.images), "history": history,
-                                                    "parameters": count_parameters(model)})
+                                                    "parameters": count_parameters(model), **provenance(command)})
     card = model_card(kind, s, metrics, len(train_set.images), len(val_set.images), count_parameters(model), command)
     if dist.is_main():  # under torchrun every process holds the same weights; one writes them
         save_bundle(out_dir, model, config, card)

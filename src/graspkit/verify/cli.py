@@ -169,6 +169,7 @@ def train(
     from graspkit.verify.card import model_card
     from graspkit.verify.data import load_many
     from graspkit.verify.search import read_hparams
+    from graspkit.nn.contract import provenance
     from graspkit.verify.train import TrainSettings, plan_training, save_verifier, train_verifier
 
     data = common.data_paths(data, data_alias)
@@ -183,7 +184,7 @@ def train(
                                  checkpoint_dir=checkpoint_dir, resume=resume, init=plan.warm)
         card = model_card(outcome, plan.hparams, settings, info.to_dict(), command, ", ".join(map(str, data)))
         save_verifier(out, outcome, plan.hparams, settings, card, {"data": [str(d) for d in data],
-                                                                   "load": info.to_dict(), "command": command})
+                                                                   "load": info.to_dict(), **provenance(command)})
     m = outcome.test_metrics
     summary = {"model": str(out), "threshold": outcome.threshold, "calibration": outcome.calibration,
                "split": outcome.split, "load": info.to_dict(), "test": m}
