@@ -13,7 +13,8 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import Any, Optional
 
 import typer
 from rich.console import Console
@@ -301,3 +302,26 @@ def _text(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)
     return str(value)
+
+
+def add_export_command(app: typer.Typer, predictor: str, what: str) -> None:
+    """``export --out FILE.onnx [--model M] [--device D] [--json]`` for a job whose predictor
+    (``"module:Class"``, a :class:`graspkit.nn.contract.Predictor`) loads from ``--model`` alone;
+    the one definition of the command (points adds ``--kind`` and writes its own)."""
+    import importlib
+
+    def export(
+        out: Path = typer.Option(..., "--out", help="ONNX file to write."),
+        model: Optional[str] = model_option(),
+        device_: Optional[str] = typer.Option(None, "--device", help=DEVICE_HELP),
+        as_json: bool = json_option(),
+        onnx: bool = typer.Option(False, "--onnx", hidden=True, help="Accepted for compatibility (ONNX is the format)."),
+    ) -> None:
+        module, name = predictor.split(":")
+        with user_errors():
+            cls = getattr(importlib.import_module(module), name)
+            path = cls.load(model, device=device(device_)).export_onnx(out)
+        emit({"onnx": str(path)}, as_json, lambda: f"wrote {path}")
+
+    export.__doc__ = f"Export {what} to ONNX (checked against torch) for ``--backend onnx`` or other runtimes."
+    app.command("export")(export)

@@ -154,17 +154,4 @@ def predict(
         "material", ["file", "material", "confidence"], [[r["file"], r["material"], r["confidence"]] for r in results]))
 
 
-@app.command()
-def export(
-    out: Path = typer.Option(..., "--out", help="ONNX file to write."),
-    model: Optional[str] = common.model_option(),
-    device: Optional[str] = common.device_option(),
-    as_json: bool = common.json_option(),
-    onnx: bool = typer.Option(False, "--onnx", hidden=True, help="Accepted for compatibility (ONNX is the format)."),
-) -> None:
-    """Export a material classifier to ONNX (checked against torch) for ``--backend onnx`` or other runtimes."""
-    from graspkit.material.predict import MaterialClassifier
-
-    with common.user_errors():
-        path = MaterialClassifier.load(model, device=common.device(device)).export_onnx(out)
-    common.emit({"onnx": str(path)}, as_json, lambda: f"wrote {path}")
+common.add_export_command(app, "graspkit.material.predict:MaterialClassifier", "a material classifier")

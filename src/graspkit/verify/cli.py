@@ -259,17 +259,4 @@ def predict(
         [[r["before_seq"], r["after_seq"], r["p_failure"], r["outcome"]] for r in results]))
 
 
-@app.command()
-def export(
-    out: Path = typer.Option(..., "--out", help="ONNX file to write."),
-    model: Optional[str] = common.model_option(),
-    device: Optional[str] = common.device_option(),
-    as_json: bool = common.json_option(),
-    onnx: bool = typer.Option(False, "--onnx", hidden=True, help="Accepted for compatibility (ONNX is the format)."),
-) -> None:
-    """Export a verifier to ONNX (checked against torch) for ``--backend onnx`` or other runtimes."""
-    from graspkit.verify.predict import Verifier
-
-    with common.user_errors():
-        path = Verifier.load(model, device=common.device(device)).export_onnx(out)
-    common.emit({"onnx": str(path)}, as_json, lambda: f"wrote {path}")
+common.add_export_command(app, "graspkit.verify.predict:Verifier", "a verifier")
