@@ -51,11 +51,16 @@ def test_eval_reports_per_class_confusion_json_and_png(trained, tmp_path):
 
 def test_predict_any_size_image(trained, tmp_path):
     root, _ = trained
-    cv2.imwrite(str(tmp_path / "x.png"), np.full((90, 120, 3), 128, np.uint8))
+    cv2.imwrite(str(tmp_path / "x.png"), np.random.default_rng(0).integers(0, 255, (90, 120, 3), dtype=np.uint8))
     r = runner.invoke(app, ["material", "predict", str(tmp_path / "x.png"), "--model", str(root / "model"), "--json"])
     assert r.exit_code == 0, r.output
     res = json.loads(r.stdout)["results"][0]
     assert res["material"] in ("carton", "plastic") and sum(res["probabilities"].values()) == pytest.approx(1.0)
+    # a picture of one colour (a covered lens, a blank frame) shows no material: refused, naming it
+    cv2.imwrite(str(tmp_path / "grey.png"), np.full((90, 120, 3), 128, np.uint8))
+    r = runner.invoke(app, ["material", "predict", str(tmp_path / "x.png"), str(tmp_path / "grey.png"),
+                            "--model", str(root / "model"), "--json"])
+    assert r.exit_code == 2 and "grey.png" in r.output and "constant" in r.output and not r.stdout.strip()
 
 
 def test_onnx_backend_gives_the_torch_probabilities():

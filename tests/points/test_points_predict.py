@@ -38,7 +38,7 @@ def test_points_come_back_in_original_pixels():
     maps = render_schematic(truth_net, t.classes, (64, 64), 4, 8.0)
     bundle = Bundle(model=_Fixed(maps), config=_config(t))
     pred = Predictor.from_bundle(bundle)
-    image = np.zeros((128, 256, 3), np.uint8)  # 4x wider, 2x taller than the network input
+    image = np.random.default_rng(0).integers(0, 255, (128, 256, 3), dtype=np.uint8)  # 4x wider, 2x taller
     res = pred.predict(image)
     got = sorted((p.type, round(p.x, 3), round(p.y, 3)) for p in res.points)
     # x' = (x + 0.5) * 256/64 - 0.5, y' = (y + 0.5) * 128/64 - 0.5

@@ -19,7 +19,8 @@ from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 from graspkit.grasp.model import OUTPUTS
 from graspkit.grasp.transform import Frame, GraspTransform, workspace_mask
 from graspkit.io.errors import DataFormatError
-from graspkit.nn.contract import ONNX_FILE, BundleConfig, Engine, Predictor, blas_single_thread, resolve_bundle
+from graspkit.nn.contract import (ONNX_FILE, BundleConfig, Engine, InputError, Predictor, blas_single_thread,
+                                   check_depth, check_image, resolve_bundle)
 from graspkit.nn.views import check_views, config_views, view_average
 
 log = logging.getLogger(__name__)
@@ -115,6 +116,7 @@ class GraspPredictor(Predictor):
 
         if depth is None:
             rgb, depth = rgb
+        self.check_inputs(rgb, depth)
         t0 = time.perf_counter()
         with blas_single_thread():  # the table fit is small; see graspkit.nn.contract
             x, frame, table = self.transform.prepare_with_table(rgb, depth, frame)
@@ -129,6 +131,25 @@ class GraspPredictor(Predictor):
         t3 = time.perf_counter()
         return Prediction(grasps=grasps, maps=maps, frame=frame, ms_forward=(t2 - t1) * 1e3, ms_total=(t3 - t0) * 1e3,
                           workspace=workspace)
+
+
+    #: least share of pixels with a depth, and least image side (px): below them no grasp is trustworthy
+    min_valid_depth = 0.5
+    min_image_side = 32
+
+    def check_inputs(self, rgb: np.ndarray, depth: np.ndarray) -> None:
+        """Refuse (:class:`InputError`, naming ``rgb`` or ``depth``) what no grasp can be read from:
+        a depth image mostly without data or one flat value, an image below 32 px, an RGB image of
+        one colour when the network reads colour, or the two of different sizes."""
+        d = check_depth(depth, "depth", self.min_valid_depth, self.min_image_side)
+        uses_rgb = bool(set(self.transform.channels) & {"r", "g", "b"})
+        a = np.asarray(rgb)
+        if uses_rgb:
+            check_image(a, "rgb", self.min_image_side)
+        if a.ndim != 3 or a.shape[2] != 3:
+            raise InputError("rgb", f"expected an (H, W, 3) colour image, got shape {tuple(a.shape)}")
+        if a.shape[:2] != d.shape:
+            raise InputError("depth", f"is {d.shape[1]} x {d.shape[0]} px but the rgb image is {a.shape[1]} x {a.shape[0]}")
 
 
 def _transform_of(config: BundleConfig) -> GraspTransform:

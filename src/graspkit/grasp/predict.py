@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.io.errors import DataFormatError
+from graspkit.nn.contract import InputError
 
 
 def read_rgb(path: str | Path) -> np.ndarray:
@@ -50,21 +51,25 @@ def predict_files(predictor, rgb_path, depth_path, intrinsics=None, camera_pose=
     from graspkit.geometry import image_to_robot_grasps
     from graspkit.io.camera_file import read_camera
 
+    if camera_pose is not None and intrinsics is None:
+        raise ValueError("--camera-pose needs --intrinsics to lift grasps into 3-D")
+    # every input is read and checked before the network runs
+    cam = read_camera(intrinsics) if intrinsics is not None else None
+    T = read_pose(camera_pose) if camera_pose is not None else None
     rgb, depth = read_rgb(rgb_path), read_depth(depth_path)
     if rgb.shape[:2] != depth.shape:
         raise DataFormatError(f"depth is {depth.shape[1]}x{depth.shape[0]} but the image is "
                               f"{rgb.shape[1]}x{rgb.shape[0]}", path=depth_path)
-    pred = predictor.predict(rgb, depth, top_k=top_k)
+    if cam is not None and (cam.width, cam.height) != (depth.shape[1], depth.shape[0]):
+        raise DataFormatError(f"the camera is {cam.width}x{cam.height} but the images are "
+                              f"{depth.shape[1]}x{depth.shape[0]}", path=intrinsics)
+    try:
+        pred = predictor.predict(rgb, depth, top_k=top_k)
+    except InputError as exc:  # name the file the bad input came from
+        raise DataFormatError(exc.reason, path=depth_path if exc.field == "depth" else rgb_path) from None
     g = pred.grasps
-    out: dict = {"image": [{"x": float(g.x[i]), "y": float(g.y[i]), "angle": float(g.angle[i]),
-                            "opening": float(g.opening[i]), "jaw": float(g.jaw[i]), "quality": float(g.quality[i])}
-                           for i in range(len(g))],
-                 "ms": round(pred.ms_total, 2)}
-    if camera_pose is not None and intrinsics is None:
-        raise ValueError("--camera-pose needs --intrinsics to lift grasps into 3-D")
-    if intrinsics is not None:
-        cam = read_camera(intrinsics)
-        T = read_pose(camera_pose) if camera_pose is not None else None
+    out: dict = {"image": pred.to_dict()["grasps"], "ms": round(pred.ms_total, 2)}
+    if cam is not None:
         keep = [i for i in range(len(g)) if _has_depth(depth, g.x[i], g.y[i])]
         robot = image_to_robot_grasps(g[keep], depth, cam, T) if keep else None
         out["frame"] = "robot" if T is not None else "camera"

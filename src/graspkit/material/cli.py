@@ -144,11 +144,18 @@ def predict(
     """Material of each image, with its confidence."""
     from graspkit.console import emit, make_table, user_errors
     from graspkit.material.data import read_rgb
+    from graspkit.io.errors import DataFormatError
     from graspkit.material.predict import MaterialClassifier
+    from graspkit.nn.contract import InputError
 
     with user_errors():
         pictures = [read_rgb(p) for p in images]
         clf = MaterialClassifier.load(model, device=common.device(device), backend=common.backend(backend))
+        for path, picture in zip(images, pictures):  # every picture checked before any answer
+            try:
+                clf.check_input(picture)
+            except InputError as exc:
+                raise DataFormatError(exc.reason, path=path) from None
         results = [{"file": str(p), **r} for p, r in zip(images, clf.classify(pictures))]
     emit({"results": results}, as_json, lambda: make_table(
         "material", ["file", "material", "confidence"], [[r["file"], r["material"], r["confidence"]] for r in results]))

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from graspkit.material.transform import MaterialTransform
-from graspkit.nn.contract import BundleConfig, Engine, Predictor
+from graspkit.nn.contract import BundleConfig, Engine, InputError, Predictor, check_image
 
 DEFAULT_MODEL = "material-default"
 
@@ -64,8 +64,19 @@ class MaterialClassifier(Predictor):
     def device(self):
         return self.engine.device
 
+    #: least image side (px): a smaller picture, resized to the network's 150 px, shows no material
+    min_image_side = 16
+
+    def check_input(self, image: np.ndarray, field: str = "image") -> None:
+        """Refuse (:class:`InputError`) an image that is not RGB, below 16 px, or of one colour."""
+        a = check_image(image, field, self.min_image_side)
+        if a.ndim != 3 or a.shape[2] != 3:
+            raise InputError(field, f"expected an (H, W, 3) RGB image, got shape {tuple(a.shape)}")
+
     def probabilities(self, images: np.ndarray | list[np.ndarray]) -> np.ndarray:
-        """``(N, C)`` class probabilities for uint8 RGB images of any size."""
+        """``(N, C)`` class probabilities for uint8 RGB images of any size (each checked first)."""
+        for i, im in enumerate(images):
+            self.check_input(im, f"images[{i}]" if len(images) > 1 else "image")
         logits = self.engine.run(self.transform.to_array(images), self.batch_size)["logits"]
         e = np.exp(logits - logits.max(axis=1, keepdims=True))
         return e / e.sum(axis=1, keepdims=True)

@@ -165,6 +165,56 @@ class BundleConfig:
         return value
 
 
+class InputError(ValueError):
+    """An input that cannot give a trustworthy answer (empty, constant, too small, mostly invalid).
+
+    ``field`` names the input (``depth``, ``image``, ``after``...), so a CLI prints one line and a
+    service answers 4xx naming it. A ``ValueError``: the CLI's user-error handling catches it.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.reason = message
+
+
+def check_image(image: Any, field: str = "image", min_size: int = 8) -> np.ndarray:
+    """An ``(H, W)`` or ``(H, W, C)`` image with both sides >= ``min_size``, finite, not constant."""
+    a = np.asarray(image)
+    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 3, 4)):
+        raise InputError(field, f"expected an (H, W) or (H, W, 3) image, got shape {tuple(a.shape)}")
+    h, w = a.shape[:2]
+    if min(h, w) < min_size:
+        raise InputError(field, f"is {w} x {h} px, smaller than the {min_size} x {min_size} px this model needs")
+    if a.dtype.kind == "f" and not np.isfinite(a).all():
+        raise InputError(field, "holds NaN or infinite values")
+    if a.dtype.kind not in "uif":
+        raise InputError(field, f"expected numbers, got {a.dtype}")
+    if a.size and a.min() == a.max():
+        raise InputError(field, f"is constant (every value {a.flat[0]}): nothing to see")
+    return a
+
+
+def check_depth(depth: Any, field: str = "depth", min_valid: float = 0.5, min_size: int = 8) -> np.ndarray:
+    """A depth image in metres (0 / NaN = no data): enough valid pixels, and not one flat value."""
+    d = np.asarray(depth)
+    if d.ndim != 2:
+        raise InputError(field, f"expected an (H, W) depth image, got shape {tuple(d.shape)}")
+    if min(d.shape) < min_size:
+        raise InputError(field, f"is {d.shape[1]} x {d.shape[0]} px, smaller than the {min_size} x {min_size} px "
+                                f"this model needs")
+    if d.dtype.kind not in "uif":
+        raise InputError(field, f"expected numbers, got {d.dtype}")
+    valid = np.isfinite(d) & (d > 0)
+    share = float(valid.mean()) if d.size else 0.0
+    if share < min_valid:
+        raise InputError(field, f"only {share:.1%} of its pixels hold a depth (at least {min_valid:.0%} needed)")
+    v = d[valid]
+    if float(v.max() - v.min()) <= 1e-6:
+        raise InputError(field, f"is one flat value ({float(v[0]):.4g} m) wherever it is valid: nothing to grasp")
+    return d
+
+
 def resolve_bundle(name_or_path: str | Path | None, default: str) -> Path:
     """A bundle folder from a shipped model's name (``grasp-default``), a path, or ``None`` (``default``)."""
     from graspkit.nn.bundle import packaged_model

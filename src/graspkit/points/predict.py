@@ -15,7 +15,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from graspkit.nn.contract import BundleConfig, Engine, blas_single_thread
+from graspkit.io.errors import DataFormatError
+from graspkit.nn.contract import BundleConfig, Engine, InputError, blas_single_thread, check_image
 from graspkit.nn.contract import Predictor as BasePredictor
 from graspkit.nn.views import check_views, config_views, view_average
 from graspkit.points.dataset import PointTransform
@@ -168,8 +169,16 @@ class Predictor(BasePredictor):
     def detect(self, heatmap: np.ndarray) -> list[Detection]:
         return locate(heatmap, self.locator_radius, self.threshold, self.transform.stride)
 
+    #: least image side (px) the locator's answer means anything on
+    min_image_side = 32
+
+    def check_input(self, image: np.ndarray) -> None:
+        """Refuse (:class:`InputError` naming ``image``) an image below 32 px or of one value."""
+        check_image(image, "image", self.min_image_side)
+
     def predict(self, image: np.ndarray) -> PointPrediction:
         """Points of one image (RGB ``(H, W, 3)`` or grey ``(H, W)`` uint8) in that image's pixels."""
+        self.check_input(image)
         with blas_single_thread():
             prepared, sx, sy = self.transform.prepare(image)
             x = self.transform.normalise(prepared[None])
@@ -209,9 +218,16 @@ def predict_files(predictor: Predictor, images: list[str | Path], out: str | Pat
     from graspkit.io.atomic import write_json
     from graspkit.report import save_figure
 
-    results = []
-    for path in map(Path, images):
+    read = []
+    for path in map(Path, images):  # every image read and checked before any is predicted or written
         img = predictor.transform.read_image(path)
+        try:
+            predictor.check_input(img)
+        except InputError as exc:
+            raise DataFormatError(exc.reason, path=path) from None
+        read.append((path, img))
+    results = []
+    for path, img in read:
         res = predictor.predict(img)
         entry: dict[str, Any] = {"image": str(path), "points": [p.to_dict() for p in res.points]}
         if out is not None:

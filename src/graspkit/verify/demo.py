@@ -42,15 +42,17 @@ def run_demo(section, ctx) -> str:
     shown = 0
     for k, (lab, res, (b, a)) in enumerate(zip(labels, results, pairs)):
         truth = {0: "success", 1: "failure", None: "not evaluable"}[lab.label]
-        ok = "" if lab.label is None else ("yes" if (res["outcome"] == "failure") == (lab.label == 1) else "NO")
+        ok = "" if lab.label is None else "unknown" if res["outcome"] == "unknown" else \
+            ("yes" if (res["outcome"] == "failure") == (lab.label == 1) else "NO")
         if lab.label is not None:
             judged += 1
             correct += ok == "yes"
-        rows.append([k + 1, lab.mode, truth, round(res["p_failure"], 4), res["outcome"], ok])
+        p = res["p_failure"]
+        rows.append([k + 1, lab.mode, truth, "-" if p is None else round(p, 4), res["outcome"], ok])
         if shown < 4 and (lab.label == 1 or shown < 2):
             ib, ia = verifier.transform.images(b, a)
             section.image(f"pick-{k + 1}", _pair_figure(ib, ia, difference_image(ib, ia),
-                                                        f"pick {k + 1}: {lab.mode} -> p_failure {res['p_failure']:.3f}"),
+                                                        f"pick {k + 1}: {lab.mode} -> {res['outcome']}"),
                           "Range images (row 0 = highest pitch, white = no return) and their difference: a removed "
                           "parcel is red (farther after the pick), a parcel pulled forward or fallen is blue (nearer).")
             shown += 1

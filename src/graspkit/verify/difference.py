@@ -15,6 +15,8 @@ is, e.g. a parcel lying on the floor or the robot arm in mid-air close to the sc
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -110,6 +112,13 @@ class PairTransform:
             raise ValueError(f"preprocessing channels {list(channels)} are not {list(CHANNELS)} "
                              f"(optionally plus {CONTEXT_CHANNEL!r})")
         context = len(channels) == 4
+        names = ("g_mean_mm", "g_std_mm") + (("r_mean_mm", "r_std_mm") if context else ())
+        for name in names:
+            value = cfg.get(name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"preprocessing.{name}: expected a finite number, got {value!r}")
+            if name.endswith("std_mm") and value <= 0:
+                raise ValueError(f"preprocessing.{name}: a standard deviation must be > 0, got {value!r}")
         return cls(grid=RangeGrid.from_dict(cfg["grid"]), g_mean=float(cfg["g_mean_mm"]), g_std=float(cfg["g_std_mm"]),
                    context=context, r_mean=float(cfg["r_mean_mm"]) if context else 0.0,
                    r_std=float(cfg["r_std_mm"]) if context else 1.0)

@@ -28,11 +28,12 @@ DEFAULT_MODEL = "verify-default"
 class VerifyResult:
     """The verdict on one pick, from the scans before and after it."""
 
-    before_seq: int      # seq_num of the scan before the pick
-    after_seq: int       # seq_num of the scan after it
-    p_failure: float     # probability that the pick failed, in [0, 1]
-    outcome: str         # "failure" (p_failure >= threshold) or "success"
-    threshold: float     # the bundle's calibrated decision threshold on p_failure
+    before_seq: int            # seq_num of the scan before the pick
+    after_seq: int             # seq_num of the scan after it
+    p_failure: float | None    # probability that the pick failed, in [0, 1]; None when "unknown"
+    outcome: str               # "failure" (p_failure >= threshold), "success", or "unknown"
+    threshold: float           # the bundle's calibrated decision threshold on p_failure
+    reason: str | None = None  # why the outcome is "unknown" (a scan `verify check` rejects, ...)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -51,12 +52,11 @@ class Verifier(Predictor):
 
     @classmethod
     def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
-        return tuple(PairTransform.from_config(config.preprocessing).to_config()["input_shape"])
+        return tuple(_transform_of(config).to_config()["input_shape"])
 
     @classmethod
     def from_engine(cls, engine: Engine) -> "Verifier":
-        transform = PairTransform.from_config(engine.config.preprocessing)
-        return cls(engine, transform, engine.config.threshold("p_failure", 0.0, 1.0))
+        return cls(engine, _transform_of(engine.config), engine.config.threshold("p_failure", 0.0, 1.0))
 
     @property
     def path(self) -> Path | None:
@@ -75,10 +75,33 @@ class Verifier(Predictor):
         """One :class:`VerifyResult` per ``(before, after)`` pair, run as one batch."""
         if not pairs:
             return []
-        x = np.stack([self.transform(b, a) for b, a in pairs])
-        p = self.p_failure(x)
-        return [VerifyResult(int(b.seq_num), int(a.seq_num), float(pi), "failure" if pi >= self.threshold else "success",
-                             self.threshold) for (b, a), pi in zip(pairs, p)]
+        unusable = [self.unusable(b, a) for b, a in pairs]
+        ok = [i for i, why in enumerate(unusable) if why is None]
+        p = np.full(len(pairs), np.nan)
+        if ok:
+            p[ok] = self.p_failure(np.stack([self.transform(*pairs[i]) for i in ok]))
+        out = []
+        for (b, a), pi, why in zip(pairs, p, unusable):
+            if why is None and not np.isfinite(pi):
+                why = "the network gave no number (NaN): a damaged model?"
+            if why is not None:
+                out.append(VerifyResult(int(b.seq_num), int(a.seq_num), None, "unknown", self.threshold, why))
+            else:
+                out.append(VerifyResult(int(b.seq_num), int(a.seq_num), float(pi),
+                                        "failure" if pi >= self.threshold else "success", self.threshold))
+        return out
+
+    @staticmethod
+    def unusable(before: ContainerScan, after: ContainerScan) -> str | None:
+        """Why a pair cannot be judged: a scan that the data filter (`verify check`, paper 000
+        section 4.3) rejects as empty, saturated, corrupted or a calibration state; else ``None``."""
+        from graspkit.verify.filtering import rejection_reason
+
+        for name, scan in (("before", before), ("after", after)):
+            reason = rejection_reason(scan)
+            if reason is not None:
+                return f"the {name} scan (seq {int(scan.seq_num)}) is {reason} (`verify check` rejects it)"
+        return None
 
     def verify_pairs(self, pairs: Sequence[tuple[ContainerScan, ContainerScan]]) -> list[dict]:
         """:meth:`predict_pairs` as JSON-able dicts."""
@@ -90,6 +113,15 @@ class Verifier(Predictor):
     def verify_table(self, path: str | Path, skip_bad: bool = False) -> list[dict]:
         """Every consecutive pair (``seq_num`` differing by 1) of a state table."""
         return self.verify_pairs(list(iter_table_pairs(read_state_table(path, skip_bad=skip_bad))))
+
+
+def _transform_of(config: BundleConfig) -> PairTransform:
+    from graspkit.io.errors import DataFormatError
+
+    try:
+        return PairTransform.from_config(config.preprocessing)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataFormatError(f"not a verify pair transform ({exc})", path=config.where, field="preprocessing") from None
 
 
 __all__ = ["DEFAULT_MODEL", "VerifyResult", "Verifier"]
