@@ -144,3 +144,53 @@ def test_kill_9_during_saves_leaves_the_old_or_the_new_bundle(tmp_path):
     # still be at work), set-aside old versions go with the next save
     _save(path, 1.0)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".b.old-")]
+
+
+TRAINER = textwrap.dedent("""
+    import sys, time, torch
+    sys.path.insert(0, {tests!r})
+    import test_nn_bundle_train as t
+    from graspkit.nn import train as train_mod
+    from graspkit.nn.bundle import make_config, save_bundle
+    real_save = train_mod.save_checkpoint
+    def slow_save(*a, **k):  # the window a kill can fall into: a checkpoint being written
+        time.sleep(0.02)
+        return real_save(*a, **k)
+    train_mod.save_checkpoint = slow_save
+    print("ready", flush=True)
+    model, res = t.run_fit(120, ckpt={ckpt!r}, resume=True)
+    save_bundle({out!r}, model, make_config("test.linear", {{}}, metrics={{"epochs": len(res.history)}}), "# fit")
+""")
+
+
+@pytest.mark.slow
+def test_kill_9_during_training_then_resume_gives_the_uninterrupted_model(tmp_path):
+    """Training is killed (-9) at random moments, then resumed from its checkpoint, until it ends:
+    every checkpoint left behind loads whole, and the final weights are those of a run that was
+    never interrupted (the resume is bit-for-bit)."""
+    from graspkit.nn.checkpoint import load_checkpoint
+
+    sys.path.insert(0, os.path.dirname(__file__))
+    import test_nn_bundle_train as t
+
+    straight, _ = t.run_fit(120)
+    ckpt, out = tmp_path / "ckpt", tmp_path / "model"
+    code = TRAINER.format(tests=os.path.dirname(__file__), ckpt=str(ckpt), out=str(out))
+    rng = np.random.default_rng(1)
+    resumed_from = []
+    for attempt in range(4):  # three kills at random moments, then a run to the end
+        proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "ready"
+        if attempt == 3:
+            assert proc.wait(timeout=300) == 0
+            break
+        time.sleep(float(rng.uniform(2.2, 3.4)))  # the first epoch starts ~2 s after "ready"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        if (ckpt / "last").exists():
+            meta = load_checkpoint(ckpt / "last", t.linear())  # whole: its manifest holds
+            resumed_from.append(meta["epoch"])
+    assert resumed_from and resumed_from[-1] < 120, "no kill fell inside training: the test tested nothing"
+    final = load_bundle(out)
+    assert final.config["metrics"]["epochs"] == 120
+    torch.testing.assert_close(final.model.weight, straight.weight, rtol=0, atol=0)

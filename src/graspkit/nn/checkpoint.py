@@ -2,8 +2,10 @@
 
 A checkpoint is a folder with ``state.safetensors`` (model weights, optimizer tensors, RNG states)
 and ``state.json`` (epoch, step, best metric, optimizer hyper-parameters, anything JSON-able the
-trainer wants back). Both are written atomically, weights first, so a crash mid-write leaves the
-previous checkpoint readable.
+trainer wants back), with a ``manifest.json`` of their SHA-256s. The three are written into a
+temporary folder that replaces the checkpoint as a whole (:func:`graspkit.io.atomic.atomic_folder`),
+so a crash mid-write leaves the previous checkpoint whole, never tensors of one epoch with the
+state of another.
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ from typing import Any
 
 import torch
 
-from graspkit.io.atomic import atomic_path, write_json
+from graspkit.io.atomic import atomic_folder, recover_folder, verify_manifest, write_manifest
 from graspkit.io.errors import DataFormatError
+from graspkit.io.jsonfile import read_json_file
 
 TENSORS = "state.safetensors"
 META = "state.json"
@@ -40,9 +43,10 @@ def save_checkpoint(path: str | Path, model: torch.nn.Module, optimizer: torch.o
                 else:
                     scalars.setdefault(str(pid), {})[name] = value
         opt_meta = {"param_groups": sd["param_groups"], "scalars": scalars}
-    with atomic_path(path / TENSORS) as tmp:
-        save_file(tensors, str(tmp))
-    write_json(path / META, {"meta": meta, "optimizer": opt_meta})
+    with atomic_folder(path) as tmp:  # tensors, state and manifest replace the old checkpoint as a whole
+        save_file(tensors, str(tmp / TENSORS))
+        (tmp / META).write_text(json.dumps({"meta": meta, "optimizer": opt_meta}, indent=2, allow_nan=False) + "\n")
+        write_manifest(tmp)
     return path
 
 
@@ -52,10 +56,15 @@ def load_checkpoint(path: str | Path, model: torch.nn.Module,
     from safetensors.torch import load_file
 
     path = Path(path)
+    try:
+        recover_folder(path)
+    except OSError:
+        pass
     if not (path / TENSORS).is_file() or not (path / META).is_file():
         raise DataFormatError(f"not a checkpoint (expected {TENSORS} and {META})", path=path)
+    verify_manifest(path, required=(TENSORS, META))  # older checkpoints have none: read as they are
     tensors = load_file(str(path / TENSORS))
-    saved = json.loads((path / META).read_text())
+    saved = read_json_file(path / META, "checkpoint state")
     device = next(iter(model.state_dict().values())).device if model.state_dict() else "cpu"
     model.load_state_dict({k[6:]: v.to(device) for k, v in tensors.items() if k.startswith("model/")})
     torch.set_rng_state(tensors["rng/torch"])
