@@ -13,7 +13,7 @@ before=${1:?usage: benchmarks/before_after.sh COMMIT [WORK_DIR] [AFTER_COMMIT]}
 work=$(realpath -m "${2:-runs/before-after}")
 after=${3:-}
 mkdir -p "$work"
-py=$(realpath .venv/bin/python)
+py="$PWD/.venv/bin/python"  # not realpath: that resolves the venv link to the bare interpreter
 tree="$work/tree-$before"
 [ -d "$tree" ] || git worktree add -q --detach "$tree" "$before"
 here="$PWD"
