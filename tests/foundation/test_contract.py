@@ -6,6 +6,7 @@ without anyone writing a test for it.
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -192,3 +193,35 @@ def test_parity_failure_removes_the_export(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="differs from torch"):
         engine.export_onnx(tmp_path / "m.onnx", shape)
     assert not (tmp_path / "m.onnx").exists()
+
+
+@pytest.mark.parametrize("name, edit, field", [
+    ("grasp-default", lambda c: c["preprocessing"].update(crop_fraction=0), "preprocessing.crop_fraction"),
+    ("grasp-default", lambda c: c["preprocessing"].update(channels=["depth", "r", "g", "infrared"]),
+     "preprocessing.channels"),
+    ("grasp-default", lambda c: c["preprocessing"].update(channels=["depth", "r", "g"]), "preprocessing.channels"),
+    ("material-default", lambda c: c.update(classes=["carton", "plastic", "glass"]), "classes"),
+    ("material-default", lambda c: c["preprocessing"].update(std=[1.0, 0.0, 1.0]), "preprocessing.std[1]"),
+    ("material-default", lambda c: c["preprocessing"].pop("mean"), "preprocessing.mean"),
+    ("points-conveyor", lambda c: c["preprocessing"].update(classes=["flange", "bracket", "plate"]),
+     "preprocessing.classes"),
+    ("points-conveyor", lambda c: c["preprocessing"].update(stride=0), "preprocessing.stride"),
+    ("points-supports", lambda c: c["thresholds"].update(peak=float("nan")), "thresholds.peak"),
+    ("verify-default", lambda c: c["preprocessing"].update(g_std_mm=0.0), "preprocessing.g_std_mm"),
+    ("verify-default", lambda c: c["thresholds"].pop("p_failure"), "thresholds.p_failure"),
+])
+def test_a_bundle_whose_config_contradicts_itself_is_refused_naming_the_field(tmp_path, name, edit, field):
+    """Edited through update_bundle (a consistent manifest), so the config itself is what is wrong;
+    each of these crashed deep inside a job (ZeroDivisionError, KeyError, IndexError) or answered."""
+    import shutil
+
+    from graspkit.nn.bundle import packaged_model, update_bundle
+
+    folder = tmp_path / name
+    shutil.copytree(packaged_model(name), folder)
+    config = json.loads((folder / "config.json").read_text())
+    edit(config)
+    (folder / "config.json").write_text(json.dumps(config))  # as a user's editor would
+    (folder / "manifest.json").unlink()  # ... on a bundle without a manifest (with one, any edit is refused)
+    with pytest.raises(DataFormatError, match=f"field '{re.escape(field)}'"):
+        graspkit.load(folder, device="cpu")

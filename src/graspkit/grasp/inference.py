@@ -20,7 +20,7 @@ from graspkit.grasp.model import OUTPUTS
 from graspkit.grasp.transform import Frame, GraspTransform, workspace_mask
 from graspkit.io.errors import DataFormatError
 from graspkit.nn.contract import (ONNX_FILE, BundleConfig, Engine, InputError, Predictor, blas_single_thread,
-                                   check_depth, check_image, resolve_bundle)
+                                   check_depth, check_image, config_error, resolve_bundle)
 from graspkit.nn.views import check_views, config_views, view_average
 
 log = logging.getLogger(__name__)
@@ -89,13 +89,20 @@ class GraspPredictor(Predictor):
         return (len(t.channels), t.input_size, t.input_size)
 
     @classmethod
+    def check_config(cls, config: BundleConfig) -> None:
+        t = _transform_of(config)
+        ins = config.architecture.hparams.get("in_channels")
+        cls.require(config, ins is None or ins == len(t.channels), "preprocessing.channels",
+                    f"{len(t.channels)} channels {list(t.channels)} but the network reads {ins}")
+
+    @classmethod
     def from_engine(cls, engine: Engine, views: int | None = None) -> "GraspPredictor":
         config = engine.config
         transform = _transform_of(config)
         try:
             extraction = ExtractionSettings.from_dict(config.extraction or {})
         except (KeyError, TypeError, ValueError) as exc:
-            raise DataFormatError(f"not a grasp extraction ({exc})", path=config.where, field="extraction") from None
+            raise config_error(config, exc, "extraction") from None
         views = config_views({"inference": config.inference or {}}, config.where) if views is None else check_views(views)
         return cls(transform, extraction, engine=engine, views=views)
 
@@ -156,4 +163,4 @@ def _transform_of(config: BundleConfig) -> GraspTransform:
     try:
         return GraspTransform.from_dict(config.preprocessing)
     except (KeyError, TypeError, ValueError) as exc:
-        raise DataFormatError(f"not a grasp model config ({exc})", path=config.where, field="preprocessing") from None
+        raise config_error(config, exc) from None

@@ -64,6 +64,10 @@ def similarity(cx: float, cy: float, scale: float, angle: float, tx: float, ty: 
     return np.hstack([R, t[:, None]])
 
 
+#: the input channels a grasp network can read (prepare_with_table builds them)
+CHANNELS = ("depth", "r", "g", "b")
+
+
 @dataclass(frozen=True)
 class GraspTransform:
     """Preprocessing parameters; ``to_dict`` / ``from_dict`` store them in ``config["preprocessing"]``."""
@@ -75,6 +79,20 @@ class GraspTransform:
     width_scale: float = 112.0  # width map = opening in input pixels / width_scale
     jaw_ratio: float = 0.5  # jaw size of predicted grasps = opening * jaw_ratio (GG-CNN / GR-ConvNet)
     channels: tuple[str, ...] = ("depth", "r", "g", "b")
+
+    def __post_init__(self) -> None:
+        from graspkit.nn.contract import check_number
+
+        check_number("preprocessing.input_size", self.input_size, 16, 4096, integer=True)
+        check_number("preprocessing.crop_fraction", self.crop_fraction, 0.0, 2.0, open_low=True)
+        check_number("preprocessing.depth_scale", self.depth_scale, 0.0, open_low=True)
+        check_number("preprocessing.rgb_eps", self.rgb_eps, 0.0)
+        check_number("preprocessing.width_scale", self.width_scale, 0.0, open_low=True)
+        check_number("preprocessing.jaw_ratio", self.jaw_ratio, 0.0, open_low=True)
+        bad = [c for c in self.channels if c not in CHANNELS]
+        if not self.channels or bad or len(set(self.channels)) != len(self.channels):
+            raise ValueError(f"preprocessing.channels: expected distinct names from {list(CHANNELS)}, "
+                             f"got {list(self.channels)}")
 
     def to_dict(self) -> dict:
         d = asdict(self)

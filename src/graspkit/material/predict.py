@@ -48,6 +48,15 @@ class MaterialClassifier(Predictor):
         return (3, size, size)
 
     @classmethod
+    def check_config(cls, config: BundleConfig) -> None:
+        hp = config.architecture.hparams
+        cls.require(config, len(config.classes) == hp.get("num_classes", 2), "classes",
+                    f"{len(config.classes)} class names but the network has {hp.get('num_classes', 2)} outputs")
+        size = MaterialTransform.from_config(config.preprocessing).size
+        cls.require(config, size == hp.get("input_size", 150), "preprocessing.size",
+                    f"images of {size} px but the network takes {hp.get('input_size', 150)} px")
+
+    @classmethod
     def from_engine(cls, engine: Engine) -> "MaterialClassifier":
         from graspkit.io.errors import DataFormatError
 

@@ -55,6 +55,18 @@ class MaterialTransform:
 
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> "MaterialTransform":
+        from graspkit.nn.contract import check_number
+
         if cfg.get("channel_order", "RGB") != "RGB":
-            raise ValueError(f"preprocessing: only RGB channel order is supported, got {cfg['channel_order']!r}")
+            raise ValueError(f"preprocessing.channel_order: only RGB is supported, got {cfg['channel_order']!r}")
+        for name in ("size", "scale", "mean", "std"):
+            if name not in cfg:
+                raise ValueError(f"preprocessing.{name}: missing")
+        check_number("preprocessing.size", cfg["size"], 8, 4096, integer=True)
+        check_number("preprocessing.scale", cfg["scale"], 0.0, open_low=True)
+        for name in ("mean", "std"):
+            if not isinstance(cfg[name], (list, tuple)) or len(cfg[name]) != 3:
+                raise ValueError(f"preprocessing.{name}: expected 3 numbers (R, G, B), got {cfg[name]!r}")
+            for k, v in enumerate(cfg[name]):
+                check_number(f"preprocessing.{name}[{k}]", v, 0.0 if name == "std" else None, open_low=name == "std")
         return cls(size=int(cfg["size"]), scale=float(cfg["scale"]), mean=tuple(cfg["mean"]), std=tuple(cfg["std"]))

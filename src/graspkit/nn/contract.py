@@ -215,6 +215,31 @@ def check_depth(depth: Any, field: str = "depth", min_valid: float = 0.5, min_si
     return d
 
 
+def check_number(name: str, value: Any, low: float | None = None, high: float | None = None, *,
+                 integer: bool = False, open_low: bool = False) -> None:
+    """A config number: finite, an int where ``integer``, within ``[low, high]`` (``(low, high]``
+    with ``open_low``); else ``ValueError`` naming ``name`` (e.g. ``preprocessing.crop_fraction``)."""
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or not math.isfinite(value):
+        raise ValueError(f"{name}: expected a finite {'integer' if integer else 'number'}, got {value!r}")
+    if low is not None and (value <= low if open_low else value < low):
+        raise ValueError(f"{name}: expected {'>' if open_low else '>='} {low}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{name}: expected <= {high}, got {value!r}")
+
+
+def config_error(config: "BundleConfig", exc: Exception, section: str = "preprocessing") -> DataFormatError:
+    """A job's parsing error of a config section as a :class:`DataFormatError` naming the file and
+    the field: ``"preprocessing.crop_fraction: expected > 0"`` names ``preprocessing.crop_fraction``."""
+    if isinstance(exc, KeyError):
+        return DataFormatError("missing", path=config.where, field=f"{section}.{exc.args[0]}")
+    text = str(exc)
+    name, _, message = text.partition(": ")
+    if not (name.startswith(section) and message and " " not in name):
+        name, message = section, text
+    return DataFormatError(message, path=config.where, field=name)
+
+
 def resolve_bundle(name_or_path: str | Path | None, default: str) -> Path:
     """A bundle folder from a shipped model's name (``grasp-default``), a path, or ``None`` (``default``)."""
     from graspkit.nn.bundle import packaged_model
@@ -423,6 +448,13 @@ class Predictor(abc.ABC):
         if config.job != cls.job:
             raise DataFormatError(f"this is a {config.job} model, not a {cls.job} model", path=folder / "config.json",
                                   field="job")
+        try:
+            cls.input_shape_of(config)  # the job's transform parses (a bad field is named)
+            cls.check_config(config)
+        except DataFormatError:
+            raise
+        except (KeyError, TypeError, ValueError) as exc:
+            raise config_error(config, exc) from None
         names = cls.outputs_of(config)
         engine = Engine.open(folder, names, device, backend, threads, onnx_path,
                              input_shape=cls.input_shape_of(config) if backend == "onnx" else None)
@@ -430,6 +462,16 @@ class Predictor(abc.ABC):
         if warmup:
             predictor.warmup()
         return predictor
+
+    @classmethod
+    def check_config(cls, config: BundleConfig) -> None:
+        """Refuse a config whose sections contradict each other or the architecture (e.g. class
+        names against the network's outputs), naming the field; each job adds its own checks."""
+
+    @staticmethod
+    def require(config: BundleConfig, ok: bool, field: str, message: str) -> None:
+        if not ok:
+            raise DataFormatError(message, path=config.where, field=field)
 
     @classmethod
     def outputs_of(cls, config: BundleConfig) -> tuple[str, ...]:

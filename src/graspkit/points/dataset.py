@@ -47,7 +47,34 @@ class PointTransform:
     @classmethod
     def from_config(cls, cfg: dict[str, Any]) -> "PointTransform":
         known = {k: v for k, v in cfg.items() if k in cls.__dataclass_fields__}
+        if "classes" not in known:
+            raise ValueError("preprocessing.classes: missing")
         return cls(**known)
+
+    def __post_init__(self) -> None:
+        from graspkit.nn.contract import check_number
+
+        for name in ("classes", "centre_classes"):
+            names = getattr(self, name)
+            if not isinstance(names, list) or not all(isinstance(c, str) and c for c in names) \
+                    or len(set(names)) != len(names):
+                raise ValueError(f"preprocessing.{name}: expected distinct class names, got {names!r}")
+        if not self.classes:
+            raise ValueError("preprocessing.classes: expected at least one class")
+        if self.channels not in ("rgb", "gray"):
+            raise ValueError(f"preprocessing.channels: expected 'rgb' or 'gray', got {self.channels!r}")
+        check_number("preprocessing.input_size", self.input_size, 16, 4096, integer=True)
+        check_number("preprocessing.stride", self.stride, 1, 64, integer=True)
+        if self.input_size % self.stride:
+            raise ValueError(f"preprocessing.stride: {self.stride} does not divide the input size {self.input_size}")
+        check_number("preprocessing.radius", self.radius, 0.0, open_low=True)
+        check_number("preprocessing.centre_radius", self.centre_radius, 0.0, open_low=True)
+        for name in ("mean", "std"):
+            values = getattr(self, name)
+            if not isinstance(values, list) or len(values) not in (1, self.n_channels):
+                raise ValueError(f"preprocessing.{name}: expected 1 or {self.n_channels} numbers, got {values!r}")
+            for k, v in enumerate(values):
+                check_number(f"preprocessing.{name}[{k}]", v, 0.0 if name == "std" else None, open_low=name == "std")
 
     def read_image(self, path: str | Path) -> np.ndarray:
         """Read an image file as ``(H, W, 3)`` RGB or ``(H, W)`` grey uint8."""

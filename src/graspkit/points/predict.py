@@ -140,6 +140,21 @@ class Predictor(BasePredictor):
         return ("heatmap", "cog") if config.architecture.name == "points.two_stage" else ("heatmap",)
 
     @classmethod
+    def check_config(cls, config: BundleConfig) -> None:
+        t = PointTransform.from_config(config.preprocessing)
+        hp = config.architecture.hparams
+        net = hp.get("stage2", hp) if config.architecture.name == "points.two_stage" else hp
+        outs = net.get("out_channels")
+        cls.require(config, outs is None or outs == len(t.classes), "preprocessing.classes",
+                    f"{len(t.classes)} classes but the network paints {outs} schematics")
+        ins = net.get("in_channels")
+        cls.require(config, ins is None or ins == t.n_channels, "preprocessing.channels",
+                    f"{t.channels!r} images ({t.n_channels} channels) but the network reads {ins}")
+        stride = net.get("output_stride")
+        cls.require(config, stride is None or stride == t.stride, "preprocessing.stride",
+                    f"stride {t.stride} but the network's output stride is {stride}")
+
+    @classmethod
     def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
         t = PointTransform.from_config(config.preprocessing)
         return (t.n_channels, t.input_size, t.input_size)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from graspkit.io.container_scans import ContainerScan, iter_table_pairs, read_state_table
-from graspkit.nn.contract import BundleConfig, Engine, Predictor
+from graspkit.nn.contract import BundleConfig, Engine, Predictor, config_error
 from graspkit.verify.difference import PairTransform
 
 log = logging.getLogger(__name__)
@@ -53,6 +53,14 @@ class Verifier(Predictor):
     @classmethod
     def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
         return tuple(_transform_of(config).to_config()["input_shape"])
+
+    @classmethod
+    def check_config(cls, config: BundleConfig) -> None:
+        c, h, w = cls.input_shape_of(config)
+        hp = config.architecture.hparams
+        for name, want in (("in_channels", c), ("height", h), ("width", w)):
+            cls.require(config, hp.get(name, want) == want, "preprocessing",
+                        f"the transform gives {name} {want} but the network takes {hp.get(name)}")
 
     @classmethod
     def from_engine(cls, engine: Engine) -> "Verifier":
@@ -116,12 +124,10 @@ class Verifier(Predictor):
 
 
 def _transform_of(config: BundleConfig) -> PairTransform:
-    from graspkit.io.errors import DataFormatError
-
     try:
         return PairTransform.from_config(config.preprocessing)
     except (KeyError, TypeError, ValueError) as exc:
-        raise DataFormatError(f"not a verify pair transform ({exc})", path=config.where, field="preprocessing") from None
+        raise config_error(config, exc) from None
 
 
 __all__ = ["DEFAULT_MODEL", "VerifyResult", "Verifier"]
