@@ -113,6 +113,16 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"cannot write {type(o).__name__} as JSON")
 
 
+def warn_skipped(skipped: list[dict], what: str = "inputs") -> None:
+    """One warning line for inputs left out of a result (each also listed in its ``skipped``)."""
+    if not skipped:
+        return
+    shown = "; ".join(f"{d['path']} ({d['reason']})" for d in skipped[:3])
+    more = f"; and {len(skipped) - 3} more (see 'skipped' in --json)" if len(skipped) > 3 else ""
+    console.print(f"[yellow]warning:[/] {len(skipped)} {what} skipped: {shown}{more}", highlight=False,
+                  soft_wrap=True)
+
+
 def make_table(title: str, headers: list[str], rows: list[list[Any]]) -> Table:
     t = Table(title=title)
     for h in headers:
@@ -128,17 +138,171 @@ def fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
-@contextmanager
-def user_errors() -> Iterator[None]:
-    """Turn bad-input errors into clean CLI errors; programming errors keep their traceback."""
+#: exit code of a command stopped by Ctrl-C (128 + SIGINT, as shells report it)
+INTERRUPTED = 130
+
+#: errno values that are the machine's state, not a bug, even without a file name
+_ENVIRONMENT_ERRNOS = {"ENOSPC", "EDQUOT", "EROFS", "EACCES", "EPERM", "EMFILE", "ENFILE"}
+
+
+def interrupted() -> None:
+    """Stop after Ctrl-C: one line and exit code 130 (atomic writers have already removed their
+    temporary files while the interrupt passed through them)."""
+    console.print("[bold red]interrupted[/]", highlight=False)
+    raise typer.Exit(INTERRUPTED)
+
+
+def user_error_message(exc: BaseException) -> str | None:
+    """The one-line message for an error the user can fix (bad input, a path, the machine's
+    state), or ``None`` for an error that is a bug and keeps its traceback."""
+    import errno
+
     from graspkit.io.errors import DataFormatError
 
+    if isinstance(exc, DataFormatError):
+        return str(exc)
+    if isinstance(exc, UnicodeDecodeError):  # a reader that did not name its file: say at least what it is
+        return (f"input is not {exc.encoding} text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                "a binary or differently encoded file where text is expected")
+    if isinstance(exc, OSError):
+        if exc.filename is not None:
+            where = f"{exc.filename}" + (f" -> {exc.filename2}" if exc.filename2 is not None else "")
+            return f"{where}: {exc.strerror or exc}"
+        if isinstance(exc, FileNotFoundError) or not exc.errno and exc.args and isinstance(exc.args[0], str):
+            return str(exc)  # raised by graspkit with its own message (naming the file)
+        if exc.errno is not None and errno.errorcode.get(exc.errno) in _ENVIRONMENT_ERRNOS:
+            return exc.strerror or str(exc)
+        return None
+    if isinstance(exc, ValueError):
+        return str(exc)
+    return None
+
+
+@contextmanager
+def user_errors() -> Iterator[None]:
+    """Turn bad-input errors into clean CLI errors; programming errors keep their traceback.
+
+    Bad data (:class:`~graspkit.io.errors.DataFormatError`, ``ValueError``), paths and the
+    machine's state (``OSError`` naming a file: missing, not a folder, permission denied, disk
+    full) give one line and exit code 2; Ctrl-C gives one line and exit code 130. With
+    ``graspkit --verbose`` every error keeps its traceback."""
     try:
         yield
-    except (DataFormatError, FileNotFoundError, ValueError) as exc:
+    except KeyboardInterrupt:
         if _settings.verbose:
             raise
-        fail(str(exc))
+        interrupted()
+    except (ValueError, OSError) as exc:
+        message = user_error_message(exc)
+        if message is None or _settings.verbose:
+            raise
+        fail(message)
+
+
+# --- output paths and options, checked before any work -------------------------------------------
+#
+# Every command that writes checks its outputs first, so that a bad path fails in a second with one
+# line (exit 2) rather than after an hour of training. The rules, the same for every option:
+#
+# - a folder output (``--out`` of simulate, train, predict; ``--vis``; ``--checkpoint-dir``) must
+#   not be an existing file; a file output (``--out`` of eval and export, ``--png``, ``--labels``)
+#   must not be an existing folder;
+# - missing parent folders are created (when the output is written), so the nearest existing
+#   ancestor must be a folder we may write in;
+# - an existing output must be writable (it is replaced or written into).
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_creatable(path: Path, option: str) -> None:
+    """``path`` does not exist: its missing parents can be made and it can be written."""
+    import os
+
+    anchor = _nearest_existing(path.parent if path.parent != path else path)
+    if not anchor.is_dir():
+        fail(f"{option}: cannot write {path}: {anchor} is a file, not a folder")
+    if not os.access(anchor, os.W_OK | os.X_OK):
+        fail(f"{option}: cannot write {path}: no permission to write in {anchor}")
+
+
+def check_out_dir(path: str | Path | None, option: str = "--out", replaced: bool = False) -> None:
+    """Refuse (one line, exit 2) a folder output that cannot be written: an existing file, a path
+    under a file, a folder without write permission. ``replaced``: the folder is written as a whole
+    beside itself and renamed into place (a model bundle), so its parent must be writable too."""
+    import os
+
+    if path is None:
+        return
+    path = Path(path)
+    if path.exists():
+        if not path.is_dir():
+            fail(f"{option}: {path} exists and is not a folder (give a folder name, or remove the file)")
+        if not os.access(path, os.W_OK | os.X_OK):
+            fail(f"{option}: {path}: no permission to write in this folder")
+        if replaced and not os.access(path.resolve().parent, os.W_OK | os.X_OK):
+            fail(f"{option}: {path}: no permission to write in {path.resolve().parent} "
+                 "(the folder is written beside itself and renamed into place)")
+        return
+    _check_creatable(path, option)
+
+
+def check_out_file(path: str | Path | None, option: str = "--out") -> None:
+    """Refuse (one line, exit 2) a file output that cannot be written: an existing folder, a path
+    under a file, a read-only file or folder."""
+    import os
+
+    if path is None:
+        return
+    path = Path(path)
+    if str(path).endswith(os.sep) or path.is_dir():
+        fail(f"{option}: {path} is a folder, expected a file name")
+    if path.exists():
+        if not os.access(path.parent, os.W_OK | os.X_OK):  # written beside itself, renamed into place
+            fail(f"{option}: {path}: no permission to write in {path.parent}")
+        return
+    _check_creatable(path, option)
+
+
+def check_model_dir(path: str | Path, option: str = "MODEL") -> None:
+    """A model bundle that a command changes in place: an existing, writable folder."""
+    path = Path(path)
+    if not path.exists():
+        fail(f"{option}: {path}: no such model folder")
+    if not path.is_dir():
+        fail(f"{option}: {path} is not a model folder")
+    check_out_dir(path, option, replaced=True)
+
+
+def check_resume(checkpoint_dir: str | Path | None, resume: bool, option: str = "--checkpoint-dir",
+                 layouts: tuple[str, ...] = ("last",)) -> None:
+    """Check ``--checkpoint-dir`` as a folder output, and that ``--resume`` has a checkpoint to
+    continue from (``<checkpoint_dir>/<layout>/state.json`` for one of ``layouts``, see
+    :func:`graspkit.nn.train.fit`): resuming from nothing would silently start from scratch."""
+    check_out_dir(checkpoint_dir, option)
+    if not resume:
+        return
+    if checkpoint_dir is None:
+        fail(f"--resume needs {option} (the folder holding the checkpoints to continue from)")
+    folder = Path(checkpoint_dir)
+    if not any((folder / layout / "state.json").is_file() for layout in layouts):
+        expected = " or ".join(str(folder / layout / "state.json") for layout in layouts)
+        fail(f"--resume: no checkpoint to continue from in {option} {folder} (expected {expected}); "
+             "leave out --resume to start from scratch")
+
+
+def check_positive(value: float | int | None, option: str, allow_zero: bool = False) -> None:
+    """Refuse a non-positive number (``None`` = not given) for an option typer cannot bound."""
+    import math
+
+    if value is None:
+        return
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        fail(f"{option}: expected a number {'>=' if allow_zero else '>'} 0, got {value!r}")
 
 
 # --- the grammar every job shares -------------------------------------------------------------
@@ -318,6 +482,7 @@ def add_export_command(app: typer.Typer, predictor: str, what: str) -> None:
         onnx: bool = typer.Option(False, "--onnx", hidden=True, help="Accepted for compatibility (ONNX is the format)."),
     ) -> None:
         module, name = predictor.split(":")
+        check_out_file(out, "--out")
         with user_errors():
             cls = getattr(importlib.import_module(module), name)
             path = cls.load(model, device=device(device_)).export_onnx(out)

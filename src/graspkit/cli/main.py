@@ -47,6 +47,16 @@ class LazyJobGroup(TyperGroup):
         self.commands[name] = sub
         return sub
 
+    def invoke(self, ctx: click.Context):
+        """Ctrl-C anywhere (a command's set-up included): one line and exit code 130, no traceback
+        (click would print 'Aborted!' and exit 1); with --verbose the traceback shows where it stopped."""
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            if common.settings().verbose:
+                raise
+            common.interrupted()
+
     def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         self._listing = True
         try:
@@ -90,6 +100,7 @@ def demo(
     """Run every capability end to end on simulated data and write an HTML report."""
     from graspkit.cli.demo import run_demo
 
+    common.check_out_dir(out)
     with common.user_errors():
         summary = run_demo(out)
     common.emit(summary, as_json, lambda: common.make_table(

@@ -23,8 +23,8 @@ def grasp() -> None:
 def simulate(
     n: int = typer.Option(100, "--n", "--scenes", min=1, help="Number of tabletop scenes to render."),
     out: Path = typer.Option(..., "--out", help="Folder to write the Jacquard-format files to."),
-    start: int = typer.Option(0, help="Index of the first scene (scene i depends only on the seed and i)."),
-    size: int = typer.Option(320, help="Image width and height in pixels."),
+    start: int = typer.Option(0, min=0, help="Index of the first scene (scene i depends only on the seed and i)."),
+    size: int = typer.Option(320, min=1, help="Image width and height in pixels."),
     dressing: bool = typer.Option(True, help="Facing boards, table edges, clutter, thin objects, exposure "
                                   "(--no-dressing: the first simulator's scenes)."),
     shapes: str = typer.Option("classic", help="Procedural shapes drawn from: classic (the first eight), all "
@@ -35,6 +35,7 @@ def simulate(
     from graspkit.sim.tabletop import SIMULATION_FILE, scene_config, shape_set, write_scenes
 
     s = common.settings()
+    common.check_out_dir(out)
     with common.user_errors(), common.progress():
         config = scene_config(size, dressing, shape_set(shapes))
         files = write_scenes(out, n, seed=s.seed, config=config, start=start)
@@ -57,21 +58,21 @@ def train(
     depth: str = typer.Option("stereo", help="Jacquard depth to train on: perfect | stereo."),
     split_by: str = typer.Option("object", help="image | object: how the 8:1:1 split is made."),
     variant: str = typer.Option("lean", help="grconvnet | improved | lean"),
-    channels: Optional[int] = typer.Option(None, help="Override the variant's base channel count."),
+    channels: Optional[int] = typer.Option(None, min=1, help="Override the variant's base channel count."),
     epochs: int = typer.Option(10, min=1),
     batch_size: int = typer.Option(8, "--batch-size", min=1),
     lr: float = typer.Option(1e-3),
     schedule: str = typer.Option("cosine", help="cosine | none: learning-rate schedule over the epochs."),
-    input_size: int = typer.Option(224),
-    train_size: int = typer.Option(128, help="Side of the augmented training windows (input scale)."),
+    input_size: int = typer.Option(224, min=1),
+    train_size: int = typer.Option(128, min=1, help="Side of the augmented training windows (input scale)."),
     quality_jaw: float = typer.Option(1.0, help="Fraction of each grasp's jaw size painted in the quality "
                                       "target across the closing line (1: GR-ConvNet's whole jaw)."),
     quality_profile: str = typer.Option("flat", help="flat | gaussian: quality inside each painted strip "
                                         "(flat: GR-ConvNet; gaussian: peaks at the grasp centre)."),
-    max_train: Optional[int] = typer.Option(None, help="Use at most this many training samples."),
+    max_train: Optional[int] = typer.Option(None, min=1, help="Use at most this many training samples."),
     checkpoints: Optional[Path] = typer.Option(None, help="Checkpoint folder (default: OUT/checkpoints)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint."),
-    threads: Optional[int] = typer.Option(None, help="Torch CPU threads."),
+    threads: Optional[int] = typer.Option(None, min=1, help="Torch CPU threads."),
     device: Optional[str] = common.device_option(),
     as_json: bool = common.json_option(),
     data_alias: Optional[list[Path]] = common.data_alias_option(),
@@ -84,11 +85,16 @@ def train(
 
     data = common.data_paths(data, data_alias)
     s = common.settings()
-    cfg = TrainConfig(data=[str(d) for d in data], format=format, depth=depth, split_by=split_by, seed=s.seed,
-                      variant=variant, channels=channels, epochs=epochs, batch_size=batch_size, lr=lr, schedule=schedule,
-                      input_size=input_size, max_train=max_train, quality_jaw=quality_jaw,
-                      quality_profile=quality_profile, device=common.device(device),
-                      augmentation=Augmentation(train_size=train_size))
+    common.check_out_dir(out, replaced=True)
+    common.check_resume(checkpoints or out / "checkpoints", resume, "--checkpoints")
+    common.check_positive(lr, "--lr", allow_zero=True)
+    common.check_positive(quality_jaw, "--quality-jaw")
+    with common.user_errors():
+        cfg = TrainConfig(data=[str(d) for d in data], format=format, depth=depth, split_by=split_by, seed=s.seed,
+                          variant=variant, channels=channels, epochs=epochs, batch_size=batch_size, lr=lr,
+                          schedule=schedule, input_size=input_size, max_train=max_train, quality_jaw=quality_jaw,
+                          quality_profile=quality_profile, device=common.device(device),
+                          augmentation=Augmentation(train_size=train_size))
     with common.user_errors(), common.progress(), torch_threads(threads):
         res = run_train(cfg, out, checkpoint_dir=checkpoints or out / "checkpoints", resume=resume,
                         command=common.command_line())
@@ -122,17 +128,22 @@ def eval_cmd(
     """Rectangle-metric accuracy (IoU > 0.25, angle < 30°) of the top grasp per image."""
     from graspkit.grasp.evaluate import evaluate
     from graspkit.grasp.inference import GraspPredictor
-    from graspkit.grasp.sample import find_samples
+    from graspkit.grasp.sample import find_samples, find_unlabelled
     from graspkit.grasp.splits import select
 
     s = common.settings()
     if holds and format != "jacquard":
         common.fail("--holds checks simulated scenes, which are written in the jacquard format")
+    common.check_positive(crop, "--crop")
+    common.check_out_dir(vis, "--vis")
+    common.check_out_file(out_file, "--out")
     with common.user_errors(), common.progress():
         refs = select(find_samples(data, format, depth=depth), split, split_by, s.seed)
         predictor = GraspPredictor.load(model, backend=common.backend(backend), device=common.device(device),
                                         views=views)
         res = evaluate(predictor, refs, protocol=protocol, crop_fraction=crop, vis_dir=vis, holds=holds)
+        res.skipped = find_unlabelled(data, format) + res.skipped
+    common.warn_skipped(res.skipped, "images")
     out = res.to_dict()
     if not per_image:
         out.pop("per_image")
@@ -144,7 +155,8 @@ def eval_cmd(
             write_json(out_file, out)
     common.emit(out, as_json, lambda: common.make_table(
         f"grasp eval ({format}, {split}, protocol {protocol})", ["metric", "value"],
-        [["accuracy", res.accuracy], ["images", res.n], ["ms per image", res.ms_per_image],
+        [["accuracy", res.accuracy], ["images", res.n], ["skipped", len(res.skipped)],
+         ["ms per image", res.ms_per_image],
          ["ms forward", res.ms_forward]] + ([] if res.holds is None else [["top grasp holds", res.holds]])))
 
 
@@ -186,6 +198,7 @@ def export(
     """Export a grasp bundle to ONNX (checked against torch) for ``--backend onnx`` in eval and predict."""
     from graspkit.grasp.export import export_bundle_onnx
 
+    common.check_out_file(out, "--out")
     with common.user_errors():
         path = export_bundle_onnx(model, out, device=common.device(device))
     common.emit({"onnx": str(path)}, as_json)
@@ -222,6 +235,7 @@ def configure(
                 common.fail(f"--centre-fraction: expected a number in (0, 1) or 'off', got {centre_fraction!r}")
     if not changes:
         common.fail("nothing to change: give at least one setting (see --help)")
+    common.check_model_dir(model)
     with common.user_errors():
         new = set_extraction(model, changes, common.command_line())
     common.emit(new.to_dict(), as_json, lambda: common.make_table(

@@ -35,10 +35,12 @@ class EvalResult:
     protocol: str
     per_image: list[dict] = field(default_factory=list)
     holds: float | None = None  # share of top grasps that pass the scene's checks (simulated folders, holds=True)
+    skipped: list[dict] = field(default_factory=list)  # {"path", "reason"} of every sample not scored
 
     def to_dict(self) -> dict:
         d = {"accuracy": self.accuracy, "n": self.n, "ms_per_image": self.ms_per_image,
-             "ms_forward": self.ms_forward, "protocol": self.protocol, "per_image": self.per_image}
+             "ms_forward": self.ms_forward, "protocol": self.protocol, "per_image": self.per_image,
+             "skipped": self.skipped}
         return d if self.holds is None else {**d, "holds": self.holds}
 
 
@@ -51,12 +53,13 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
     written by ``graspkit grasp simulate``, whose scenes are rendered again for it."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
-    results, t_total, t_fwd = [], [], []
+    results, t_total, t_fwd, skipped = [], [], [], []
     warmed = False
     for ref in track(refs, "evaluate"):
         sample = ref.load() if hasattr(ref, "load") else ref
-        if len(sample.grasps) == 0:
+        if len(sample.grasps) == 0:  # counted and reported: an image is never dropped without a word
             log.warning("%s has no valid ground-truth grasp; skipped", sample.name)
+            skipped.append({"path": sample_path(ref, sample), "reason": "no valid ground-truth grasp"})
             continue
         H, W = sample.depth.shape
         centre, crop = None, crop_fraction
@@ -87,7 +90,17 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
     share = (float(np.mean([r["holds"] for r in results])) if n else 0.0) if holds else None
     return EvalResult(accuracy=acc, n=n, ms_per_image=float(np.mean(t_total)) if n else 0.0,
                       ms_forward=float(np.mean(t_fwd)) if n else 0.0, protocol=protocol, per_image=results,
-                      holds=share)
+                      holds=share, skipped=skipped)
+
+
+def sample_path(ref, sample=None) -> str:
+    """The label file of a sample reference (what a person opens to see why it was skipped)."""
+    files = getattr(ref, "files", None)
+    if getattr(files, "positives", None) is not None:  # Cornell
+        return str(files.positives)
+    if hasattr(files, "path"):  # Jacquard
+        return str(files.path("grasps.txt"))
+    return str(getattr(sample, "name", ref))
 
 
 def _holds(ref, sample, best) -> bool:

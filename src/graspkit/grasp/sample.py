@@ -8,7 +8,7 @@ from pathlib import Path
 
 from graspkit.io.grasp_sample import GraspSample
 
-__all__ = ["FORMATS", "GraspSample", "SampleRef", "find_samples", "split_folders", "split_record",
+__all__ = ["FORMATS", "GraspSample", "SampleRef", "find_samples", "find_unlabelled", "split_folders", "split_record",
            "bundle_seen_objects", "seen_objects", "SPLIT_FILE"]
 
 FORMATS = ("cornell", "jacquard")
@@ -53,6 +53,16 @@ def find_samples(root: str | Path, format: str, depth: str = "perfect") -> list[
     if not refs:
         raise FileNotFoundError(f"{root}: no {format} samples found (looked in sub-folders too)")
     return refs
+
+
+def find_unlabelled(root: str | Path, format: str) -> list[dict]:
+    """Images of a dataset folder that :func:`find_samples` leaves out because their label file is
+    missing: ``{"path", "reason"}`` each, for evaluations to count and report."""
+    if format == "cornell":
+        from graspkit.io.cornell import find_unlabelled_cornell as find
+    else:
+        from graspkit.io.jacquard import find_unlabelled_jacquard as find
+    return [{"path": str(p), "reason": reason} for p, reason in find(root)]
 
 
 def split_folders(folders, format: str, depth: str = "perfect", kind: str = "object",

@@ -11,16 +11,19 @@ from pathlib import Path
 
 from graspkit.geometry.camera import PinholeCamera
 from graspkit.io.errors import DataFormatError
+from graspkit.io.textfile import read_text
 
 
 def read_camera(path: str | Path) -> PinholeCamera:
     """Read ``{"fx", "fy", "cx", "cy", "width", "height"}`` or ``{"K": 3x3, "width", "height"}`` JSON."""
     path = Path(path)
     try:
-        d = json.loads(path.read_text())
+        d = json.loads(read_text(path))
         if "K" in d:
             return PinholeCamera.from_matrix(d["K"], d["width"], d["height"])
         return PinholeCamera(**{k: d[k] for k in ("fx", "fy", "cx", "cy", "width", "height")})
+    except DataFormatError:
+        raise
     except KeyError as exc:
         raise DataFormatError("expected keys fx, fy, cx, cy, width, height (or K, width, height)",
                               path=path, field=str(exc.args[0])) from None

@@ -32,6 +32,7 @@ import numpy as np
 from graspkit.geometry.spherical import spherical_to_cartesian
 from graspkit.io.atomic import write_text
 from graspkit.io.errors import DataFormatError
+from graspkit.io.textfile import read_text_exact
 
 log = logging.getLogger(__name__)
 
@@ -202,8 +203,7 @@ def read_state_table(path: str | os.PathLike, *, skip_bad: bool = False,
     """Read a state table (``.tsv``). With ``skip_bad`` a bad line is logged, counted in ``report``
     and skipped; otherwise it raises :class:`DataFormatError` naming file, line and field."""
     path = Path(path)
-    with open(path, encoding="utf-8", newline="") as f:
-        text = f.read()
+    text = read_text_exact(path)
     return parse_state_table(text, path=path, skip_bad=skip_bad, report=report)
 
 
@@ -298,8 +298,7 @@ def write_state_table(path: str | os.PathLike, scans: Sequence[ContainerScan]) -
 def read_scan_file(path: str | os.PathLike) -> ContainerScan:
     """Read a one-state scan file; pitches come back one per row when constant within every row."""
     path = Path(path)
-    with open(path, encoding="utf-8", newline="") as f:
-        text = f.read()
+    text = read_text_exact(path)
     return parse_scan_file(text, path=path)
 
 
@@ -445,8 +444,7 @@ def read_scans(path: str | os.PathLike, *, skip_bad: bool = False,
 
 def read_pick_labels(path: str | os.PathLike) -> list[PickLabel]:
     path = Path(path)
-    with open(path, encoding="utf-8", newline="") as f:
-        text = f.read()
+    text = read_text_exact(path)
     return parse_pick_labels(text, path=path)
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from graspkit.geometry import Grasps
 from graspkit.io.errors import DataFormatError
+from graspkit.io.textfile import read_text
 from graspkit.io.grasp_sample import GraspSample
 
 log = logging.getLogger(__name__)
@@ -70,11 +71,22 @@ def find_cornell(root: str | Path) -> list[CornellFiles]:
     return found
 
 
+def find_unlabelled_cornell(root: str | Path) -> list[tuple[Path, str]]:
+    """Images under ``root`` (``pcd<n>r.png``) with no ``pcd<n>cpos.txt``: ``(image, reason)`` each,
+    so that an evaluation reports them rather than silently leaving them out."""
+    out = []
+    for rgb in sorted(Path(root).rglob("pcd*r.png")):
+        stem = rgb.name[: -len("r.png")]
+        if re.match(r"^pcd\d+$", stem) and not (rgb.parent / f"{stem}cpos.txt").is_file():
+            out.append((rgb, f"no label file {stem}cpos.txt"))
+    return out
+
+
 def read_rectangles(path: str | Path) -> Grasps:
     """Rectangles of a ``cpos``/``cneg`` file as :class:`Grasps`; rectangles with a NaN line are dropped."""
     path = Path(path)
     rows: list[tuple[float, float]] = []
-    lines = path.read_text().splitlines()
+    lines = read_text(path).splitlines()
     content = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
     if len(content) % 4:
         raise DataFormatError(f"expected 4 lines per rectangle, found {len(content)} non-empty lines",

@@ -24,6 +24,7 @@ import numpy as np
 
 from graspkit.geometry import Grasps
 from graspkit.io.errors import DataFormatError
+from graspkit.io.textfile import read_text
 from graspkit.io.grasp_sample import GraspSample
 
 log = logging.getLogger(__name__)
@@ -56,11 +57,22 @@ def find_jacquard(root: str | Path) -> list[JacquardFiles]:
     return [f for *_, f in found]
 
 
+def find_unlabelled_jacquard(root: str | Path) -> list[tuple[Path, str]]:
+    """Views under ``root`` with an RGB image but no ``_grasps.txt``: ``(image, reason)`` each, so that
+    an evaluation reports them rather than silently leaving them out."""
+    out = []
+    for rgb in sorted(Path(root).rglob("*_RGB.png")):
+        stem = rgb.name[: -len("_RGB.png")]
+        if not (rgb.parent / f"{stem}_grasps.txt").is_file():
+            out.append((rgb, f"no label file {stem}_grasps.txt"))
+    return out
+
+
 def read_grasps_txt(path: str | Path) -> Grasps:
     """The grasps of a ``_grasps.txt`` file (``x;y;theta;w;h`` lines)."""
     path = Path(path)
     rows = []
-    for lineno, ln in enumerate(path.read_text().splitlines(), start=1):
+    for lineno, ln in enumerate(read_text(path).splitlines(), start=1):
         if not ln.strip():
             continue
         parts = ln.strip().split(";")

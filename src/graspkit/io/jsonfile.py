@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from graspkit.io.errors import DataFormatError
+from graspkit.io.textfile import read_text
 
 
 def read_json_file(path: str | Path, what: str) -> Any:
@@ -19,6 +20,6 @@ def read_json_file(path: str | Path, what: str) -> Any:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such {what}")
     try:
-        return json.loads(path.read_text())
+        return json.loads(read_text(path))
     except json.JSONDecodeError as exc:
         raise DataFormatError(f"invalid JSON ({exc.msg})", path=path, line=exc.lineno) from None

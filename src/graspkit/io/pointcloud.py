@@ -177,12 +177,7 @@ def check_pcd_data(path: Path, header: PcdHeader) -> None:
     row = sum(s * c for s, c in zip(header.sizes, header.counts))
     size = path.stat().st_size - header.data_offset
     if header.data == "ascii":
-        with open(path, "rb") as f:
-            f.seek(header.data_offset)
-            found = sum(1 for line in f if line.strip())
-        if found != header.points:
-            raise DataFormatError(f"header promises {header.points} points, the data has {found} lines",
-                                  path=path, field="POINTS")
+        _check_ascii_data(path, header)
     elif header.data == "binary":
         if size < row * header.points:
             raise DataFormatError(f"header promises {header.points} points ({row * header.points} bytes), "
@@ -194,6 +189,43 @@ def check_pcd_data(path: Path, header: PcdHeader) -> None:
         if len(sizes) != 2 or sizes[1] != row * header.points or size - 8 < sizes[0]:
             raise DataFormatError(f"compressed data does not hold {header.points} points of {row} bytes",
                                   path=path, field="POINTS")
+
+
+def _check_ascii_data(path: Path, header: PcdHeader) -> None:
+    """Every ASCII data line holds one number per field value (Open3D reads ``abc def ghi`` as the
+    point (0, 0, 0) without a word); ``nan`` / ``inf`` are numbers here (no return)."""
+    with open(path, "rb") as f:
+        f.seek(header.data_offset)
+        data = f.read()
+    with open(path, "rb") as f:  # the header's lines come first: count them to name a data line
+        first_line = f.read(header.data_offset).count(b"\n") + 1
+    lines = data.split(b"\n")
+    content = [ln for ln in lines if ln.strip()]
+    if len(content) != header.points:
+        raise DataFormatError(f"header promises {header.points} points, the data has {len(content)} lines",
+                              path=path, field="POINTS")
+    per_line = sum(header.counts)
+    tokens = data.split()
+    try:
+        if len(tokens) == per_line * header.points:
+            np.array(tokens, dtype=np.float64)
+            return
+    except ValueError:
+        pass
+    for k, ln in enumerate(lines):  # slow path: find the first bad line, to name it
+        parts = ln.split()
+        if not parts:
+            continue
+        if len(parts) != per_line:
+            raise DataFormatError(f"expected {per_line} values ({' '.join(header.fields)}), found {len(parts)}",
+                                  path=path, line=first_line + k)
+        for name, v in zip((f for f, c in zip(header.fields, header.counts) for _ in range(c)), parts):
+            try:
+                float(v)
+            except ValueError:
+                raise DataFormatError(f"not a number: {v.decode('ascii', errors='replace')!r}", path=path,
+                                      line=first_line + k, field=name) from None
+    raise DataFormatError("unreadable ASCII data", path=path)  # pragma: no cover - the fast path was wrong
 
 
 def _read_pcd_labels(path: Path, header: PcdHeader) -> np.ndarray | None:

@@ -33,6 +33,7 @@ def simulate(
     from graspkit.runtime import track
     from graspkit.sim.material_images import write_material_dataset
 
+    common.check_out_dir(out)
     with user_errors(), progress():
         mats = tuple(_classes(classes) or ())
         path = write_material_dataset(out, n, settings().seed, mats,
@@ -50,7 +51,7 @@ def train(
     batch_size: int = typer.Option(16, "--batch-size", min=1, help="Batch size (paper: 16)."),
     lr: float = typer.Option(0.01, help="SGD learning rate (paper: 0.01)."),
     momentum: float = typer.Option(0.9, help="SGD momentum (paper: 0, with 250 epochs; 0.9 converges in ~10)."),
-    threads: int = typer.Option(0, help="Torch CPU threads (0 = torch's default)."),
+    threads: int = typer.Option(0, min=0, help="Torch CPU threads (0 = torch's default)."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Keep per-epoch checkpoints here (enables --resume)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint in --checkpoint-dir."),
     device: Optional[str] = common.device_option(),
@@ -65,6 +66,8 @@ def train(
     from graspkit.runtime import resolve_device
 
     data = common.data_paths(data, data_alias, single=True)
+    common.check_out_dir(out, replaced=True)
+    common.check_resume(checkpoint_dir, resume)
     if threads:
         torch.set_num_threads(threads)
     s = settings()
@@ -107,6 +110,8 @@ def evaluate(
     data = common.data_paths(data, data_alias, single=True)
     if split not in ("all", "train", "val", "test"):
         fail(f"--split must be all, train, val or test, got {split!r}")
+    common.check_out_file(png, "--png")
+    common.check_out_file(out, "--out")
     with user_errors():
         clf = MaterialClassifier.load(model, device=common.device(device), backend=common.backend(backend))
         ds = load_image_folder(data, clf.classes, size=clf.transform.size)

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 from graspkit.io.atomic import MANIFEST, atomic_folder, read_manifest, recover_folder, sha256_file, verify_manifest, write_manifest
 from graspkit.io.errors import DataFormatError
 from graspkit.io.jsonfile import read_json_file
+from graspkit.io.textfile import read_text
 
 if TYPE_CHECKING:
     import torch
@@ -249,7 +250,7 @@ def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundl
         raise DataFormatError(f"weights do not fit architecture {arch['name']!r}: missing {sorted(missing)[:5]}, "
                               f"unexpected {sorted(unexpected)[:5]}", path=path / WEIGHTS)
     model.to(device).eval()
-    card = (path / CARD).read_text() if (path / CARD).is_file() else ""
+    card = read_text(path / CARD) if (path / CARD).is_file() else ""
     return Bundle(model=model, config=config, path=path, card=card)
 
 

@@ -8,7 +8,6 @@ previous checkpoint readable.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -55,7 +54,9 @@ def load_checkpoint(path: str | Path, model: torch.nn.Module,
     if not (path / TENSORS).is_file() or not (path / META).is_file():
         raise DataFormatError(f"not a checkpoint (expected {TENSORS} and {META})", path=path)
     tensors = load_file(str(path / TENSORS))
-    saved = json.loads((path / META).read_text())
+    from graspkit.io.jsonfile import read_json_file
+
+    saved = read_json_file(path / META, "checkpoint state")
     device = next(iter(model.state_dict().values())).device if model.state_dict() else "cpu"
     model.load_state_dict({k[6:]: v.to(device) for k, v in tensors.items() if k.startswith("model/")})
     torch.set_rng_state(tensors["rng/torch"])

@@ -65,6 +65,7 @@ def simulate(
     from graspkit.points.simulate import simulate as run
 
     _check_kind(kind)
+    common.check_out_dir(out)
     with user_errors(), progress():
         path = run(kind, n, out, seed=settings().seed, surfaces=_split(surfaces),
                    backgrounds=_split(backgrounds), cog_method=cog_method)
@@ -79,22 +80,22 @@ def train(
     val: Path = typer.Option(..., help="Validation set folder (read un-augmented)."),
     out: Path = typer.Option(..., help="Where to write the model bundle."),
     pipeline: str = typer.Option("one-stage", help="one-stage or two-stage (paper 003; needs centres)."),
-    depth: int = typer.Option(4, help="U-Net depth (poolings) of the grasp-point network."),
-    filters: int = typer.Option(8, help="Initial filters of the grasp-point network."),
-    stage1_depth: int = typer.Option(4, help="two-stage: depth of the centre-of-gravity network."),
-    stage1_filters: int = typer.Option(8, help="two-stage: initial filters of the centre-of-gravity network."),
-    epochs: int = typer.Option(12, help="Epochs of the grasp-point network."),
-    stage1_epochs: int = typer.Option(6, help="two-stage: epochs of the centre-of-gravity network."),
-    steps: int = typer.Option(100, help="Batches per epoch."),
-    batch_size: int = typer.Option(12, "--batch-size", "--batch", help="Crops per batch."),
-    crop: int = typer.Option(128, help="Training crop size in input pixels."),
+    depth: int = typer.Option(4, min=1, help="U-Net depth (poolings) of the grasp-point network."),
+    filters: int = typer.Option(8, min=1, help="Initial filters of the grasp-point network."),
+    stage1_depth: int = typer.Option(4, min=1, help="two-stage: depth of the centre-of-gravity network."),
+    stage1_filters: int = typer.Option(8, min=1, help="two-stage: initial filters of the centre-of-gravity network."),
+    epochs: int = typer.Option(12, min=1, help="Epochs of the grasp-point network."),
+    stage1_epochs: int = typer.Option(6, min=1, help="two-stage: epochs of the centre-of-gravity network."),
+    steps: int = typer.Option(100, min=1, help="Batches per epoch."),
+    batch_size: int = typer.Option(12, "--batch-size", "--batch", min=1, help="Crops per batch."),
+    crop: int = typer.Option(128, min=1, help="Training crop size in input pixels."),
     lr: float = typer.Option(3e-3, help="Adam learning rate (cosine schedule)."),
     peak_threshold: float = typer.Option(0.5, help="Locator peak threshold stored in the bundle."),
-    output_stride: int = typer.Option(4, help="Input pixels per output pixel: 4 = paper 002's reduced U-Net "
+    output_stride: int = typer.Option(4, min=1, help="Input pixels per output pixel: 4 = paper 002's reduced U-Net "
                                               "(288 -> 72), 1 = paper 003's full-resolution U-Net."),
-    views: int = typer.Option(1, help="Test-time views stored in the model (1, 4 quarter turns, 8 with mirror "
+    views: int = typer.Option(1, min=1, help="Test-time views stored in the model (1, 4 quarter turns, 8 with mirror "
                                       "images); its final metrics use them."),
-    threads: int = typer.Option(1, help="torch CPU threads."),
+    threads: int = typer.Option(1, min=1, help="torch CPU threads."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Checkpoint folder (enables --resume)."),
     resume: bool = typer.Option(False, help="Continue from --checkpoint-dir."),
     device: Optional[str] = common.device_option(),
@@ -111,11 +112,16 @@ def train(
     _check_kind(kind)
     if common.device(device).startswith("cuda"):  # auto stays: points training runs where it always has
         common.fail("points training runs on the CPU only so far; leave --device at auto or cpu")
+    common.check_out_dir(out, replaced=True)
+    common.check_resume(checkpoint_dir, resume,
+                        layouts=("last",) if pipeline == "one-stage" else ("stage1/last", "stage2/last"))
+    common.check_positive(lr, "--lr", allow_zero=True)
     torch.set_num_threads(threads)
-    s = TrainSettings(pipeline=pipeline, depth=depth, filters=filters, stage1_depth=stage1_depth,
-                      stage1_filters=stage1_filters, epochs=epochs, stage1_epochs=stage1_epochs, steps=steps,
-                      batch=batch_size, crop=crop, lr=lr, seed=settings().seed,
-                      peak_threshold=peak_threshold, output_stride=output_stride, views=views)
+    with user_errors():
+        s = TrainSettings(pipeline=pipeline, depth=depth, filters=filters, stage1_depth=stage1_depth,
+                          stage1_filters=stage1_filters, epochs=epochs, stage1_epochs=stage1_epochs, steps=steps,
+                          batch=batch_size, crop=crop, lr=lr, seed=settings().seed,
+                          peak_threshold=peak_threshold, output_stride=output_stride, views=views)
     command = common.command_line()
     with user_errors(), progress():
         res = run(kind, data, val, out, s, checkpoint_dir=checkpoint_dir, resume=resume, command=command)
@@ -134,7 +140,7 @@ def evaluate(
     threshold: Optional[float] = PEAK_THRESHOLD,
     views: Optional[int] = VIEWS,
     png: Optional[Path] = typer.Option(None, help="Write the confusion matrix as a PNG here."),
-    limit: Optional[int] = typer.Option(None, help="Evaluate only the first N images."),
+    limit: Optional[int] = typer.Option(None, min=1, help="Evaluate only the first N images."),
     out: Optional[Path] = typer.Option(None, "--out", help="Also write the result (as --json prints it) here."),
     device: Optional[str] = common.device_option(),
     backend: str = common.backend_option(),
@@ -146,6 +152,9 @@ def evaluate(
 
     data = common.data_paths(data, data_alias, single=True)
     _check_kind(kind)
+    common.check_positive(tolerance, "--tolerance")
+    common.check_out_file(png, "--png")
+    common.check_out_file(out, "--out")
     with user_errors(), progress():
         from graspkit.io.atomic import write_json
         from graspkit.points.evaluate import confusion_figure, confusion_table, evaluate_predictor
@@ -188,6 +197,7 @@ def predict(
     from graspkit.console import emit, make_table, user_errors
 
     _check_kind(kind)
+    common.check_out_dir(out)
     with user_errors():
         from graspkit.points.predict import predict_files
 
@@ -210,6 +220,7 @@ def export(
     from graspkit.points.predict import Predictor
 
     _check_kind(kind)
+    common.check_out_file(out, "--out")
     with common.user_errors():
         path = Predictor.load(model, kind, device=common.device(device)).export_onnx(out)
     common.emit({"onnx": str(path)}, as_json, lambda: f"wrote {path}")

@@ -7,6 +7,8 @@ from typing import Optional
 
 import typer
 
+from graspkit import console as common
+
 app = typer.Typer(no_args_is_help=True, add_completion=False)
 
 CLOUD_HELP = "Point cloud (.pcd, .ply) or depth image (.png mm, .tiff/.npy m; needs --intrinsics), camera frame."
@@ -52,12 +54,13 @@ def segment(
     from graspkit.io.atomic import atomic_path
     from graspkit.scene.pipeline import segment_cloud
 
+    common.check_out_file(labels, "--labels")
     with user_errors():
         pc, cfg, T = _load(cloud, intrinsics, depth_scale, pose, config)
         seg = segment_cloud(pc, cfg, T, settings().seed)
         if labels:
-            with atomic_path(labels) as tmp:
-                np.save(tmp, seg.labels.reshape(pc.grid) if pc.organised else seg.labels)
+            with atomic_path(labels) as tmp, open(tmp, "wb") as f:  # a file object: np.save adds no .npy
+                np.save(f, seg.labels.reshape(pc.grid) if pc.organised else seg.labels)
     objs = []
     for k, vox in enumerate(seg.objects):
         lo, hi = vox.min(axis=0), vox.max(axis=0)
@@ -90,6 +93,7 @@ def plan(
     from graspkit.scene.figure import plan_figure
     from graspkit.scene.pipeline import plan_picks
 
+    common.check_out_file(png, "--png")
     with user_errors():
         pc, cfg, T = _load(cloud, intrinsics, depth_scale, pose, config)
         p = plan_picks(pc, cfg, T, settings().seed)
@@ -118,6 +122,7 @@ def simulate(
     from graspkit.scene.config import load_config
     from graspkit.scene.simulate import write_scene_set
 
+    common.check_out_dir(out)
     with user_errors(), progress():
         paths = write_scene_set(out, n, settings().seed, container, load_config(config),
                                 progress=lambda it: track(it, "scenes", total=n))
@@ -140,17 +145,25 @@ def evaluate(
     from graspkit.scene.config import load_config
     from graspkit.scene.evaluate import evaluate_scene_dir, summarise
 
-    dirs = sorted(p for p in data.glob("*") if (p / "scene.json").is_file()) if data.is_dir() else []
+    common.check_out_file(out, "--out")
+    if not data.is_dir():
+        fail(f"{data}: no such folder" if not data.exists() else f"{data}: not a folder of scenes")
+    subs = sorted(p for p in data.glob("*") if p.is_dir() and not p.name.startswith("."))
+    dirs = [p for p in subs if (p / "scene.json").is_file()]
     if not dirs:
         fail(f"{data}: no scene folders (sub-folders with scene.json) found")
+    skipped = [{"path": str(p), "reason": "no scene.json"} for p in subs if p not in dirs]
+    common.warn_skipped(skipped, "sub-folders")
     with user_errors(), progress():
         cfg = load_config(config) if config else None
         scores = [evaluate_scene_dir(d, cfg, settings().seed) for d in track(dirs, "scenes")]
     summary = summarise(scores)
+    summary["skipped"] = skipped
     if out:
-        write_json(out, {"summary": summary, "scenes": [
-            {"scene": str(d), "objects": s.n_truth, "found": s.found, "tool_right": s.tool_right,
-             "false_clusters": s.false_clusters, "matches": s.matches} for d, s in zip(dirs, scores)]})
+        with user_errors():
+            write_json(out, {"summary": summary, "scenes": [
+                {"scene": str(d), "objects": s.n_truth, "found": s.found, "tool_right": s.tool_right,
+                 "false_clusters": s.false_clusters, "matches": s.matches} for d, s in zip(dirs, scores)]})
     emit(summary, as_json, lambda: make_table(
         f"scene eval: {summary['scenes']} scenes, {summary['objects']} objects", ["figure", "value"],
         [["objects found (IoU >= 0.5)", f"{summary['found']} ({100 * (summary['found_rate'] or 0):.1f} %)"],

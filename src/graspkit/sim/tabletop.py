@@ -652,7 +652,9 @@ def view_scene(folder: str | Path, name: str, rgb: np.ndarray) -> Scene:
         raise DataFormatError(f"no {SIMULATION_FILE} here or up to 3 folders above: only folders written by "
                               "`graspkit grasp simulate` can be checked against their scenes", path=folder)
     try:
-        sim = json.loads(sim_file.read_text())
+        from graspkit.io.textfile import read_text
+
+        sim = json.loads(read_text(sim_file))
         seed, size, dressing = int(sim["seed"]), int(sim["size"]), bool(sim["dressing"])
         config = scene_config(size, dressing, tuple(sim.get("shapes", PROCEDURAL)))  # older runs: the eight
     except (ValueError, KeyError, TypeError) as exc:

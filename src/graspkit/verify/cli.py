@@ -27,7 +27,7 @@ def _grid(width: int, height: int):
 def simulate(
     n: int = typer.Option(..., "--n", "--sequences", min=1, help="Unloading sequences to simulate."),
     out: Path = typer.Option(..., "--out", help="Folder for sequences/*.tsv, labels.csv and manifest.json."),
-    first_index: int = typer.Option(0, help="Index of the first sequence (sequence k draws from seed and k)."),
+    first_index: int = typer.Option(0, min=0, help="Index of the first sequence (sequence k draws from seed and k)."),
     picks_min: int = typer.Option(16, help="Fewest picks per sequence."),
     picks_max: int = typer.Option(26, help="Most picks per sequence."),
     p_arm: float = typer.Option(0.06, "--p-arm", help="Probability that a state shows the robot arm."),
@@ -37,6 +37,7 @@ def simulate(
     from graspkit.sim.container import SimConfig, simulate_dataset
 
     s = common.settings()
+    common.check_out_dir(out)
     with common.user_errors(), common.progress():
         if picks_min < 1 or picks_max < picks_min:
             raise ValueError(f"--picks-min/--picks-max: expected 1 <= min <= max, got {picks_min}, {picks_max}")
@@ -82,6 +83,10 @@ def convert(
     """Convert between the two container-scan forms (lossless both ways)."""
     from graspkit.io.container_scans import ReadReport, read_scans, write_scan_file, write_state_table
 
+    if dst.suffix.lower() == ".tsv":
+        common.check_out_file(dst, "DST")
+    else:
+        common.check_out_dir(dst, "DST")
     with common.user_errors():
         report = ReadReport()
         scans = read_scans(src, skip_bad=skip_bad, report=report)
@@ -105,15 +110,15 @@ def search(
                                    help="Study to create or join: workers with the same --storage and --study-name "
                                         "share one search."),
     n_trials: int = typer.Option(10, "--n-trials", min=1, help="Trials this worker runs (each worker its own)."),
-    total_trials: Optional[int] = typer.Option(None, "--total-trials", help="Stop when the study has this many finished."),
+    total_trials: Optional[int] = typer.Option(None, "--total-trials", min=1, help="Stop when the study has this many finished."),
     max_epochs: int = typer.Option(9, "--max-epochs", min=1, help="Hyperband's maximum resource (epochs)."),
-    max_params: int = typer.Option(5_000_000, "--max-params", help="Prune members with more parameters."),
-    max_macs: Optional[int] = typer.Option(None, "--max-macs", help="Prune members costing more MACs per pair."),
-    max_pairs: Optional[int] = typer.Option(None, "--max-pairs", help="Use at most this many training pairs."),
-    worker_id: int = typer.Option(0, "--worker-id", help="Distinguishes the sampler seeds of parallel workers."),
+    max_params: int = typer.Option(5_000_000, "--max-params", min=1, help="Prune members with more parameters."),
+    max_macs: Optional[int] = typer.Option(None, "--max-macs", min=1, help="Prune members costing more MACs per pair."),
+    max_pairs: Optional[int] = typer.Option(None, "--max-pairs", min=1, help="Use at most this many training pairs."),
+    worker_id: int = typer.Option(0, "--worker-id", min=0, help="Distinguishes the sampler seeds of parallel workers."),
     sampler: str = typer.Option("random", "--sampler", help="random (within the budgets) | tpe."),
-    width: int = typer.Option(64, help="Range-image width (yaw cells)."),
-    height: int = typer.Option(48, help="Range-image height (pitch cells)."),
+    width: int = typer.Option(64, min=1, help="Range-image width (yaw cells)."),
+    height: int = typer.Option(48, min=1, help="Range-image height (pitch cells)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the best hyper-parameters as JSON here."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
@@ -123,6 +128,12 @@ def search(
     from graspkit.verify.search import SearchSettings, open_storage, run_search, write_best
 
     s = common.settings()
+    common.check_out_file(out, "--out")
+    if storage.startswith("sqlite:///"):
+        common.check_out_file(Path(storage[len("sqlite:///"):]), "--storage")
+    elif storage.startswith("journal:") or storage.endswith((".log", ".journal")) and "://" not in storage:
+        common.check_out_file(Path(storage[len("journal:"):] if storage.startswith("journal:") else storage),
+                              "--storage")
     with common.user_errors(), common.progress():
         open_storage(storage)  # a wrong URL or a server that does not answer fails before the data is loaded
         grid = _grid(width, height)
@@ -150,8 +161,8 @@ def train(
     batch_size: int = typer.Option(64, "--batch-size", min=2),
     lr: float = typer.Option(1e-3, "--lr", help="Adam's learning rate (1e-3 = Adam's default, as in the paper)."),
     cosine: bool = typer.Option(True, "--cosine/--constant-lr", help="Cosine-anneal Adam's learning rate."),
-    width: Optional[int] = typer.Option(None, help="Range-image width (yaw cells) [default: 64, or --init's]."),
-    height: Optional[int] = typer.Option(None, help="Range-image height (pitch cells) [default: 48, or --init's]."),
+    width: Optional[int] = typer.Option(None, min=1, help="Range-image width (yaw cells) [default: 64, or --init's]."),
+    height: Optional[int] = typer.Option(None, min=1, help="Range-image height (pitch cells) [default: 48, or --init's]."),
     skip_bad: bool = typer.Option(False, "--skip-bad", help="Skip unreadable table lines (counted)."),
     context: Optional[bool] = typer.Option(None, "--context/--no-context",
                                            help="Also feed the before range image (4 channels; the paper uses G "
@@ -173,6 +184,9 @@ def train(
     from graspkit.verify.train import TrainSettings, plan_training, save_verifier, train_verifier
 
     data = common.data_paths(data, data_alias)
+    common.check_out_dir(out, replaced=True)
+    common.check_resume(checkpoint_dir, resume)
+    common.check_positive(lr, "--lr", allow_zero=True)
     s = common.settings()
     command = common.command_line()
     with common.user_errors(), common.progress():
@@ -216,6 +230,7 @@ def eval_cmd(
     from graspkit.verify.predict import Verifier
 
     data = common.data_paths(data, data_alias)
+    common.check_out_dir(out)
     with common.user_errors(), common.progress():
         v = Verifier.load(model, device=common.device(device), backend=common.backend(backend))
         pairs, info = load_many(data, v.transform.grid, skip_bad=skip_bad)

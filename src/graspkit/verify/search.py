@@ -298,8 +298,10 @@ def read_hparams(text_or_path: str) -> dict[str, Any]:
     """Hyper-parameters from a JSON file (as ``search --out`` writes) or an inline JSON object."""
     from graspkit.io.errors import DataFormatError
 
+    from graspkit.io.textfile import read_text
+
     p = Path(text_or_path)
-    src = p.read_text() if p.is_file() else text_or_path
+    src = read_text(p) if p.is_file() else text_or_path
     try:
         hp = json.loads(src)
     except json.JSONDecodeError as exc:
