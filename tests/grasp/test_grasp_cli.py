@@ -264,3 +264,25 @@ def test_eval_holds_rerenders_each_scene_and_refuses_foreign_views(tiny_model, t
     assert r.exit_code != 0 and "simulation.json" in _flat(r.output)
     r = _run("grasp", "eval", str(data), "--format", "cornell", "--model", str(folder), "--holds")
     assert r.exit_code != 0 and "jacquard" in _flat(r.output)
+
+
+def test_eval_counts_and_reports_images_it_skips(tiny_model, sim_dir, tmp_path):
+    """An image whose label file is missing, or whose labels hold no valid grasp, is listed in
+    'skipped' with a warning line, never silently left out of the figures."""
+    import shutil
+
+    folder, _ = tiny_model
+    data = tmp_path / "data"
+    shutil.copytree(sim_dir, data)
+    labels = sorted(data.rglob("*_grasps.txt"))
+    labels[0].unlink()
+    labels[1].write_text("")  # read, but no grasp in it
+    missing = labels[0].with_name(labels[0].name.replace("_grasps.txt", "_RGB.png"))
+    r = _run("grasp", "eval", str(data), "--format", "jacquard", "--model", str(folder), "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    reasons = {d["path"]: d["reason"] for d in out["skipped"]}
+    assert reasons == {str(missing): f"no label file {labels[0].name}",
+                       str(labels[1]): "no valid ground-truth grasp"}
+    assert out["n"] == len(labels) - 2
+    assert "skipped" in _flat(r.output) and "warning" in _flat(r.output)
