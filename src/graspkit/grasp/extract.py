@@ -123,6 +123,7 @@ def set_extraction(folder, changes: dict, command: str) -> ExtractionSettings:
 
     from graspkit.io.errors import DataFormatError
     from graspkit.nn.bundle import CARD, CONFIG, read_config, update_bundle
+    from graspkit.io.textfile import read_text
 
     folder = Path(folder)
     config = read_config(folder)
@@ -141,7 +142,7 @@ def set_extraction(folder, changes: dict, command: str) -> ExtractionSettings:
     if not diff:
         return new
     card_path = folder / CARD
-    card = card_path.read_text() if card_path.is_file() else ""
+    card = read_text(card_path) if card_path.is_file() else ""
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = ", ".join(f"{k} {a} -> {b}" for k, (a, b) in diff.items())
     update_bundle(folder, {CONFIG: config,

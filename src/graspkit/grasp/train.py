@@ -171,13 +171,13 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
 
 def _data_provenance(folders: list[str]) -> str:
     """How the training data was made, when a simulator left its ``simulation.json`` there."""
-    import json
+    from graspkit.io.jsonfile import read_json_file
 
     lines = []
     for d in folders:
         p = Path(d) / "simulation.json"
         if p.is_file():
-            lines.append(f"`{d}` was made by `{json.loads(p.read_text()).get('command', '?')}`.")
+            lines.append(f"`{d}` was made by `{read_json_file(p, 'simulation record').get('command', '?')}`.")
     return " ".join(lines)
 
 

@@ -7,7 +7,6 @@ in the bundle's metrics and model card.
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from collections.abc import Iterator
@@ -23,6 +22,7 @@ from graspkit.material.evaluate import evaluate_classifier
 from graspkit.material.model import build_lenet
 from graspkit.material.transform import MaterialTransform
 from graspkit.nn import distributed as dist
+from graspkit.io.jsonfile import read_json_file
 from graspkit.nn.bundle import make_config, save_bundle
 from graspkit.nn.contract import provenance
 from graspkit.nn.train import fit
@@ -96,7 +96,7 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
                "test_per_class": test_report["per_class"], "best_epoch": result.best_epoch,
                "train_seconds": round(seconds, 1)}
     made_by = Path(data_dir) / "dataset.json"
-    dataset = json.loads(made_by.read_text()) if made_by.is_file() else None
+    dataset = read_json_file(made_by, "dataset description") if made_by.is_file() else None
     training = {"data": str(data_dir), "dataset": dataset, "n_images": len(data), "split_seed": s.seed,
                 "split_fractions": list(s.fractions), "split_sizes": [len(train), len(val), len(test)],
                 "epochs": s.epochs, "batch_size": s.batch_size, "optimizer": "SGD", "lr": s.lr,
