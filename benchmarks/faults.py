@@ -636,7 +636,7 @@ def verify_cases(base: Path, d: Path) -> list[Case]:
     for name, content, fault, group, value_fault in tables:
         p = table(name, content)
         cases.append(Case(J, group, fault, ["verify", "check", p, "--json"], names=(name,),
-                          accept=accept_check_rejects if value_fault else None))
+                          accept=accept_check_rejects))  # a check that reports the states as unusable is right too
         cases.append(Case(J, group, fault, ["verify", "predict", p, "--json"], names=(name,),
                           accept=accept_verify_unknown))
     # convert: a broken table must not leave a half-written destination
