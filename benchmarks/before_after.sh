@@ -37,7 +37,16 @@ done
 "$py" - "$work" <<'PY'
 import json, sys
 work = sys.argv[1]
-SKIP = ("ms", "model", "seconds", "time", "fps", "path", "load_average", "data")
+import re
+SKIP_KEYS = {"model", "data", "path", "load_average"}        # where and when it ran, not what it measured
+
+def timing(part):
+    return part == "ms" or part.startswith("ms_") or part.endswith("_ms") or any(
+        s in part for s in ("seconds", "time", "fps"))
+
+def skipped(key):
+    parts = [p for p in re.split(r"[.\[\]]", key) if p and not p.isdigit()]
+    return bool(set(parts) & SKIP_KEYS) or any(timing(p) for p in parts)
 
 def flat(d, p=""):
     if isinstance(d, dict):
@@ -49,7 +58,7 @@ def flat(d, p=""):
 worst = 0.0
 for job in ("verify", "material", "grasp", "points"):
     a, b = (flat(json.load(open(f"{work}/{job}_{s}.json"))) for s in ("before", "after"))
-    keys = [k for k in sorted(set(a) | set(b)) if not any(s in k for s in SKIP)]
+    keys = [k for k in sorted(set(a) | set(b)) if not skipped(k)]
     diff = {k: (a.get(k), b.get(k)) for k in keys if a.get(k) != b.get(k)}
     for k, (x, y) in diff.items():
         if isinstance(x, float) and isinstance(y, float):
