@@ -27,7 +27,7 @@ REQUIRED = {
     "export": {"--model", "--device", "--out", "--json"},
 }
 #: verify search is changed in another branch; its ``json_out`` is left alone until then
-NOT_YET = {("verify", "search")}
+NOT_YET: set[tuple[str, str]] = set()  # commands exempt from the grammar (none now)
 
 
 def _group(job: str):

@@ -11,7 +11,7 @@ import pytest
 
 
 def _worker(data, storage, worker_id, n_trials=2, study="s"):
-    cmd = [sys.executable, "-m", "graspkit.cli.main", "--quiet", "verify", "search", "--data", str(data),
+    cmd = [sys.executable, "-m", "graspkit.cli.main", "--quiet", "verify", "search", str(data),
            "--storage", storage, "--study-name", study, "--n-trials", str(n_trials), "--max-epochs", "1",
            "--width", "16", "--height", "12", "--max-params", "200000", "--worker-id", str(worker_id), "--json"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

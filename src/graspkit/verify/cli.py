@@ -101,7 +101,8 @@ def convert(
 
 @app.command()
 def search(
-    data: list[Path] = typer.Option(..., "--data", help="Simulated data folder(s) (sequences/*.tsv + labels.csv)."),
+    data: Optional[list[Path]] = typer.Argument(None, help="Data folder(s) (sequences/*.tsv + labels.csv)."),
+    data_alias: Optional[list[Path]] = common.data_alias_option(),
     storage: str = typer.Option("sqlite:///verify-search.db", "--storage",
                                 help="Where the study lives: sqlite:///FILE (embedded, one machine), "
                                      "postgresql://USER[:PASSWORD]@HOST[:PORT]/DB (workers on several machines), "
@@ -120,7 +121,7 @@ def search(
     width: int = typer.Option(64, min=1, help="Range-image width (yaw cells)."),
     height: int = typer.Option(48, min=1, help="Range-image height (pitch cells)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the best hyper-parameters as JSON here."),
-    json_out: bool = typer.Option(False, "--json"),
+    as_json: bool = common.json_option(),
 ) -> None:
     """Hyperband search of the paper's CNN space (Optuna); resumable, several workers per study."""
     from graspkit.runtime import resolve_device
@@ -128,6 +129,7 @@ def search(
     from graspkit.verify.search import SearchSettings, open_storage, run_search, write_best
 
     s = common.settings()
+    data = common.data_paths(data, data_alias)
     common.check_out_file(out, "--out")
     if storage.startswith("sqlite:///"):
         common.check_out_file(Path(storage[len("sqlite:///"):]), "--storage")
@@ -146,7 +148,7 @@ def search(
                              grid, device=resolve_device(s.device))
         if out is not None and summary.get("best"):
             write_best(out, summary)
-    common.emit(summary, json_out, lambda: common.make_table(
+    common.emit(summary, as_json, lambda: common.make_table(
         f"study {summary['study']}: {summary['trials']} trials", ["item", "value"],
         [[k, v] for k, v in summary["states"].items()] + [["best", str(summary.get("best"))]]))
 
