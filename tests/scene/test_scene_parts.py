@@ -112,11 +112,39 @@ def test_config_json_is_partial_and_checked(tmp_path):
     with pytest.raises(DataFormatError, match=r"c\.json, field 'tool\.cup_size': unknown key"):
         load_config(p)
     p.write_text(json.dumps({"workspace": {"z": [1.0, 0.0]}}))
-    with pytest.raises(DataFormatError, match=r"workspace\.z must be \(low, high\)"):
+    with pytest.raises(DataFormatError, match=r"c\.json, field 'workspace\.z': expected \(low, high\)"):
         load_config(p)
     p.write_text('{"tool": {"gripper_opening": 0.1,,}}')
     with pytest.raises(DataFormatError, match=r"c\.json, line 1: invalid JSON"):
         load_config(p)
+
+
+@pytest.mark.parametrize("section, key, value, expected", [
+    ("cluster", "tolerance", 0.0, "expected > 0"),
+    ("cluster", "min_points", 0, "expected >= 1"),
+    ("cluster", "min_points", 500_000, "expected <= cluster.max_points"),
+    ("cluster", "voxel", float("nan"), "expected a finite number"),
+    ("cluster", "voxel", 0.0, "expected > 0"),
+    ("workspace", "max_range", 0.0, "expected > 0"),
+    ("support", "distance", 0.0, "expected > 0"),
+    ("support", "max_tilt_deg", -5.0, "expected > 0"),
+    ("support", "iterations", 0, "expected >= 1"),
+    ("tool", "gripper_opening", 0.0, "expected > 0"),
+    ("tool", "gripper_opening", float("nan"), "expected a finite number"),
+    ("tool", "cup_coverage", 2.0, "expected <= 1"),
+    ("tool", "cup_diameter", 0.0, "expected > 0"),
+    ("tool", "gripper_clearance", 0.2, "expected < tool.gripper_opening"),
+])
+def test_every_config_number_is_range_checked_naming_its_field(tmp_path, section, key, value, expected):
+    """A value that would not crash but give a confident wrong plan (tolerance 0, cup_coverage 2) is
+    refused on load, naming the file and the field."""
+    p = tmp_path / "config.json"
+    p.write_text(json.dumps({section: {key: value}}))  # json.dumps writes NaN, as json.load reads it
+    with pytest.raises(DataFormatError) as err:
+        load_config(p)
+    assert f"config.json, field '{section}.{key}': {expected}" in str(err.value)
+    p.write_text(json.dumps({section: {key: getattr(getattr(SceneConfig(), section), key)}}))
+    assert load_config(p) == SceneConfig()  # the default value of the same field is fine
 
 
 def test_pose_file_errors(tmp_path):

@@ -110,6 +110,17 @@ def test_bad_inputs_end_in_one_line_errors(tmp_path):
     (tmp_path / "p.pcd").write_text("VERSION 0.7\nFIELDS x y z\nWIDTH 1\nPOINTS 1\nDATA ascii\n0 0 1\n")
     r = runner.invoke(app, ["scene", "plan", str(tmp_path / "p.pcd"), "--config", str(tmp_path / "c.json")])
     assert r.exit_code == 2 and "c.json" in r.output
-    assert "cluster.method must be 'euclidean' or 'dbscan'" in _flat(r.output)
+    assert "field 'cluster.method': expected 'euclidean' or 'dbscan'" in _flat(r.output)
     r = runner.invoke(app, ["scene", "eval", str(tmp_path)])
     assert r.exit_code == 2 and "no scene folders" in _flat(r.output)
+
+
+@pytest.mark.parametrize("command", ["plan", "simulate"])
+def test_out_of_range_config_is_refused_before_any_work(tmp_path, command):
+    (tmp_path / "config.json").write_text('{"cluster": {"voxel": 0.0, "min_points": 0}}')
+    (tmp_path / "p.pcd").write_text("VERSION 0.7\nFIELDS x y z\nWIDTH 1\nPOINTS 1\nDATA ascii\n0 0 1\n")
+    args = (["plan", str(tmp_path / "p.pcd")] if command == "plan"
+            else ["simulate", "--n", "1", "--out", str(tmp_path / "sim")])
+    r = runner.invoke(app, ["scene", *args, "--config", str(tmp_path / "config.json")])
+    assert r.exit_code == 2 and "config.json, field 'cluster.voxel': expected > 0" in _flat(r.output)
+    assert len(r.output.strip().splitlines()) == 1 and not (tmp_path / "sim").exists()

@@ -11,6 +11,7 @@ when the camera pose is estimated from the cloud.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -84,17 +85,59 @@ class SceneConfig:
         return asdict(self)
 
     def __post_init__(self) -> None:
-        if self.cluster.method not in ("euclidean", "dbscan"):
-            raise ValueError(f"cluster.method must be 'euclidean' or 'dbscan', got {self.cluster.method!r}")
-        for name, engine in (("support", self.support.engine), ("plane", self.plane.engine)):
-            if engine not in ("numpy", "open3d"):
-                raise ValueError(f"{name}.engine must be 'numpy' or 'open3d', got {engine!r}")
-        if self.tool.prefer not in ("gripper", "suction"):
-            raise ValueError(f"tool.prefer must be 'gripper' or 'suction', got {self.tool.prefer!r}")
-        for name in ("x", "y", "z"):
-            lo, hi = getattr(self.workspace, name)
-            if not lo < hi:
-                raise ValueError(f"workspace.{name} must be (low, high) with low < high, got {(lo, hi)}")
+        check_scene_config(self)
+
+
+#: ``(field, low, high, integer, open_low)`` of every number of a :class:`SceneConfig`: a value out of
+#: range would not fail but give a confident wrong answer (tolerance 0: every voxel its own object;
+#: min_points 0: noise as objects; cup_coverage 2: no patch ever fits), so each is checked on load.
+_RANGES: tuple[tuple[str, float | None, float | None, bool, bool], ...] = (
+    ("workspace.max_range", 0.0, 100.0, False, True),
+    ("support.distance", 0.0, 1.0, False, True),
+    ("support.iterations", 1, 10_000, True, False),  # numpy RANSAC scores all hypotheses at once
+    ("support.max_tilt_deg", 0.0, 90.0, False, True),
+    ("support.attempts", 1, 100, True, False),
+    ("cluster.voxel", 0.0, 1.0, False, True),
+    ("cluster.tolerance", 0.0, 10.0, False, True),
+    ("cluster.link_voxel", 0.0, 1.0, False, True),
+    ("cluster.min_points", 1, None, True, False),
+    ("cluster.max_points", 1, None, True, False),
+    ("cluster.dbscan_min_points", 1, None, True, False),
+    ("plane.distance", 0.0, 1.0, False, True),
+    ("plane.iterations", 1, 10_000, True, False),
+    ("tool.gripper_opening", 0.0, 2.0, False, True),
+    ("tool.gripper_clearance", 0.0, 1.0, False, False),
+    ("tool.gripper_min_height", 0.0, 2.0, False, False),
+    ("tool.cup_diameter", 0.0, 1.0, False, True),
+    ("tool.cup_coverage", 0.0, 1.0, False, True),
+    ("tool.suction_max_tilt_deg", 0.0, 90.0, False, True),
+)
+
+
+def check_scene_config(cfg: SceneConfig) -> None:
+    """Every field of ``cfg`` in its range; else ``ValueError("<section>.<field>: expected ...")``."""
+    from graspkit.nn.contract import check_number
+
+    for name, low, high, integer, open_low in _RANGES:
+        section, key = name.split(".")
+        check_number(name, getattr(getattr(cfg, section), key), low, high, integer=integer, open_low=open_low)
+    c, t = cfg.cluster, cfg.tool
+    if c.min_points > c.max_points:
+        raise ValueError(f"cluster.min_points: expected <= cluster.max_points ({c.max_points}), got {c.min_points}")
+    if t.gripper_clearance >= t.gripper_opening:
+        raise ValueError(f"tool.gripper_clearance: expected < tool.gripper_opening ({t.gripper_opening}), "
+                         f"got {t.gripper_clearance}")
+    if c.method not in ("euclidean", "dbscan"):
+        raise ValueError(f"cluster.method: expected 'euclidean' or 'dbscan', got {c.method!r}")
+    for name, engine in (("support", cfg.support.engine), ("plane", cfg.plane.engine)):
+        if engine not in ("numpy", "open3d"):
+            raise ValueError(f"{name}.engine: expected 'numpy' or 'open3d', got {engine!r}")
+    if t.prefer not in ("gripper", "suction"):
+        raise ValueError(f"tool.prefer: expected 'gripper' or 'suction', got {t.prefer!r}")
+    for name in ("x", "y", "z"):
+        lo, hi = getattr(cfg.workspace, name)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"workspace.{name}: expected (low, high) with finite low < high, got {[lo, hi]}")
 
 
 def _build(cls, data: Any, where: str, path: Path | None):
@@ -128,7 +171,10 @@ def _build(cls, data: Any, where: str, path: Path | None):
             kwargs[name] = type(default)(value)
     try:
         return cls(**kwargs)
-    except ValueError as exc:
+    except ValueError as exc:  # "cluster.tolerance: expected > 0, got 0.0" names its field
+        name, sep, message = str(exc).partition(": ")
+        if sep and message and " " not in name:
+            raise DataFormatError(message, path=path, field=name) from None
         raise DataFormatError(str(exc), path=path, field=where or None) from None
 
 
