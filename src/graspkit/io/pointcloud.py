@@ -8,7 +8,8 @@ Formats read:
 
 - ``.pcd`` (PCL's format, ASCII, binary and binary_compressed; the header is checked here so that a
   bad file names its line, the data is read by Open3D);
-- ``.ply`` (Open3D);
+- ``.ply`` (ASCII and binary, read and checked here: Open3D only warns about a truncated file;
+  Open3D reads the rare layouts with list properties before the vertices);
 - depth images ``.png`` (16-bit, millimetres by default), ``.tif``/``.tiff`` (float metres) and ``.npy``
   (float metres, read without pickle), which need camera intrinsics.
 
@@ -154,6 +155,182 @@ def read_pcd_header(path: str | Path) -> PcdHeader:
 
 
 # ---------------------------------------------------------------------------------------------------
+# PLY (Open3D only prints a warning on a truncated or corrupt PLY file and returns a cloud of the
+# declared size, filled with whatever was in memory; it also refuses a valid file with a Latin-1
+# comment): the header and data are checked, and the usual layouts read, here
+
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+_PLY_HEADER_MAX = 65536
+
+
+@dataclass(frozen=True)
+class PlyElement:
+    name: str
+    count: int
+    properties: tuple[str, ...]
+    types: tuple[str | None, ...]  # numpy type of each property; None = a list property
+    line: int  # header line of the ``element`` entry
+
+    @property
+    def fixed(self) -> bool:
+        return all(t is not None for t in self.types)
+
+    def row_bytes(self) -> int:
+        return sum(np.dtype(t).itemsize for t in self.types)
+
+
+@dataclass(frozen=True)
+class PlyHeader:
+    format: str  # ascii, binary_little_endian or binary_big_endian
+    elements: tuple[PlyElement, ...]
+    header_lines: int
+    data_offset: int
+
+    @property
+    def vertex(self) -> PlyElement:
+        return next(e for e in self.elements if e.name == "vertex")
+
+    @property
+    def vertices(self) -> int:
+        return self.vertex.count
+
+    def before_vertex(self) -> list[PlyElement]:
+        return list(self.elements[:[e.name for e in self.elements].index("vertex")])
+
+
+def read_ply_header(path: str | Path) -> PlyHeader:
+    """Parse and check a PLY header; errors name the file, line and field."""
+    path = Path(path)
+    with open(path, "rb") as f:
+        raw = f.read(_PLY_HEADER_MAX)
+    if not raw.startswith(b"ply"):
+        raise DataFormatError("not a PLY file (it does not start with 'ply')", path=path, line=1)
+    end = raw.find(b"end_header")
+    if end < 0:
+        raise DataFormatError(f"no end_header in the first {_PLY_HEADER_MAX} bytes: not a PLY file", path=path)
+    nl = raw.find(b"\n", end)
+    if nl < 0:
+        raise DataFormatError("nothing after end_header: no data", path=path)
+    lines = raw[:nl].decode("latin-1").split("\n")
+    fmt, elements = None, []
+    for lineno, text in enumerate(lines[1:], start=2):
+        parts = text.split()
+        if not parts or parts[0] in ("comment", "obj_info", "end_header"):
+            continue
+        if parts[0] == "format":
+            if len(parts) < 2 or parts[1] not in ("ascii", "binary_little_endian", "binary_big_endian"):
+                raise DataFormatError(f"unknown PLY format {' '.join(parts[1:])!r}", path=path, line=lineno,
+                                      field="format")
+            fmt = parts[1]
+        elif parts[0] == "element":
+            if len(parts) != 3 or not parts[2].isdigit():
+                raise DataFormatError(f"expected 'element NAME COUNT', got {text.strip()!r}", path=path,
+                                      line=lineno, field="element")
+            elements.append((parts[1], int(parts[2]), [], [], lineno))
+        elif parts[0] == "property":
+            if not elements:
+                raise DataFormatError("property before any element", path=path, line=lineno, field="property")
+            if len(parts) == 5 and parts[1] == "list":
+                elements[-1][2].append(parts[4])
+                elements[-1][3].append(None)
+            elif len(parts) == 3 and parts[1] in _PLY_TYPES:
+                elements[-1][2].append(parts[2])
+                elements[-1][3].append(_PLY_TYPES[parts[1]])
+            else:
+                raise DataFormatError(f"unknown property {' '.join(parts[1:])!r}", path=path, line=lineno,
+                                      field="property")
+        else:
+            raise DataFormatError(f"unknown PLY header entry {parts[0]!r}", path=path, line=lineno, field=parts[0])
+    if fmt is None:
+        raise DataFormatError("PLY header lacks a format line", path=path, field="format")
+    elems = tuple(PlyElement(n, c, tuple(p), tuple(t), ln) for n, c, p, t, ln in elements)
+    vertex = next((e for e in elems if e.name == "vertex"), None)
+    if vertex is None:
+        raise DataFormatError("no vertex element: not a point cloud", path=path, field="element vertex")
+    missing = [c for c in "xyz" if c not in vertex.properties]
+    if missing:
+        raise DataFormatError(f"no {', '.join(missing)} vertex property", path=path, line=vertex.line,
+                              field="element vertex")
+    if vertex.count == 0:
+        raise DataFormatError("the header declares 0 vertices: no points", path=path, line=vertex.line,
+                              field="element vertex")
+    return PlyHeader(fmt, elems, len(lines), nl + 1)
+
+
+def read_ply_vertices(path: Path, header: PlyHeader) -> np.ndarray | None:
+    """The vertex table ``(N, properties)`` as float64, after checking that the data holds the vertices
+    the header declares (as numbers, in ASCII); ``None`` where list properties come first (Open3D reads those)."""
+    before, vertex = header.before_vertex(), header.vertex
+    where = {"path": path, "line": vertex.line, "field": "element vertex"}
+    size = path.stat().st_size - header.data_offset
+    if header.format != "ascii":
+        if not all(e.fixed for e in (*before, vertex)):
+            return None
+        skip = sum(e.count * e.row_bytes() for e in before)
+        need = skip + vertex.count * vertex.row_bytes()
+        if size < need:
+            have = max(0, size - skip) // vertex.row_bytes()
+            raise DataFormatError(f"the header declares {vertex.count} vertices ({need} bytes), the data holds "
+                                  f"only {max(size, 0)} bytes ({have} vertices): truncated or corrupt", **where)
+        order = "<" if header.format == "binary_little_endian" else ">"
+        dtype = np.dtype([(f"p{k}", order + t) for k, t in enumerate(vertex.types)])
+        with open(path, "rb") as f:
+            f.seek(header.data_offset + skip)
+            rec = np.frombuffer(f.read(vertex.count * dtype.itemsize), dtype=dtype)
+        return np.stack([rec[n].astype(np.float64) for n in dtype.names], axis=1)
+    with open(path, "rb") as f:
+        f.seek(header.data_offset)
+        data = f.read()
+    lines = data.split(b"\n")
+    skip = sum(e.count for e in before)
+    rows = lines[skip:skip + vertex.count]
+    if len(rows) < vertex.count or not rows[-1].strip():
+        n = sum(1 for r in rows if r.strip())
+        raise DataFormatError(f"the header declares {vertex.count} vertices, the data has {n} lines: truncated",
+                              **where)
+    n_props = len(vertex.properties)
+    if vertex.fixed:
+        tokens = b" ".join(rows).split()
+        if len(tokens) == n_props * vertex.count:
+            try:
+                return np.array(tokens, dtype=np.float64).reshape(vertex.count, n_props)
+            except ValueError:
+                pass
+    first_line = header.header_lines + 1 + skip
+    for k, row in enumerate(rows):  # slow path: name the first bad line
+        parts = row.split()
+        if len(parts) < n_props or (vertex.fixed and len(parts) != n_props):
+            raise DataFormatError(f"expected {n_props} values ({' '.join(vertex.properties)}), found {len(parts)}",
+                                  path=path, line=first_line + k)
+        for name, v in zip(vertex.properties, parts):
+            try:
+                float(v)
+            except ValueError:
+                raise DataFormatError(f"not a number: {v.decode('ascii', errors='replace')!r}", path=path,
+                                      line=first_line + k, field=name) from None
+    return None  # list properties in the vertex element: checked, Open3D reads them
+
+
+def _read_ply(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    header = read_ply_header(path)
+    table = read_ply_vertices(path, header)
+    if table is None:
+        return _read_open3d(path, header.vertices)
+    props = header.vertex.properties
+    pts = table[:, [props.index(c) for c in "xyz"]]
+    colors = None
+    if all(c in props for c in ("red", "green", "blue")):
+        k = [props.index(c) for c in ("red", "green", "blue")]
+        colors = table[:, k]
+        t = header.vertex.types[k[0]]
+        if t is not None and t[0] in "iu":  # integer colours: 0-255 (or 0-65535)
+            colors = colors / float(np.iinfo(np.dtype(t)).max)
+    return pts, colors
+
+
+# ---------------------------------------------------------------------------------------------------
 # readers
 
 
@@ -161,7 +338,10 @@ def _read_open3d(path: Path, expected: int | None) -> tuple[np.ndarray, np.ndarr
     from graspkit._deps import open3d
 
     o3d = open3d()
-    pcd = o3d.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+    # Open3D reports a failed read as a warning on stdout, not an error: the files are checked before
+    # this, and what it would still print is silenced (the error raised here names the file)
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        pcd = o3d.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
     pts = np.asarray(pcd.points, dtype=np.float64)
     if expected is not None and len(pts) != expected:
         raise DataFormatError(f"header promises {expected} points, but only {len(pts)} could be read "
@@ -267,7 +447,7 @@ def read_cloud_file(path: str | Path) -> PointCloud:
             labels = None if labels is None else labels.reshape(shape)
         return PointCloud(pts, colors, labels, source=str(path))
     if suffix == ".ply":
-        pts, colors = _read_open3d(path, None)
+        pts, colors = _read_ply(path)
         return PointCloud(pts, colors, source=str(path))
     raise DataFormatError(f"unknown point-cloud suffix {suffix!r} (expected {', '.join(CLOUD_SUFFIXES)})", path=path)
 
@@ -365,5 +545,5 @@ def write_pcd(path: str | Path, cloud: PointCloud) -> Path:
     return write_bytes(path, header.encode("ascii") + rec.tobytes())
 
 
-__all__ = ["PcdHeader", "PointCloud", "cloud_from_depth", "read_cloud", "read_cloud_file", "read_depth_image",
-           "read_pcd_header", "write_pcd"]
+__all__ = ["PcdHeader", "PlyHeader", "PointCloud", "cloud_from_depth", "read_cloud", "read_cloud_file", "read_depth_image",
+           "read_pcd_header", "read_ply_header", "write_pcd"]
