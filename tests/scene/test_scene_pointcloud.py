@@ -72,6 +72,7 @@ def test_ply_through_open3d(tmp_path):
 def test_depth_image_plus_intrinsics_deprojects_like_the_pinhole_model(tmp_path):
     cam = PinholeCamera(fx=500, fy=400, cx=31.5, cy=23.5, width=64, height=48)
     depth = np.full((48, 48 + 16), 1.25)
+    depth[:, :8] = 1.3  # a step: a depth image of one flat value is refused
     depth[0, 0] = 0.0  # no return
     cv2.imwrite(str(tmp_path / "d.png"), np.round(depth * 1000).astype(np.uint16))
     (tmp_path / "cam.json").write_text('{"fx": 500, "fy": 400, "cx": 31.5, "cy": 23.5, "width": 64, "height": 48}')
@@ -101,7 +102,7 @@ def test_bad_pcd_headers_name_line_and_field(tmp_path):
 
 
 def test_depth_errors_are_precise(tmp_path):
-    cv2.imwrite(str(tmp_path / "d.png"), np.ones((4, 6), np.uint16))
+    cv2.imwrite(str(tmp_path / "d.png"), (900 + np.arange(24).reshape(4, 6)).astype(np.uint16))
     with pytest.raises(DataFormatError, match=r"d\.png: a depth image needs camera intrinsics"):
         read_cloud(tmp_path / "d.png")
     cam = PinholeCamera(fx=5, fy=5, cx=2, cy=2, width=5, height=5)

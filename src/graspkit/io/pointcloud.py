@@ -452,11 +452,29 @@ def read_cloud_file(path: str | Path) -> PointCloud:
     raise DataFormatError(f"unknown point-cloud suffix {suffix!r} (expected {', '.join(CLOUD_SUFFIXES)})", path=path)
 
 
+MAX_DEPTH_SCALE = 10.0  #: metres per depth unit beyond which a --depth-scale is a typo
+MM_LOOKING_FLOAT = 20.0  #: float depth (metres) whose median valid value exceeds this is millimetres
+
+
+def check_depth_scale(depth_scale: float | None) -> None:
+    """``--depth-scale`` (metres per depth unit): ``None`` (the format's default) or in (0, 10]."""
+    if depth_scale is None:
+        return
+    if (isinstance(depth_scale, bool) or not isinstance(depth_scale, (int, float)) or not np.isfinite(depth_scale)
+            or not 0 < depth_scale <= MAX_DEPTH_SCALE):
+        raise ValueError(f"--depth-scale: expected metres per depth unit, > 0 and <= {MAX_DEPTH_SCALE:g} "
+                         f"(0.001 = millimetres), got {depth_scale!r}")
+
+
 def read_depth_image(path: str | Path, depth_scale: float | None = None) -> np.ndarray:
     """Depth ``(H, W)`` in metres (0 = no data) from a 16-bit PNG (``depth_scale`` m per unit,
-    default millimetres), a float TIFF (metres) or a float ``.npy`` (metres, no pickle)."""
+    default millimetres), a float TIFF (metres) or a float ``.npy`` (metres, no pickle).
+
+    Refused, naming the file: an 8-bit PNG (no millimetres fit in 8 bits), float depth whose values
+    look like millimetres (median > 20), and an image of one flat value (no sensor gives that)."""
     import cv2
 
+    check_depth_scale(depth_scale)
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such depth image")
@@ -475,12 +493,25 @@ def read_depth_image(path: str | Path, depth_scale: float | None = None) -> np.n
     if np.issubdtype(d.dtype, np.integer):
         if suffix != ".png" and depth_scale is None:
             raise DataFormatError(f"integer depth ({d.dtype}) needs --depth-scale (metres per unit)", path=path)
+        if d.dtype.itemsize == 1 and depth_scale is None:
+            raise DataFormatError("8-bit image: expected a 16-bit PNG in millimetres", path=path)
         d = d.astype(np.float64) * (PNG_DEPTH_SCALE if depth_scale is None else depth_scale)
     elif np.issubdtype(d.dtype, np.floating):
-        d = d.astype(np.float64) * (1.0 if depth_scale is None else depth_scale)
+        d = d.astype(np.float64)
+        if depth_scale is None:
+            valid = d[np.isfinite(d) & (d > 0)]
+            if valid.size and float(np.median(valid)) > MM_LOOKING_FLOAT:
+                raise DataFormatError(f"looks like millimetres; float depth is in metres (median of the valid "
+                                      f"values {float(np.median(valid)):.4g})", path=path)
+        else:
+            d *= depth_scale
     else:
         raise DataFormatError(f"unsupported depth dtype {d.dtype}", path=path)
     d[~np.isfinite(d) | (d < 0)] = 0.0
+    valid = d[d > 0]
+    if valid.size > 1 and valid.min() == valid.max():
+        raise DataFormatError(f"one flat value ({valid[0]:.4g} m at every valid pixel): not a sensor's depth image",
+                              path=path)
     return d
 
 
@@ -496,13 +527,61 @@ def cloud_from_depth(depth: np.ndarray, camera: PinholeCamera, rgb: np.ndarray |
     return PointCloud(pts, colors, source=source)
 
 
+MIN_RANGE, MAX_RANGE = 0.05, 20.0  #: metres from the sensor of a plausible camera-frame point
+MIN_EXTENT = 0.01  #: a scene spans at least this much (metres)
+
+
+def check_camera_cloud(cloud: PointCloud, path: str | Path | None = None) -> None:
+    """Refuse a cloud that cannot be a camera-frame scene in metres, naming ``path``: no finite point,
+    every point at (0, 0, 0), most points beyond 20 m (millimetres, or garbage), most behind the
+    camera (z <= 0), most outside 0.05-20 m, or every point at one place. Each would otherwise give a
+    confident answer (no objects, or a plane fitted to noise) or an error that names no file."""
+    where = path if path is not None else cloud.source
+    pts, _ = cloud.flat()
+    n = len(pts)
+    if n < 3:
+        raise DataFormatError(f"only {n} finite point{'s' if n != 1 else ''} (NaN / inf = no return): no data",
+                              path=where)
+    p = pts.astype(np.float64)
+    r = np.sqrt((p * p).sum(axis=1))
+    nonzero = r > 1e-9
+    if not nonzero.any():
+        raise DataFormatError(f"every one of the {n} points is (0, 0, 0): no data", path=where)
+    p, r = p[nonzero], r[nonzero]
+    median = float(np.median(r))
+    span = f"expected {MIN_RANGE}-{MAX_RANGE:g} m, metres in the camera frame"
+    if median > MAX_RANGE:
+        if 1000 * MIN_RANGE <= median <= 1000 * MAX_RANGE:  # in range once divided by 1000
+            raise DataFormatError(f"looks like millimetres, not metres: the median point is {median:.0f} m from "
+                                  f"the sensor ({span})", path=where)
+        raise DataFormatError(f"implausible coordinates: the median point is {median:.3g} m from the sensor "
+                              f"({span})", path=where)
+    behind = float((p[:, 2] <= 0).mean())
+    if behind > 0.5:
+        raise DataFormatError(f"{100 * behind:.0f} % of the points are behind the camera (z <= 0): expected a "
+                              f"camera-frame cloud, z forward", path=where)
+    valid = (r >= MIN_RANGE) & (r <= MAX_RANGE) & (p[:, 2] > 0)
+    k = int(valid.sum())
+    if k < 3 or k < 0.5 * n:
+        raise DataFormatError(f"only {k} of the {n} points lie {MIN_RANGE}-{MAX_RANGE:g} m in front of the sensor "
+                              f"({span})", path=where)
+    q = p[valid]
+    extent = float((q.max(axis=0) - q.min(axis=0)).max())
+    if extent < MIN_EXTENT:
+        raise DataFormatError(f"all {n} points lie within {1000 * extent:.1f} mm of each other: one spot, no scene",
+                              path=where)
+
+
 def read_cloud(path: str | Path, intrinsics: str | Path | PinholeCamera | None = None,
                depth_scale: float | None = None) -> PointCloud:
-    """One entry point: a PCD/PLY file, or a depth image plus intrinsics (JSON or a camera)."""
+    """One entry point: a PCD/PLY file, or a depth image plus intrinsics (JSON or a camera); the cloud
+    is checked to be a plausible camera-frame scene in metres (:func:`check_camera_cloud`)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix in CLOUD_SUFFIXES:
-        return read_cloud_file(path)
+        cloud = read_cloud_file(path)
+        check_camera_cloud(cloud, path)
+        return cloud
     if suffix in DEPTH_SUFFIXES:
         if intrinsics is None:
             raise DataFormatError("a depth image needs camera intrinsics (--intrinsics camera.json)", path=path)
@@ -511,7 +590,9 @@ def read_cloud(path: str | Path, intrinsics: str | Path | PinholeCamera | None =
         if depth.shape != (cam.height, cam.width):
             raise DataFormatError(f"depth is {depth.shape[1]}x{depth.shape[0]}, the intrinsics say "
                                   f"{cam.width}x{cam.height}", path=path)
-        return cloud_from_depth(depth, cam, source=str(path))
+        cloud = cloud_from_depth(depth, cam, source=str(path))
+        check_camera_cloud(cloud, path)
+        return cloud
     raise DataFormatError(f"unknown suffix {suffix!r}: expected a point cloud ({', '.join(CLOUD_SUFFIXES)}) "
                           f"or a depth image ({', '.join(DEPTH_SUFFIXES)})", path=path)
 
@@ -545,5 +626,5 @@ def write_pcd(path: str | Path, cloud: PointCloud) -> Path:
     return write_bytes(path, header.encode("ascii") + rec.tobytes())
 
 
-__all__ = ["PcdHeader", "PlyHeader", "PointCloud", "cloud_from_depth", "read_cloud", "read_cloud_file", "read_depth_image",
+__all__ = ["PcdHeader", "PlyHeader", "PointCloud", "check_camera_cloud", "check_depth_scale", "cloud_from_depth", "read_cloud", "read_cloud_file", "read_depth_image",
            "read_pcd_header", "read_ply_header", "write_pcd"]

@@ -20,10 +20,13 @@ def scene() -> None:
 
 
 def _load(cloud: Path, intrinsics: Path | None, depth_scale: float | None, pose: Path | None, config: Path | None):
-    from graspkit.io.pointcloud import read_cloud
+    from graspkit.io.pointcloud import DEPTH_SUFFIXES, check_depth_scale, read_cloud
     from graspkit.scene.config import load_config
     from graspkit.scene.pose import load_pose
 
+    check_depth_scale(depth_scale)  # options first, before any file is read
+    if depth_scale is not None and cloud.suffix.lower() not in DEPTH_SUFFIXES:
+        raise ValueError(f"--depth-scale applies to depth images ({', '.join(DEPTH_SUFFIXES)}), not to {cloud.name}")
     cfg = load_config(config)
     T = load_pose(pose) if pose else None
     return read_cloud(cloud, intrinsics, depth_scale), cfg, T
