@@ -156,6 +156,7 @@ def test_valid_depth_images_read_as_metres(tmp_path):
     ("eight.png", lambda d: np.round(d * 100).astype(np.uint8), "8-bit image: expected a 16-bit PNG in millimetres"),
     ("mm.tiff", lambda d: (d * 1000).astype(np.float32), "looks like millimetres; float depth is in metres"),
     ("const.tiff", lambda d: np.full(d.shape, 0.8, np.float32), "one flat value"),
+    ("huge.tiff", lambda d: (d * 1e30).astype(np.float32), "implausible depth"),  # not "millimetres"
 ])
 def test_implausible_depth_image_is_refused_naming_the_file(tmp_path, name, make, expected):
     p = tmp_path / name

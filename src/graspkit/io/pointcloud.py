@@ -453,7 +453,7 @@ def read_cloud_file(path: str | Path) -> PointCloud:
 
 
 MAX_DEPTH_SCALE = 10.0  #: metres per depth unit beyond which a --depth-scale is a typo
-MM_LOOKING_FLOAT = 20.0  #: float depth (metres) whose median valid value exceeds this is millimetres
+MM_LOOKING_FLOAT = 20.0  #: float depth (metres) whose median valid value exceeds this is not metres
 
 
 def check_depth_scale(depth_scale: float | None) -> None:
@@ -500,9 +500,13 @@ def read_depth_image(path: str | Path, depth_scale: float | None = None) -> np.n
         d = d.astype(np.float64)
         if depth_scale is None:
             valid = d[np.isfinite(d) & (d > 0)]
-            if valid.size and float(np.median(valid)) > MM_LOOKING_FLOAT:
+            median = float(np.median(valid)) if valid.size else 0.0
+            if 50 <= median <= 20_000:  # 5 cm - 20 m once divided by 1000
                 raise DataFormatError(f"looks like millimetres; float depth is in metres (median of the valid "
-                                      f"values {float(np.median(valid)):.4g})", path=path)
+                                      f"values {median:.4g})", path=path)
+            if median > MM_LOOKING_FLOAT:
+                raise DataFormatError(f"implausible depth: the median valid value is {median:.4g} (float depth is "
+                                      f"metres, 0.05-{MM_LOOKING_FLOAT:g} m)", path=path)
         else:
             d *= depth_scale
     else:
