@@ -93,12 +93,43 @@ def emit(data: Any, as_json: bool, table: Callable[[], Table | str] | None = Non
     if not is_main():
         return
     if as_json:
-        sys.stdout.write(json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n")
+        try:
+            text = json.dumps(data, indent=2, allow_nan=False, default=_json_default)
+        except ValueError:  # a NaN / infinity: no invented number in a result, and no traceback
+            where = _non_finite(data)
+            fail(f"result figure {where or '?'!r} is not a finite number; nothing printed (the inputs gave "
+                 f"no defined value: check them, or report a graspkit bug if they are valid)")
+        sys.stdout.write(text + "\n")
         return
     if table is None:
         stdout.print_json(json.dumps(data, default=_json_default))
     else:
         stdout.print(table())
+
+
+def _non_finite(data: Any, prefix: str = "") -> str | None:
+    """The dotted name of the first NaN / infinite number in ``data`` (``None`` when there is none)."""
+    import math
+
+    import numpy as np
+
+    if isinstance(data, np.ndarray):
+        data = data.tolist()
+    elif isinstance(data, np.generic):
+        data = data.item()
+    if isinstance(data, float):
+        return prefix or "result" if not math.isfinite(data) else None
+    if isinstance(data, dict):
+        items = ((f"{prefix}.{k}" if prefix else str(k), v) for k, v in data.items())
+    elif isinstance(data, (list, tuple)):
+        items = ((f"{prefix}[{i}]", v) for i, v in enumerate(data))
+    else:
+        return None
+    for name, value in items:
+        found = _non_finite(value, name)
+        if found:
+            return found
+    return None
 
 
 def _json_default(o: Any) -> Any:
@@ -175,6 +206,8 @@ def user_error_message(exc: BaseException) -> str | None:
         return None
     if isinstance(exc, ValueError):
         return str(exc)
+    if isinstance(exc, FloatingPointError):  # training diverged (nn.train: "loss became nan ...; lower the lr")
+        return str(exc)
     return None
 
 
@@ -192,7 +225,7 @@ def user_errors() -> Iterator[None]:
         if _settings.verbose:
             raise
         interrupted()
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, FloatingPointError) as exc:
         message = user_error_message(exc)
         if message is None or _settings.verbose:
             raise
@@ -293,6 +326,25 @@ def check_resume(checkpoint_dir: str | Path | None, resume: bool, option: str = 
         expected = " or ".join(str(folder / layout / "state.json") for layout in layouts)
         fail(f"--resume: no checkpoint to continue from in {option} {folder} (expected {expected}); "
              "leave out --resume to start from scratch")
+
+
+def check_range(value: float | int | None, option: str, low: float | None = None, high: float | None = None,
+                *, open_low: bool = False, open_high: bool = False) -> None:
+    """Refuse a number (``None`` = not given) that is not finite or outside ``low..high`` (each end
+    closed unless ``open_low`` / ``open_high``), naming the option."""
+    import math
+
+    if value is None:
+        return
+    lo = "" if low is None else ("(" if open_low else "[") + f"{low:g}"
+    hi = "" if high is None else f"{high:g}" + (")" if open_high else "]")
+    want = f"a number in {lo}, {hi}" if low is not None and high is not None else \
+        f"a number {'>' if open_low else '>='} {low:g}" if low is not None else \
+        f"a number {'<' if open_high else '<='} {high:g}" if high is not None else "a finite number"
+    if (isinstance(value, bool) or not math.isfinite(value)
+            or low is not None and (value <= low if open_low else value < low)
+            or high is not None and (value >= high if open_high else value > high)):
+        fail(f"{option}: expected {want}, got {value!r}")
 
 
 def check_positive(value: float | int | None, option: str, allow_zero: bool = False) -> None:
