@@ -74,12 +74,17 @@ def test_confusion_and_scores_by_hand():
 def test_image_folder_reading_and_its_errors(tmp_path):
     for cls in ("carton", "plastic"):
         (tmp_path / cls).mkdir()
-        cv2.imwrite(str(tmp_path / cls / "a.png"), np.full((40, 60, 3), 100, np.uint8))
-    cv2.imwrite(str(tmp_path / "plastic" / "grey.png"), np.full((20, 20), 7, np.uint8))
+        a = np.full((40, 60, 3), 100, np.uint8)
+        a[:, 30:] = 140  # not one colour: a constant image is refused (test below)
+        cv2.imwrite(str(tmp_path / cls / "a.png"), a)
+    grey = np.full((20, 20), 7, np.uint8)
+    grey[10:] = 9
+    cv2.imwrite(str(tmp_path / "plastic" / "grey.png"), grey)
     ds = load_image_folder(tmp_path)
     assert ds.classes == ["carton", "plastic"] and ds.images.shape == (3, 150, 150, 3)
     assert ds.labels.tolist() == [0, 1, 1]
-    assert (ds.images[2] == 7).all()  # grey replicated to RGB
+    g = ds.images[2].astype(int)
+    assert (g[..., 0] == g[..., 1]).all() and (g[..., 1] == g[..., 2]).all() and set(np.unique(g)) <= set(range(7, 10))
     with pytest.raises(DataFormatError, match=r"field 'glass': no folder for class 'glass'"):
         load_image_folder(tmp_path, ["carton", "glass"])
     (tmp_path / "carton" / "bad.png").write_bytes(b"not a png")

@@ -66,6 +66,10 @@ def train(
     from graspkit.runtime import resolve_device
 
     data = common.data_paths(data, data_alias, single=True)
+    if classes is not None and len(_classes(classes) or ()) < 2:
+        common.fail(f"--classes: expected at least two comma-separated class folders, got {classes!r}")
+    common.check_range(lr, "--lr", 0, open_low=True)
+    common.check_range(momentum, "--momentum", 0, 1, open_high=True)
     common.check_out_dir(out, replaced=True)
     common.check_resume(checkpoint_dir, resume)
     if threads:
@@ -114,7 +118,7 @@ def evaluate(
     common.check_out_file(out, "--out")
     with user_errors():
         clf = MaterialClassifier.load(model, device=common.device(device), backend=common.backend(backend))
-        ds = load_image_folder(data, clf.classes, size=clf.transform.size)
+        ds = load_image_folder(data, clf.classes, size=clf.transform.size, exact=True)
         if split != "all":  # the bundle's own split of DATA (seeded as in training)
             seed = int(clf.config.training.get("split_seed", 0))
             ds = ds.subset(split_indices(ds.labels, seed)[split])

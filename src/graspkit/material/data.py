@@ -57,8 +57,29 @@ def read_rgb(path: str | Path) -> np.ndarray:
     return img
 
 
-def load_image_folder(root: str | Path, classes: list[str] | None = None, size: int = 150) -> MaterialDataset:
-    """Read ``root/<class>/*`` for each class (default: every sub-folder, sorted), resized to ``size``."""
+#: least image side (px): a smaller picture, resized to the network's 150 px, shows no material
+MIN_IMAGE_SIDE = 16
+
+
+def read_checked(path: Path) -> np.ndarray:
+    """:func:`read_rgb`, refusing (naming the file) an image the classifier cannot judge: below
+    :data:`MIN_IMAGE_SIDE` px or of one colour (the model contract's ``check_image``)."""
+    from graspkit.nn.contract import InputError, check_image
+
+    img = read_rgb(path)
+    try:
+        check_image(img, "image", MIN_IMAGE_SIDE)
+    except InputError as exc:
+        raise DataFormatError(exc.reason, path=path) from None
+    return img
+
+
+def load_image_folder(root: str | Path, classes: list[str] | None = None, size: int = 150,
+                      exact: bool = False) -> MaterialDataset:
+    """Read ``root/<class>/*`` for each class (default: every sub-folder, sorted), resized to ``size``.
+
+    Every image is checked (:func:`read_checked`). With ``exact`` (evaluating a model that knows
+    ``classes``) a class folder that is not one of ``classes`` is refused rather than left out."""
     from graspkit.material.transform import MaterialTransform
 
     root = Path(root)
@@ -66,6 +87,10 @@ def load_image_folder(root: str | Path, classes: list[str] | None = None, size: 
         raise FileNotFoundError(f"{root}: no such dataset folder")
     found = sorted(p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
     classes = list(classes) if classes else found
+    extra = [name for name in found if name not in classes]
+    if exact and extra:
+        raise DataFormatError(f"class folder {extra[0]!r} is not one of the model's classes {classes}; "
+                              f"its images cannot be scored (move it out of the dataset)", path=root / extra[0])
     if len(classes) < 2:
         raise DataFormatError(f"expected a sub-folder per class (at least 2), found {found}", path=root)
     transform = MaterialTransform(size=size)
@@ -78,7 +103,7 @@ def load_image_folder(root: str | Path, classes: list[str] | None = None, size: 
         if not paths:
             raise DataFormatError(f"class {name!r} has no images ({', '.join(IMAGE_SUFFIXES)})", path=folder)
         for p in paths:
-            images.append(transform.resize(read_rgb(p)))
+            images.append(transform.resize(read_checked(p)))
             labels.append(k)
             files.append(str(p.relative_to(root)))
     log.info("read %d images of %d classes from %s", len(labels), len(classes), root)

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from graspkit.material.data import MIN_IMAGE_SIDE
 from graspkit.material.transform import MaterialTransform
 from graspkit.nn.contract import BundleConfig, Engine, InputError, Predictor, check_image
 
@@ -51,10 +52,12 @@ class MaterialClassifier(Predictor):
     def check_config(cls, config: BundleConfig) -> None:
         hp = config.architecture.hparams
         cls.require(config, len(config.classes) == hp.get("num_classes", 2), "classes",
-                    f"{len(config.classes)} class names but the network has {hp.get('num_classes', 2)} outputs")
+                    f"{len(config.classes)} class names but the network has {hp.get('num_classes', 2)} outputs "
+                    f"(architecture.hparams.num_classes)")
         size = MaterialTransform.from_config(config.preprocessing).size
         cls.require(config, size == hp.get("input_size", 150), "preprocessing.size",
-                    f"images of {size} px but the network takes {hp.get('input_size', 150)} px")
+                    f"images of {size} px but the network takes {hp.get('input_size', 150)} px "
+                    f"(architecture.hparams.input_size)")
 
     @classmethod
     def from_engine(cls, engine: Engine) -> "MaterialClassifier":
@@ -74,7 +77,7 @@ class MaterialClassifier(Predictor):
         return self.engine.device
 
     #: least image side (px): a smaller picture, resized to the network's 150 px, shows no material
-    min_image_side = 16
+    min_image_side = MIN_IMAGE_SIDE
 
     def check_input(self, image: np.ndarray, field: str = "image") -> None:
         """Refuse (:class:`InputError`) an image that is not RGB, below 16 px, or of one colour."""

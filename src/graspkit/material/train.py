@@ -24,7 +24,7 @@ from graspkit.material.transform import MaterialTransform
 from graspkit.nn import distributed as dist
 from graspkit.io.jsonfile import read_json_file
 from graspkit.nn.bundle import make_config, save_bundle
-from graspkit.nn.contract import provenance
+from graspkit.nn.contract import check_number, provenance
 from graspkit.nn.train import fit
 from graspkit.runtime import seed_everything
 
@@ -63,6 +63,8 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
                    command: str = "") -> dict:
     """Train on ``data_dir`` (a folder per class), save a bundle to ``out_dir``; returns its metrics."""
     s = settings or TrainSettings()
+    check_number("lr", s.lr, 0, open_low=True)  # a NaN rate would only show as a NaN loss mid-epoch
+    check_number("momentum", s.momentum, 0, 1)
     device = dist.process_device(device)
     dist.per_process_batch(s.batch_size)  # a batch that the processes cannot share fails before loading
     seed_everything(s.seed)
