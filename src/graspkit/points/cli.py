@@ -42,10 +42,36 @@ def _predictor(model: str | None, kind: str, threshold: float | None, views: int
     """The model of ``--model`` (or the shipped one of ``--kind``) on the command's device."""
     from graspkit.points.predict import Predictor
 
+    common.check_range(threshold, "--threshold", 0, 1, open_low=True, open_high=True)
     pred = Predictor.load(model, kind, device=common.device(device), backend=common.backend(backend), views=views)
     if threshold is not None:
         pred.threshold = threshold
     return pred
+
+
+def _check_network(depth: int, option: str, crop: int, output_stride: int) -> None:
+    """Refuse, before any allocation, a U-Net that the training crops cannot feed: ``2**depth``
+    poolings must fit the crop (and the input), and the output stride must be a power of two
+    <= ``2**depth`` that divides the crop."""
+    from graspkit.console import fail
+    from graspkit.points.dataset import PointTransform
+
+    size = PointTransform.__dataclass_fields__["input_size"].default
+    if depth > 30 or 2 ** depth > min(crop, size) or size % 2 ** depth:
+        fail(f"{option}: {depth} poolings need crops and images that are multiples of 2**{depth}, but --crop is "
+             f"{crop} and the input {size} px; use --depth <= {_max_depth(min(crop, size), size)}")
+    if output_stride & (output_stride - 1) or output_stride > 2 ** depth:
+        fail(f"--output-stride: expected a power of two <= 2**{option[2:]} = {2 ** depth}, got {output_stride}")
+    if crop % 2 ** depth or crop % output_stride or crop > size:
+        fail(f"--crop: expected a multiple of 2**{option[2:]} = {2 ** depth} and of --output-stride "
+             f"{output_stride}, <= {size}, got {crop}")
+
+
+def _max_depth(crop: int, size: int) -> int:
+    d = 0
+    while 2 ** (d + 1) <= crop and size % 2 ** (d + 1) == 0:
+        d += 1
+    return d
 
 
 @app.command()
@@ -116,6 +142,10 @@ def train(
     common.check_resume(checkpoint_dir, resume,
                         layouts=("last",) if pipeline == "one-stage" else ("stage1/last", "stage2/last"))
     common.check_positive(lr, "--lr", allow_zero=True)
+    common.check_range(peak_threshold, "--peak-threshold", 0, 1, open_low=True, open_high=True)
+    _check_network(depth, "--depth", crop, output_stride)
+    if pipeline == "two-stage":
+        _check_network(stage1_depth, "--stage1-depth", crop, output_stride)
     torch.set_num_threads(threads)
     with user_errors():
         s = TrainSettings(pipeline=pipeline, depth=depth, filters=filters, stage1_depth=stage1_depth,
@@ -153,6 +183,7 @@ def evaluate(
     data = common.data_paths(data, data_alias, single=True)
     _check_kind(kind)
     common.check_positive(tolerance, "--tolerance")
+    common.check_range(threshold, "--threshold", 0, 1, open_low=True, open_high=True)
     common.check_out_file(png, "--png")
     common.check_out_file(out, "--out")
     with user_errors(), progress():

@@ -131,6 +131,23 @@ class LoadedSet:
     files: list[str]
 
 
+#: least image side (px) the locator's answer means anything on (the predictor refuses smaller ones too)
+MIN_IMAGE_SIDE = 32
+
+
+def read_checked(transform: PointTransform, path: Path) -> np.ndarray:
+    """``transform.read_image``, refusing (naming the file) an image below :data:`MIN_IMAGE_SIDE` px
+    or of one value (the model contract's ``check_image``): its labels could not be scored."""
+    from graspkit.nn.contract import InputError, check_image
+
+    img = transform.read_image(path)
+    try:
+        check_image(img, "image", MIN_IMAGE_SIDE)
+    except InputError as exc:
+        raise DataFormatError(exc.reason, path=path) from None
+    return img
+
+
 def check_classes(data: PointDataset, transform: PointTransform) -> None:
     if data.classes != transform.classes:
         raise DataFormatError(f"classes {data.classes} do not match the model's {transform.classes}",
@@ -143,11 +160,14 @@ def load_set(data: PointDataset | str | Path, transform: PointTransform, limit: 
         data = read_point_labels(data)
     check_classes(data, transform)
     n = len(data) if limit is None else min(limit, len(data))
+    if n == 0:
+        raise DataFormatError("lists no images: nothing to train or evaluate on", path=data.root / "labels.json",
+                              field="images")
     images, grasp, centres, pts, cpts = [], [], [], [], []
     has_centres = any(im.centres for im in data.images[:n]) and transform.centre_classes
     for i in track(range(n), "read images", total=n):
         rec = data.images[i]
-        img, sx, sy = transform.prepare(transform.read_image(data.image_path(i)))
+        img, sx, sy = transform.prepare(read_checked(transform, data.image_path(i)))
         p = transform.scale_points(rec.points, sx, sy)
         c = transform.scale_points(rec.centres, sx, sy)
         images.append(img)

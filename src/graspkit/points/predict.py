@@ -19,7 +19,7 @@ from graspkit.io.errors import DataFormatError
 from graspkit.nn.contract import BundleConfig, Engine, InputError, blas_single_thread, check_image
 from graspkit.nn.contract import Predictor as BasePredictor
 from graspkit.nn.views import check_views, config_views, view_average
-from graspkit.points.dataset import PointTransform
+from graspkit.points.dataset import MIN_IMAGE_SIDE, PointTransform
 from graspkit.points.locator import Detection, locate
 
 log = logging.getLogger(__name__)
@@ -146,13 +146,30 @@ class Predictor(BasePredictor):
         net = hp.get("stage2", hp) if config.architecture.name == "points.two_stage" else hp
         outs = net.get("out_channels")
         cls.require(config, outs is None or outs == len(t.classes), "preprocessing.classes",
-                    f"{len(t.classes)} classes but the network paints {outs} schematics")
+                    f"{len(t.classes)} classes but the network paints {outs} schematics "
+                    f"(architecture.hparams{'.stage2' if net is not hp else ''}.out_channels)")
         ins = net.get("in_channels")
         cls.require(config, ins is None or ins == t.n_channels, "preprocessing.channels",
-                    f"{t.channels!r} images ({t.n_channels} channels) but the network reads {ins}")
+                    f"{t.channels!r} images ({t.n_channels} channels) but the network reads {ins} "
+                    f"(architecture.hparams{'.stage2' if net is not hp else ''}.in_channels)")
         stride = net.get("output_stride")
         cls.require(config, stride is None or stride == t.stride, "preprocessing.stride",
                     f"stride {t.stride} but the network's output stride is {stride}")
+        cls.require(config, not config.classes or config.classes == t.classes, "classes",
+                    f"{config.classes} but preprocessing.classes (what the network paints) is {t.classes}")
+        if "peak" in config.thresholds:  # the locator keeps values > peak of a sigmoid map
+            peak = config.thresholds["peak"]
+            cls.require(config, 0 < peak < 1, "thresholds.peak", f"expected a value in (0, 1), got {peak}")
+
+    #: the peak threshold's range: a sigmoid map exceeds 0 everywhere and never exceeds 1
+    @staticmethod
+    def check_threshold(value: float, name: str = "threshold") -> float:
+        import math
+
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                or not 0 < value < 1:
+            raise ValueError(f"{name}: expected a peak threshold in (0, 1), got {value!r}")
+        return float(value)
 
     @classmethod
     def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
@@ -185,7 +202,7 @@ class Predictor(BasePredictor):
         return locate(heatmap, self.locator_radius, self.threshold, self.transform.stride)
 
     #: least image side (px) the locator's answer means anything on
-    min_image_side = 32
+    min_image_side = MIN_IMAGE_SIDE
 
     def check_input(self, image: np.ndarray) -> None:
         """Refuse (:class:`InputError` naming ``image``) an image below 32 px or of one value."""

@@ -153,6 +153,13 @@ def train(kind: str, train_dir: str | Path, val_dir: str | Path, out_dir: str | 
     if s.pipeline not in PIPELINES:
         raise ValueError(f"pipeline must be one of {PIPELINES}, got {s.pipeline!r}")
     check_views(s.views)
+    from graspkit.points.predict import Predictor
+
+    Predictor.check_threshold(s.peak_threshold, "peak_threshold")
+    for name in ("depth", "stage1_depth") if s.pipeline == "two-stage" else ("depth",):
+        if not 1 <= getattr(s, name) <= 30 or 2 ** getattr(s, name) > s.crop or s.crop % 2 ** getattr(s, name):
+            raise ValueError(f"{name}: {getattr(s, name)} poolings need a crop that is a multiple of "
+                             f"2**{getattr(s, name)}, got crop {s.crop}")
     dist.per_process_batch(s.batch)  # under torchrun the batch is shared by the processes
     seed_everything(s.seed)
     t = default_transform(kind, s.output_stride)
