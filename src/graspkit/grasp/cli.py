@@ -134,7 +134,7 @@ def eval_cmd(
     s = common.settings()
     if holds and format != "jacquard":
         common.fail("--holds checks simulated scenes, which are written in the jacquard format")
-    common.check_positive(crop, "--crop")
+    common.check_range(crop, "--crop", 0, 1, open_low=True)  # a fraction of the shorter side
     common.check_out_dir(vis, "--vis")
     common.check_out_file(out_file, "--out")
     with common.user_errors(), common.progress():
@@ -233,9 +233,9 @@ def configure(
                 changes["centre_fraction"] = float(centre_fraction)
             except ValueError:
                 common.fail(f"--centre-fraction: expected a number in (0, 1) or 'off', got {centre_fraction!r}")
+    common.check_model_dir(model)  # first: a missing folder is the error to report
     if not changes:
         common.fail("nothing to change: give at least one setting (see --help)")
-    common.check_model_dir(model)
     with common.user_errors():
         new = set_extraction(model, changes, common.command_line())
     common.emit(new.to_dict(), as_json, lambda: common.make_table(

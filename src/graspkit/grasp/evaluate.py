@@ -19,6 +19,8 @@ import numpy as np
 
 from graspkit.geometry import top_grasp_correct
 from graspkit.grasp.inference import GraspPredictor
+from graspkit.io.errors import DataFormatError
+from graspkit.nn.contract import InputError
 from graspkit.runtime import track
 
 log = logging.getLogger(__name__)
@@ -62,12 +64,21 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
             skipped.append({"path": sample_path(ref, sample), "reason": "no valid ground-truth grasp"})
             continue
         H, W = sample.depth.shape
+        far = _far_outside(sample.grasps, W, H)
+        if far:  # labels of another image (or garbage): no score can be read against them
+            log.warning("%s: %s; skipped", sample.name, far)
+            skipped.append({"path": sample_path(ref, sample), "reason": far})
+            continue
         centre, crop = None, crop_fraction
         if protocol == "label-centred":
             centre = (float(sample.grasps.x.mean()), float(sample.grasps.y.mean()))
             if crop is None:
                 crop = predictor.transform.input_size / min(H, W)
         frame = predictor.transform.frame(H, W, centre=centre, crop_fraction=crop)
+        try:
+            predictor.check_inputs(sample.rgb, sample.depth)
+        except InputError as exc:  # name the sample's file, not just "depth"
+            raise DataFormatError(exc.reason, path=input_path(ref, exc.field)) from None
         if not warmed:  # the first calls pay for allocator and kernel set-up: keep them out of the mean
             predictor.predict(sample.rgb, sample.depth, frame)
             warmed = True
@@ -91,6 +102,33 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
     return EvalResult(accuracy=acc, n=n, ms_per_image=float(np.mean(t_total)) if n else 0.0,
                       ms_forward=float(np.mean(t_fwd)) if n else 0.0, protocol=protocol, per_image=results,
                       holds=share, skipped=skipped)
+
+
+#: a labelled grasp centre further than this share of the image side outside it is "far outside"
+OUTSIDE_MARGIN = 0.1
+
+
+def _far_outside(grasps, width: int, height: int) -> str | None:
+    """Why the labels cannot belong to a ``width`` x ``height`` image (centres far outside it), or ``None``."""
+    x, y = np.asarray(grasps.x, float), np.asarray(grasps.y, float)
+    mx, my = OUTSIDE_MARGIN * width, OUTSIDE_MARGIN * height
+    out = ~((x >= -mx) & (x <= width - 1 + mx) & (y >= -my) & (y <= height - 1 + my))
+    if not out.any():
+        return None
+    k = int(np.flatnonzero(out)[0])
+    return (f"{int(out.sum())} of {len(x)} ground-truth grasp centres lie far outside the {width} x {height} image "
+            f"(first at x {x[k]:.6g}, y {y[k]:.6g})")
+
+
+def input_path(ref, field: str) -> str:
+    """The file of a sample reference that holds the input ``field`` (``depth`` or ``rgb``)."""
+    files = getattr(ref, "files", None)
+    if hasattr(files, "positives"):  # Cornell: depth from the tiff, else from the point cloud
+        path = files.rgb if field == "rgb" else (files.depth or files.cloud)
+        return str(path)
+    if hasattr(files, "path"):  # Jacquard
+        return str(files.path("RGB.png" if field == "rgb" else f"{getattr(ref, 'depth', 'perfect')}_depth.tiff"))
+    return f"{getattr(ref, 'name', ref)} ({field})"
 
 
 def sample_path(ref, sample=None) -> str:

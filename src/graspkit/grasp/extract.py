@@ -33,6 +33,19 @@ class ExtractionSettings:
     opening_gain: float = 1.0
 
     def __post_init__(self) -> None:
+        from graspkit.nn.contract import check_number
+
+        check_number("extraction.sigma", self.sigma, 0.0, 50.0)
+        check_number("extraction.width_sigma", self.width_sigma, 0.0, 50.0)
+        check_number("extraction.min_distance", self.min_distance, 1, integer=True)
+        check_number("extraction.threshold", self.threshold, 0.0, 1.0)  # quality targets are in [0, 1]
+        check_number("extraction.top_k", self.top_k, 1, integer=True)
+        for name in ("fallback", "workspace"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"extraction.{name}: expected true or false, got {getattr(self, name)!r}")
+        if self.centre_fraction is not None:
+            check_number("extraction.centre_fraction", self.centre_fraction)
+        check_number("extraction.opening_gain", self.opening_gain)
         if self.centre_fraction is not None and not 0.0 < self.centre_fraction < 1.0:
             raise ValueError(f"extraction.centre_fraction must be in (0, 1) or null, got {self.centre_fraction}")
         if not 0.5 <= self.opening_gain <= 3.0:
@@ -43,6 +56,12 @@ class ExtractionSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> "ExtractionSettings":
+        if not isinstance(d, dict):
+            raise ValueError(f"extraction: expected an object of settings, got {d!r}")
+        unknown = sorted(set(d) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"extraction.{unknown[0]}: not an extraction setting "
+                             f"(known: {', '.join(cls.__dataclass_fields__)})")
         return cls(**d)
 
 

@@ -93,7 +93,15 @@ class GraspPredictor(Predictor):
         t = _transform_of(config)
         ins = config.architecture.hparams.get("in_channels")
         cls.require(config, ins is None or ins == len(t.channels), "preprocessing.channels",
-                    f"{len(t.channels)} channels {list(t.channels)} but the network reads {ins}")
+                    f"{len(t.channels)} channels {list(t.channels)} but the network reads {ins} "
+                    f"(architecture.hparams.in_channels)")
+        outputs = config.outputs
+        cls.require(config, outputs is None or isinstance(outputs, list) and outputs == list(OUTPUTS), "outputs",
+                    f"expected the grasp network's outputs {list(OUTPUTS)}, got {config.outputs!r}")
+        try:
+            ExtractionSettings.from_dict(config.extraction or {})
+        except (KeyError, TypeError, ValueError) as exc:
+            raise config_error(config, exc, "extraction") from None
 
     @classmethod
     def from_engine(cls, engine: Engine, views: int | None = None) -> "GraspPredictor":
