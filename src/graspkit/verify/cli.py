@@ -194,6 +194,7 @@ def train(
         settings = TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, seed=s.seed, cosine=cosine,
                                  context=plan.context, init=str(init) if init else None)
         pairs, info = load_many(data, plan.grid, skip_bad=skip_bad)
+        common.warn_skipped(info.skipped_labels, "labels")
         outcome = train_verifier(pairs, plan.grid, plan.hparams, settings, device=resolve_device(common.device(device)),
                                  checkpoint_dir=checkpoint_dir, resume=resume, init=plan.warm)
         card = model_card(outcome, plan.hparams, settings, info.to_dict(), command, ", ".join(map(str, data)))
@@ -237,6 +238,7 @@ def eval_cmd(
         if len(pairs) == 0:
             raise ValueError(f"{data}: no evaluable pairs")
         m = evaluate_verifier(v, pairs, out, info.to_dict())
+    common.warn_skipped(info.skipped_labels, "labels")
     common.emit(m, as_json, lambda: _metrics_table(m["criteria_statement"], m))
 
 

@@ -56,10 +56,13 @@ class LoadInfo:
     pairs_total: int = 0
     pairs_kept: int = 0
     pairs_dropped: dict[str, int] = field(default_factory=dict)
+    #: labels naming a sequence number no state table holds: ``{"path", "reason"}`` each (reported, not hidden)
+    skipped_labels: list[dict] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"states": self.states, "rejected_states": self.rejected_states, "skipped_lines": self.skipped_lines,
-                "pairs_total": self.pairs_total, "pairs_kept": self.pairs_kept, "pairs_dropped": self.pairs_dropped}
+                "pairs_total": self.pairs_total, "pairs_kept": self.pairs_kept, "pairs_dropped": self.pairs_dropped,
+                "skipped_labels": self.skipped_labels}
 
 
 def find_tables(folder: Path) -> list[Path]:
@@ -106,6 +109,10 @@ def load_pairs(folder: str | Path, grid: RangeGrid, *, skip_bad: bool = False,
             dropped["not_evaluable"] += 1
         elif lab.before_seq not in states or lab.after_seq not in states:
             dropped["state_missing"] += 1
+            ghost = [f"{k} {q}" for k, q in (("before_seq", lab.before_seq), ("after_seq", lab.after_seq))
+                     if q not in states]
+            info.skipped_labels.append({"path": str(labels_path), "reason": f"label {lab.before_seq} -> "
+                                        f"{lab.after_seq}: no state table holds {' or '.join(ghost)}"})
         elif lab.before_seq in rejected or lab.after_seq in rejected:
             dropped["state_" + (rejected.get(lab.before_seq) or rejected[lab.after_seq])] += 1
         elif states[lab.before_seq][1] != states[lab.after_seq][1]:
@@ -114,6 +121,9 @@ def load_pairs(folder: str | Path, grid: RangeGrid, *, skip_bad: bool = False,
             keep.append(lab)
     info.pairs_dropped = dict(dropped)
     info.pairs_kept = len(keep)
+    if info.skipped_labels:
+        log.warning("%s: %d label(s) name sequences that no state table holds (first: %s); skipped", labels_path,
+                    len(info.skipped_labels), info.skipped_labels[0]["reason"])
     images = {}
     needed = sorted({s for lab in keep for s in (lab.before_seq, lab.after_seq)})
     for seq in track(needed, "projecting scans"):
@@ -160,6 +170,7 @@ def load_many(folders, grid: RangeGrid, **kwargs) -> tuple[PairSet, LoadInfo]:
             total.rejected_states[k] = total.rejected_states.get(k, 0) + v
         for k, v in info.pairs_dropped.items():
             total.pairs_dropped[k] = total.pairs_dropped.get(k, 0) + v
+        total.skipped_labels += info.skipped_labels
     return pairs, total
 
 

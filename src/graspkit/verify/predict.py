@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from graspkit.io.container_scans import ContainerScan, iter_table_pairs, read_state_table
+from graspkit.io.errors import DataFormatError
 from graspkit.nn.contract import BundleConfig, Engine, Predictor, config_error
 from graspkit.verify.difference import PairTransform
 
@@ -39,6 +40,10 @@ class VerifyResult:
         return asdict(self)
 
 
+#: the verifier's classes, in label order: one logit, p_failure = sigmoid(logit)
+CLASSES = ("success", "failure")
+
+
 class Verifier(Predictor):
     """A loaded verify bundle: its network (torch or onnxruntime), transform and threshold."""
 
@@ -60,7 +65,10 @@ class Verifier(Predictor):
         hp = config.architecture.hparams
         for name, want in (("in_channels", c), ("height", h), ("width", w)):
             cls.require(config, hp.get(name, want) == want, "preprocessing",
-                        f"the transform gives {name} {want} but the network takes {hp.get(name)}")
+                        f"the transform gives {name} {want} but the network takes {hp.get(name)} "
+                        f"(architecture.hparams.{name})")
+        cls.require(config, not config.classes or config.classes == list(CLASSES), "classes",
+                    f"expected {list(CLASSES)} (the network's one logit: label 1 = failure), got {config.classes}")
 
     @classmethod
     def from_engine(cls, engine: Engine) -> "Verifier":
@@ -120,7 +128,14 @@ class Verifier(Predictor):
 
     def verify_table(self, path: str | Path, skip_bad: bool = False) -> list[dict]:
         """Every consecutive pair (``seq_num`` differing by 1) of a state table."""
-        return self.verify_pairs(list(iter_table_pairs(read_state_table(path, skip_bad=skip_bad))))
+        states = read_state_table(path, skip_bad=skip_bad)
+        if not states:
+            raise DataFormatError("holds no states (a header only?): nothing to verify", path=path)
+        pairs = list(iter_table_pairs(states))
+        if not pairs:
+            raise DataFormatError(f"{len(states)} state(s) but no consecutive pair (seq_num n, n + 1) to verify",
+                                  path=path, field="seq_num")
+        return self.verify_pairs(pairs)
 
 
 def _transform_of(config: BundleConfig) -> PairTransform:

@@ -294,27 +294,46 @@ def write_best(path: str | Path, summary: dict) -> Path:
     return write_json(path, summary["best"]["hparams"])
 
 
-def read_hparams(text_or_path: str) -> dict[str, Any]:
-    """Hyper-parameters from a JSON file (as ``search --out`` writes) or an inline JSON object."""
-    from graspkit.io.errors import DataFormatError
+HPARAM_KEYS = ("filters", "pooling", "dense_units", "dropout")
 
+
+def read_hparams(text_or_path: str, option: str = "--hparams") -> dict[str, Any]:
+    """Hyper-parameters from a JSON file (as ``search --out`` writes) or an inline JSON object.
+
+    Text that does not start with ``{`` is a file name: a missing file is refused as such (not
+    read as broken JSON); an unknown key is refused by name (a typo must not train defaults)."""
+    from graspkit.io.errors import DataFormatError
     from graspkit.io.textfile import read_text
 
     p = Path(text_or_path)
-    src = read_text(p) if p.is_file() else text_or_path
+    inline = text_or_path.lstrip().startswith(("{", "["))
+    if not inline and not p.is_file():
+        raise FileNotFoundError(f"{option}: {p}: no such hyper-parameter file (give a JSON file written by "
+                                f"`graspkit verify search --out`, or an inline JSON object)")
+    where = None if inline else p
+    what = f"{option} (inline JSON)" if inline else f"{option} file"
+
+    def bad(message: str, key: str | None = None, line: int | None = None) -> DataFormatError:
+        return DataFormatError(f"{what}: {message}", path=where, field=key, line=line)
+
+    src = text_or_path if inline else read_text(p)
     try:
         hp = json.loads(src)
     except json.JSONDecodeError as exc:
-        raise DataFormatError(f"invalid JSON ({exc.msg})", path=p if p.is_file() else None, line=exc.lineno) from None
+        raise bad(f"invalid JSON ({exc.msg})", line=exc.lineno) from None
     if not isinstance(hp, dict):
-        raise DataFormatError("expected a JSON object of hyper-parameters", path=p if p.is_file() else None)
+        raise bad("expected a JSON object of hyper-parameters")
+    unknown = sorted(set(hp) - set(HPARAM_KEYS))
+    if unknown:
+        raise bad(f"unknown hyper-parameter {unknown[0]!r} (known: {', '.join(HPARAM_KEYS)})", unknown[0])
     from graspkit.verify.model import check_hparams
 
     try:
         check_hparams(list(hp["filters"]), list(hp["pooling"]), int(hp["dense_units"]), float(hp["dropout"]))
     except KeyError as exc:
-        raise DataFormatError(f"missing hyper-parameter {exc.args[0]!r}", path=p if p.is_file() else None,
-                              field=str(exc.args[0])) from None
+        raise bad(f"missing hyper-parameter {exc.args[0]!r}", str(exc.args[0])) from None
+    except (TypeError, ValueError) as exc:
+        raise bad(str(exc)) from None
     return {"filters": list(hp["filters"]), "pooling": list(hp["pooling"]), "dense_units": int(hp["dense_units"]),
             "dropout": float(hp["dropout"])}
 
