@@ -85,6 +85,9 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
 
     def validate(m: torch.nn.Module) -> dict[str, float]:
         r = evaluate_classifier(m, transform, val, device)
+        if not np.isfinite(r["loss"]):  # the weights diverged inside the epoch: stop, no NaN in any file
+            raise FloatingPointError(f"validation loss became {r['loss']}: the weights diverged; lower the "
+                                     f"learning rate (lr {s.lr})")
         return {"val_accuracy": r["accuracy"], "val_loss": r["loss"]}
 
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, s.epochs) if s.cosine else None
