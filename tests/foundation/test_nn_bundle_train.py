@@ -145,3 +145,17 @@ def test_onnx_export_matches_torch(tmp_path):
     out = OnnxModel(tmp_path / "m.onnx", threads=1)(x.numpy())
     np.testing.assert_allclose(out["logits"], m(x)["logits"].detach().numpy(), atol=1e-5)
     assert out["features"].shape == (3, 3)  # dynamic batch
+
+
+def test_fit_stops_when_a_validation_figure_is_not_finite():
+    """A metric that turns NaN must stop training (one clear error), never be kept as 'best'."""
+    calls = []
+
+    def nan_after_two(model):
+        calls.append(1)
+        return {"mse": float("nan") if len(calls) > 2 else 1.0 / len(calls)}
+
+    model = linear()
+    with pytest.raises(FloatingPointError, match="validation mse became nan at epoch 3"):
+        fit(model, torch.optim.SGD(model.parameters(), lr=0.01), batches, loss_fn, nan_after_two,
+            epochs=5, monitor="mse", mode="min")

@@ -113,6 +113,10 @@ def fit(
         metrics = dist.broadcast_object(metrics)
         if monitor not in metrics:
             raise KeyError(f"evaluate() returned {sorted(metrics)}, but monitor is {monitor!r}")
+        broken = sorted(k for k, v in metrics.items() if not math.isfinite(v))
+        if broken:  # NaN weights would otherwise be kept, or compared as never better, silently
+            raise FloatingPointError(f"validation {', '.join(broken)} became {metrics[broken[0]]} at epoch "
+                                     f"{epoch + 1}: the weights diverged; lower the learning rate")
         record = {"epoch": epoch + 1, "loss": total / max(count, 1), **metrics}
         history.append(record)
         if main:
