@@ -335,3 +335,33 @@ def test_fixed_protocol_ignores_labels_label_centred_uses_them():
     assert seen[-1] == pytest.approx(99.5)  # centred on the image, whatever the labels say
     assert evaluate(p, [s], protocol="label-centred", crop_fraction=0.4).accuracy == 1.0
     assert seen[-1] > 150  # moved towards the label
+
+
+def test_depth_holes_do_not_spread_when_resizing():
+    """A 2x shrink of depth with 1 % single-pixel holes: 'any' (what older bundles were trained
+    with) makes every output pixel touching a hole NaN, about 4 %; 'majority' keeps the mean of the
+    valid pixels under each output pixel (a block mean by hand), NaN only where most are holes."""
+    from graspkit.nn.bundle import packaged_model, read_config
+
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(0.5, 0.7, (256, 256)).astype(np.float32)
+    holes = rng.random(depth.shape) < 0.01
+    depth[holes] = np.nan
+    depth[:8, :8] = np.nan  # one large hole: stays a hole
+    rgb = rng.integers(0, 255, (256, 256, 3), dtype=np.uint8)
+    out = {}
+    for mode in ("any", "majority"):
+        t = GraspTransform(input_size=128, crop_fraction=1.0, nan_resize=mode)
+        out[mode] = t.warp(rgb, depth, t.frame(256, 256))[1]
+    blocks = depth.reshape(128, 2, 128, 2)
+    valid = np.isfinite(blocks).sum(axis=(1, 3))
+    by_hand = np.where(valid >= 2, np.nansum(blocks, axis=(1, 3)) / np.maximum(valid, 1), np.nan)
+    assert np.isnan(out["any"]).mean() > 3 * np.isnan(by_hand).mean()  # the spread the option removes
+    np.testing.assert_array_equal(np.isnan(out["majority"]), np.isnan(by_hand))
+    np.testing.assert_allclose(out["majority"], by_hand, rtol=1e-5, equal_nan=True)
+    assert np.isnan(out["majority"][:4, :4]).all()
+    # a bundle from before the option keeps what it was trained with; new ones take 'majority'
+    assert GraspTransform.from_dict(read_config(packaged_model("grasp-default"))["preprocessing"]).nan_resize == "any"
+    assert GraspTransform().nan_resize == "majority"
+    with pytest.raises(ValueError, match="preprocessing.nan_resize"):
+        GraspTransform(nan_resize="nearest")

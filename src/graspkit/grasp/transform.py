@@ -66,6 +66,7 @@ def similarity(cx: float, cy: float, scale: float, angle: float, tx: float, ty: 
 
 #: the input channels a grasp network can read (prepare_with_table builds them)
 CHANNELS = ("depth", "r", "g", "b")
+NAN_RESIZE = ("majority", "any")
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,11 @@ class GraspTransform:
     width_scale: float = 112.0  # width map = opening in input pixels / width_scale
     jaw_ratio: float = 0.5  # jaw size of predicted grasps = opening * jaw_ratio (GG-CNN / GR-ConvNet)
     channels: tuple[str, ...] = ("depth", "r", "g", "b")
+    # how depth holes (NaN) survive the resize to the input: "majority" = an input pixel is the mean of
+    # the valid source pixels under it, NaN only where fewer than half are valid; "any" = NaN wherever
+    # any source pixel is (plain area / linear resampling: a 1 % hole share becomes ~3 % on Jacquard's
+    # stereo depth). Bundles from before this option were trained with "any" and keep it.
+    nan_resize: str = "majority"
 
     def __post_init__(self) -> None:
         from graspkit.nn.contract import check_number
@@ -89,6 +95,8 @@ class GraspTransform:
         check_number("preprocessing.rgb_eps", self.rgb_eps, 0.0)
         check_number("preprocessing.width_scale", self.width_scale, 0.0, open_low=True)
         check_number("preprocessing.jaw_ratio", self.jaw_ratio, 0.0, open_low=True)
+        if self.nan_resize not in NAN_RESIZE:
+            raise ValueError(f"preprocessing.nan_resize: expected one of {list(NAN_RESIZE)}, got {self.nan_resize!r}")
         bad = [c for c in self.channels if c not in CHANNELS]
         if not self.channels or bad or len(set(self.channels)) != len(self.channels):
             raise ValueError(f"preprocessing.channels: expected distinct names from {list(CHANNELS)}, "
@@ -108,6 +116,7 @@ class GraspTransform:
         d = dict(d)
         if "channels" in d:
             d["channels"] = tuple(d["channels"])
+        d.setdefault("nan_resize", "any")  # what every bundle written before the option was trained with
         return cls(**d)
 
     def frame(self, height: int, width: int, centre: tuple[float, float] | None = None,
@@ -133,12 +142,21 @@ class GraspTransform:
             # pure crop + shrink: resize with area averaging (no aliasing); NaNs spread like linear
             return self._crop_resize(rgb, d, frame)
         rgb_w = cv2.warpAffine(rgb, frame.A, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        d_w = cv2.warpAffine(d, frame.A, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                             borderValue=float("nan"))
-        return rgb_w, d_w
+        resample = lambda a, fill: cv2.warpAffine(a, frame.A, (S, S), flags=cv2.INTER_LINEAR,  # noqa: E731
+                                                  borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
+        return rgb_w, self._resample_depth(d, resample)
 
-    @staticmethod
-    def _crop_resize(rgb: np.ndarray, depth: np.ndarray, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+    def _resample_depth(self, d: np.ndarray, resample) -> np.ndarray:
+        """``resample(array, border value)`` applied to depth with holes, as :attr:`nan_resize` says."""
+        if self.nan_resize == "any":
+            return resample(d, float("nan"))
+        valid = np.isfinite(d)
+        weight = resample(valid.astype(np.float32), 0.0)
+        total = resample(np.where(valid, d, 0.0).astype(np.float32), 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(weight >= 0.5, total / weight, np.nan).astype(np.float32)
+
+    def _crop_resize(self, rgb: np.ndarray, depth: np.ndarray, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
         import cv2
 
         S = frame.size
@@ -153,7 +171,7 @@ class GraspTransform:
         xs1, ys1 = int(round(x1 + 0.5)) + pad, int(round(y1 + 0.5)) + pad
         rc, dc = r[ys0:ys1, xs0:xs1], d[ys0:ys1, xs0:xs1]
         return (cv2.resize(rc, (S, S), interpolation=cv2.INTER_AREA),
-                cv2.resize(dc, (S, S), interpolation=cv2.INTER_AREA))
+                self._resample_depth(dc, lambda a, fill: cv2.resize(a, (S, S), interpolation=cv2.INTER_AREA)))
 
     def normalise(self, rgb: np.ndarray, depth: np.ndarray, table: TableFit | None = None) -> np.ndarray:
         """Warped RGB ``(S, S, 3)`` uint8 + depth ``(S, S)`` (NaN = none) -> network input ``(4, S, S)`` float32.
