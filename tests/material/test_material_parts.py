@@ -92,3 +92,20 @@ def test_image_folder_reading_and_its_errors(tmp_path):
         load_image_folder(tmp_path)
     with pytest.raises(FileNotFoundError):
         read_rgb(tmp_path / "missing.png")
+
+
+def test_files_that_are_not_images_are_reported_not_dropped_silently(tmp_path, caplog):
+    import logging
+
+    import cv2
+
+    from graspkit.material.data import load_image_folder
+
+    rng = np.random.default_rng(0)
+    for name in ("carton", "plastic"):
+        (tmp_path / name).mkdir()
+        cv2.imwrite(str(tmp_path / name / "a.png"), rng.integers(0, 255, (40, 40, 3), dtype=np.uint8))
+    (tmp_path / "carton" / "notes.txt").write_text("shot on a Tuesday")
+    with caplog.at_level(logging.WARNING):
+        ds = load_image_folder(tmp_path, ["carton", "plastic"])
+    assert len(ds) == 2 and "notes.txt" in caplog.text and "not used" in caplog.text

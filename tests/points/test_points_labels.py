@@ -70,3 +70,21 @@ def test_invalid_json_names_line(tmp_path):
 def test_missing_label_file(tmp_path):
     with pytest.raises(FileNotFoundError, match="labels.json"):
         read_point_labels(tmp_path)
+
+
+def test_images_the_labels_do_not_list_are_reported(tmp_path, caplog):
+    """An image beside the labelled ones that labels.json leaves out is not used, and said so."""
+    import logging
+
+    import cv2
+
+    from graspkit.io.point_labels import ImageLabels, read_point_labels, write_point_labels
+
+    (tmp_path / "images").mkdir()
+    for name in ("a.png", "b.png"):
+        cv2.imwrite(str(tmp_path / "images" / name), np.zeros((8, 8), np.uint8))
+    write_point_labels(tmp_path, ["x"], [ImageLabels("images/a.png", 8, 8, [], [], {})])
+    with caplog.at_level(logging.WARNING):
+        ds = read_point_labels(tmp_path)
+    assert [im.file for im in ds.images] == ["images/a.png"]
+    assert "1 image(s)" in caplog.text and "images/b.png" in caplog.text

@@ -106,7 +106,8 @@ def read_rectangles(path: str | Path) -> Grasps:
     e_jaw = np.linalg.norm(corners[:, 2] - corners[:, 1], axis=1)
     keep &= (np.nan_to_num(e_open) > 1e-6) & (np.nan_to_num(e_jaw) > 1e-6)
     if np.any(~keep):
-        log.debug("%s: dropped %d of %d rectangles (NaN or zero size)", path, int((~keep).sum()), len(keep))
+        # Cornell's own files hold such rows; counted in the log rather than silently left out
+        log.info("%s: left out %d of %d rectangles (NaN or zero size)", path, int((~keep).sum()), len(keep))
     if not np.any(keep):
         return Grasps.empty()
     return Grasps.from_corners(corners[keep])

@@ -29,6 +29,7 @@ model's default radius is used. Every error names the file and the JSON field pa
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,8 @@ from typing import Any
 
 from graspkit.io.atomic import write_json
 from graspkit.io.errors import DataFormatError
+
+log = logging.getLogger(__name__)
 
 FORMAT = "graspkit-points"
 VERSION = 1
@@ -148,6 +151,14 @@ def read_point_labels(root: str | Path, check_files: bool = True) -> PointDatase
                           f"{where}.centres")
         meta = {k: v for k, v in rec.items() if k not in ("file", "width", "height", "points", "centres")}
         images.append(ImageLabels(file, width, height, points, centres, meta))
+    if check_files:  # images beside the labels that labels.json does not list are not used: say so
+        folders = {(root / f).parent for f in seen}
+        unlisted = sorted(str(p.relative_to(root)) for d in folders if d.is_dir() for p in d.iterdir()
+                          if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+                          and str(p.relative_to(root)) not in seen)
+        if unlisted:
+            log.warning("%s: %d image(s) beside the labelled ones are not listed and are not used (first: %s)",
+                        path, len(unlisted), unlisted[0])
     return PointDataset(root=root, classes=classes, images=images, centre_classes=centre_classes)
 
 

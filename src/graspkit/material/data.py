@@ -100,6 +100,11 @@ def load_image_folder(root: str | Path, classes: list[str] | None = None, size: 
         if not folder.is_dir():
             raise DataFormatError(f"no folder for class {name!r} (found {found})", path=root, field=name)
         paths = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        others = [p.name for p in folder.iterdir() if p.is_file() and p.suffix.lower() not in IMAGE_SUFFIXES
+                  and not p.name.startswith(".")]
+        if others:  # not images by their suffix: not used, and said so
+            log.warning("%s: %d file(s) that are not %s images are not used (first: %s)", folder, len(others),
+                        "/".join(IMAGE_SUFFIXES), sorted(others)[0])
         if not paths:
             raise DataFormatError(f"class {name!r} has no images ({', '.join(IMAGE_SUFFIXES)})", path=folder)
         for p in paths:
