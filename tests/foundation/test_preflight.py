@@ -361,3 +361,13 @@ def test_scene_eval_reports_skipped_sub_folders(tmp_path, monkeypatch):
 
     doc = json.loads(res.stdout)
     assert doc["skipped"] == [{"path": str(tmp_path / "notes"), "reason": "no scene.json"}]
+
+
+def test_grasp_export_into_a_bundle_checks_the_bundle_first(tmp_path):
+    """Without --out the export goes into the bundle: a --model that is a file is refused before
+    any network is loaded."""
+    (tmp_path / "m").write_text("not a bundle")
+    res = runner.invoke(app, ["grasp", "export", "--model", str(tmp_path / "m")])
+    flat = res.output.replace("\n", "")
+    assert res.exit_code == 2 and str(tmp_path / "m") in flat and "not a model bundle folder" in flat
+    assert res.output.count("error:") == 1 and "Traceback" not in res.output

@@ -200,6 +200,10 @@ def export(
 
     common.check_out_file(out, "--out")
     with common.user_errors():
+        if out is None:  # written into the bundle itself (update_bundle): the bundle must be writable
+            from graspkit.grasp.inference import resolve_model_dir
+
+            common.check_model_dir(resolve_model_dir(model), "--model")
         path = export_bundle_onnx(model, out, device=common.device(device))
     common.emit({"onnx": str(path)}, as_json)
 

@@ -250,7 +250,10 @@ def resolve_bundle(name_or_path: str | Path | None, default: str) -> Path:
     if path.is_dir():
         return path
     text = str(name_or_path)
-    if not path.exists() and "/" not in text and "\\" not in text and not text.startswith("."):
+    if path.exists():
+        raise DataFormatError("is a file, not a model bundle folder (model.safetensors, config.json, ...)",
+                              path=path)
+    if "/" not in text and "\\" not in text and not text.startswith("."):
         try:
             return packaged_model(text)  # a shipped model's name
         except FileNotFoundError:
