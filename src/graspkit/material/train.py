@@ -70,6 +70,8 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
     seed_everything(s.seed)
     torch.manual_seed(s.seed)
     transform = MaterialTransform()
+    made_by = Path(data_dir) / "dataset.json"  # read (and checked) before any work, recorded in the config
+    dataset = read_json_file(made_by, "dataset description") if made_by.is_file() else None
     data = load_image_folder(data_dir, classes, size=transform.size)
     split = split_indices(data.labels, s.seed, s.fractions)
     train, val, test = (data.subset(split[k]) for k in ("train", "val", "test"))
@@ -100,8 +102,6 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
     metrics = {"val_accuracy": result.best_metrics["val_accuracy"], "test_accuracy": test_report["accuracy"],
                "test_per_class": test_report["per_class"], "best_epoch": result.best_epoch,
                "train_seconds": round(seconds, 1)}
-    made_by = Path(data_dir) / "dataset.json"
-    dataset = read_json_file(made_by, "dataset description") if made_by.is_file() else None
     training = {"data": str(data_dir), "dataset": dataset, "n_images": len(data), "split_seed": s.seed,
                 "split_fractions": list(s.fractions), "split_sizes": [len(train), len(val), len(test)],
                 "epochs": s.epochs, "batch_size": s.batch_size, "optimizer": "SGD", "lr": s.lr,
