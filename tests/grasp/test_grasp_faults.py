@@ -14,17 +14,11 @@ from typer.testing import CliRunner
 from graspkit.cli.main import app
 from graspkit.nn.bundle import packaged_model
 
+from faultcheck import flat, refused
+
 runner = CliRunner()
 
 
-def flat(res) -> str:
-    return " ".join(res.output.split())
-
-
-def refused(res, *names):
-    assert res.exit_code == 2, res.output
-    assert "Traceback" not in res.output and not res.stdout.strip()
-    assert all(n in flat(res) for n in names), flat(res)
 
 
 @pytest.fixture(scope="module")

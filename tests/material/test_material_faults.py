@@ -10,11 +10,10 @@ from typer.testing import CliRunner
 
 from graspkit.cli.main import app
 
+from faultcheck import flat
+
 runner = CliRunner()
 
-
-def flat(text: str) -> str:
-    return " ".join(text.split())
 
 
 @pytest.fixture(scope="module")

@@ -12,11 +12,14 @@ from typer.testing import CliRunner
 from graspkit.cli.main import app
 from graspkit.nn.bundle import packaged_model
 
+from faultcheck import flat, refused as _refused
+
+
+def refused_any(res, *names):
+    _refused(res, *names, any_of=True)
+
 runner = CliRunner()
 
-
-def flat(res) -> str:
-    return " ".join(res.output.split())
 
 
 @pytest.fixture(scope="module")
@@ -26,12 +29,6 @@ def data(tmp_path_factory):
     assert r.exit_code == 0, r.output
     return root
 
-
-def refused(res, *names):
-    assert res.exit_code == 2, res.output
-    assert "Traceback" not in res.output and not res.stdout.strip()
-    text = flat(res)
-    assert any(n in text for n in names), text
 
 
 def test_valid_predict_and_eval(data, tmp_path):
@@ -46,17 +43,17 @@ def test_valid_predict_and_eval(data, tmp_path):
 @pytest.mark.parametrize("value", ["nan", "2", "-1", "0", "1"])
 def test_predict_and_eval_threshold_out_of_range(data, tmp_path, value):
     out = tmp_path / "pred"
-    refused(runner.invoke(app, ["points", "predict", str(data / "images" / "000000.png"), "--json",
+    refused_any(runner.invoke(app, ["points", "predict", str(data / "images" / "000000.png"), "--json",
                                 "--threshold", value, "--out", str(out)]), "--threshold")
     assert not out.exists()
-    refused(runner.invoke(app, ["points", "eval", str(data), "--json", "--threshold", value,
+    refused_any(runner.invoke(app, ["points", "eval", str(data), "--json", "--threshold", value,
                                 "--out", str(tmp_path / "e.json")]), "--threshold")
     assert not (tmp_path / "e.json").exists()
 
 
 @pytest.mark.parametrize("value", ["nan", "0", "-1"])
 def test_eval_tolerance(data, value):
-    refused(runner.invoke(app, ["points", "eval", str(data), "--json", "--tolerance", value]), "--tolerance")
+    refused_any(runner.invoke(app, ["points", "eval", str(data), "--json", "--tolerance", value]), "--tolerance")
 
 
 def _labels(folder):
@@ -67,14 +64,14 @@ def test_eval_names_a_tiny_labelled_image_and_an_empty_set(data, tmp_path):
     d = tmp_path / "tiny"
     shutil.copytree(data, d)
     cv2.imwrite(str(d / "images" / "000000.png"), np.full((1, 1, 3), 80, np.uint8))
-    refused(runner.invoke(app, ["points", "eval", str(d), "--json", "--out", str(tmp_path / "e.json")]), "000000.png")
+    refused_any(runner.invoke(app, ["points", "eval", str(d), "--json", "--out", str(tmp_path / "e.json")]), "000000.png")
     assert not (tmp_path / "e.json").exists()
     e = tmp_path / "empty"
     shutil.copytree(data, e)
     doc = _labels(e)
     doc["images"] = []
     (e / "labels.json").write_text(json.dumps(doc))
-    refused(runner.invoke(app, ["points", "eval", str(e), "--json"]), "labels.json")
+    refused_any(runner.invoke(app, ["points", "eval", str(e), "--json"]), "labels.json")
 
 
 @pytest.mark.parametrize("extra, option", [
@@ -86,7 +83,7 @@ def test_train_refuses_bad_network_options_before_allocating(data, tmp_path, ext
     out = tmp_path / "model"
     res = runner.invoke(app, ["points", "train", str(data), "--val", str(data), "--out", str(out), "--kind", "conveyor",
                               "--epochs", "1", "--steps", "1", "--batch-size", "1", "--crop", "64", *extra])
-    refused(res, option)
+    refused_any(res, option)
     assert not out.exists()
 
 
@@ -108,5 +105,5 @@ def _legacy_model(tmp_path, edit):
 ])
 def test_config_contradictions_are_named(data, tmp_path, edit, field):
     model = _legacy_model(tmp_path, edit)
-    refused(runner.invoke(app, ["points", "predict", str(data / "images" / "000000.png"), "--json",
+    refused_any(runner.invoke(app, ["points", "predict", str(data / "images" / "000000.png"), "--json",
                                 "--model", str(model)]), field)

@@ -12,20 +12,14 @@ from typer.testing import CliRunner
 from graspkit.cli.main import app
 from graspkit.nn.bundle import packaged_model
 
+from faultcheck import flat, refused
+
 runner = CliRunner()
 
 HPARAMS = {"filters": [32, 32, 64, 32, 96], "pooling": ["avg", "max", "none", "avg", "max"], "dense_units": 190,
            "dropout": 0.3}
 
 
-def flat(res) -> str:
-    return " ".join(res.output.split())
-
-
-def refused(res, *names):
-    assert res.exit_code == 2, res.output
-    assert "Traceback" not in res.output and not res.stdout.strip()
-    assert all(n in flat(res) for n in names), flat(res)
 
 
 def first_table(folder):
