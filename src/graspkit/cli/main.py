@@ -7,6 +7,7 @@ Each job's sub-app (``graspkit.<job>.cli``) is imported only when that sub-comma
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import Optional
 
 import click
@@ -106,6 +107,42 @@ def demo(
     common.emit(summary, as_json, lambda: common.make_table(
         f"graspkit demo -> {summary['report']}", ["step", "seconds", "result"],
         [[s["step"], s["seconds"], s["result"]] for s in summary["steps"]]))
+
+
+@app.command()
+def serve(
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on (loopback by default)."),
+    port: int = typer.Option(8000, "--port", min=1, max=65535),
+    models: Optional[list[str]] = typer.Option(None, "--models", help="Model names or bundle folders to serve, one "
+                                               "per job (repeat, or comma-separated); default: the shipped ones."),
+    token: Optional[Path] = typer.Option(None, "--token", help="File holding a bearer token that every /v1 call must send."),
+    max_batch: int = typer.Option(8, "--max-batch", min=1, help="Requests one model answers together at most."),
+    max_wait_ms: float = typer.Option(5.0, "--max-wait-ms", min=0, help="How long a model waits for more requests."),
+    queue_size: int = typer.Option(32, "--queue", min=1, help="Requests waiting per model before 503 + Retry-After."),
+    timeout_s: float = typer.Option(10.0, "--timeout", min=0.001, help="Longest wait for an answer (504)."),
+    max_body_mb: float = typer.Option(32.0, "--max-body-mb", min=0.001, help="Larger uploads get 413."),
+    device: Optional[str] = common.device_option(),
+) -> None:
+    """graspkit as an HTTP service for a cell controller (docs/serve.md): models loaded once."""
+    from graspkit.serve.app import DEFAULT_MODELS, ServeSettings, create_app
+
+    with common.user_errors():
+        names = tuple(n.strip() for m in (models or DEFAULT_MODELS) for n in m.split(",") if n.strip())
+        secret = None
+        if token is not None:
+            from graspkit.io.textfile import read_text
+
+            secret = read_text(token).strip()
+            if not secret or any(c.isspace() for c in secret):
+                raise ValueError(f"{token}: expected one token (no spaces) in the file")
+        settings = ServeSettings(models=names, max_batch=max_batch, max_wait_ms=max_wait_ms, queue_size=queue_size,
+                                 timeout_s=timeout_s, max_body_mb=max_body_mb, token=secret,
+                                 device=common.device(device))
+        application = create_app(settings)
+    import uvicorn
+
+    common.console.print(f"graspkit serve: {', '.join(names)} on http://{host}:{port} (docs at /docs)")
+    uvicorn.run(application, host=host, port=port, log_level="warning", timeout_graceful_shutdown=int(timeout_s) + 1)
 
 
 def main() -> None:

@@ -1,0 +1,1 @@
+"""``graspkit serve``: the jobs as an HTTP service (:mod:`graspkit.serve.app`)."""

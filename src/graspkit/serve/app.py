@@ -1,0 +1,433 @@
+"""``graspkit serve``: the jobs as an HTTP service a cell controller calls (FastAPI + uvicorn).
+
+Models are loaded and warmed once at start (``--models``, names or bundle folders given on the
+command line only: no request can name a server-side path). Each model has one worker thread fed
+by a bounded queue: it takes up to ``max_batch`` requests that arrive within ``max_wait_ms`` and
+answers them together (verify and material run them as one network batch; grasp and points one
+after the other, their pre-processing being per image). A full queue answers 503 with
+``Retry-After``; a request waits at most ``timeout_s``.
+
+Uploads go through the same readers and checks as the CLI (they are written to a private
+temporary folder first), so bad input gets the CLI's clear message as a 4xx JSON error naming
+the field, never a traceback page.
+"""
+
+
+
+import logging
+import queue
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+#: endpoint -> the job whose model serves it
+ENDPOINTS = {"grasp": "grasp", "verify": "verify", "material": "material", "points": "points"}
+DEFAULT_MODELS = ("grasp-default", "verify-default", "material-default", "points-conveyor")
+
+
+@dataclass
+class ServeSettings:
+    """What a run of the service was started with (reported by ``/v1/models``)."""
+
+    models: tuple[str, ...] = DEFAULT_MODELS
+    max_batch: int = 8          # requests answered together at most
+    max_wait_ms: float = 5.0    # how long a worker waits for more requests to batch
+    queue_size: int = 32        # requests waiting per model before 503
+    timeout_s: float = 10.0     # the longest a request waits for its answer
+    max_body_mb: float = 32.0   # larger uploads are refused (413)
+    token: str | None = None    # bearer token; None = no authentication
+    device: str = "auto"
+
+    def __post_init__(self) -> None:
+        from graspkit.nn.contract import check_number
+
+        check_number("max_batch", self.max_batch, 1, 1024, integer=True)
+        check_number("max_wait_ms", self.max_wait_ms, 0, 1000)
+        check_number("queue_size", self.queue_size, 1, 100_000, integer=True)
+        check_number("timeout_s", self.timeout_s, 0, 3600, open_low=True)
+        check_number("max_body_mb", self.max_body_mb, 0, 4096, open_low=True)
+
+
+class QueueFull(Exception):
+    pass
+
+
+@dataclass
+class _Job:
+    work: Any
+    future: Future = field(default_factory=Future)
+
+
+class Batcher:
+    """One model's bounded queue and worker: ``submit(work)`` returns a Future of its answer."""
+
+    def __init__(self, name: str, run_batch: Callable[[list[Any]], list[Any]], settings: ServeSettings,
+                 metrics: "Metrics") -> None:
+        self.name, self.run_batch, self.settings, self.metrics = name, run_batch, settings, metrics
+        self.queue: queue.Queue[_Job | None] = queue.Queue(maxsize=settings.queue_size)
+        self.thread = threading.Thread(target=self._loop, name=f"graspkit-serve-{name}", daemon=True)
+        self.thread.start()
+
+    def submit(self, work: Any) -> Future:
+        job = _Job(work)
+        try:
+            self.queue.put_nowait(job)
+        except queue.Full:
+            raise QueueFull(self.name) from None
+        self.metrics.queue_depth.labels(self.name).set(self.queue.qsize())
+        return job.future
+
+    def close(self) -> None:
+        """Answer what is queued, then stop (graceful shutdown drains in-flight requests)."""
+        self.queue.put(None)
+        self.thread.join(timeout=self.settings.timeout_s + 5)
+
+    def _loop(self) -> None:
+        while True:
+            first = self.queue.get()
+            if first is None:
+                return
+            jobs, deadline, stop = [first], time.perf_counter() + self.settings.max_wait_ms / 1e3, False
+            while len(jobs) < self.settings.max_batch:
+                try:
+                    job = self.queue.get(timeout=max(0.0, deadline - time.perf_counter()))
+                except queue.Empty:
+                    break
+                if job is None:
+                    stop = True
+                    break
+                jobs.append(job)
+            self.metrics.batch_size.labels(self.name).observe(len(jobs))
+            self.metrics.queue_depth.labels(self.name).set(self.queue.qsize())
+            try:
+                answers = self.run_batch([j.work for j in jobs])
+                for j, a in zip(jobs, answers):
+                    j.future.set_exception(a) if isinstance(a, BaseException) else j.future.set_result(a)
+            except BaseException as exc:  # one bad batch answers every request in it, the worker goes on
+                for j in jobs:
+                    if not j.future.done():
+                        j.future.set_exception(exc)
+            if stop:
+                return
+
+
+class Metrics:
+    """Prometheus counters and histograms of one service (its own registry, so tests can run several)."""
+
+    def __init__(self) -> None:
+        from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram
+
+        self.registry = CollectorRegistry()
+        self.requests = Counter("graspkit_requests", "Requests by endpoint and status code", ["endpoint", "status"],
+                                registry=self.registry)
+        self.latency = Histogram("graspkit_request_seconds", "Request latency", ["endpoint"], registry=self.registry,
+                                 buckets=(0.005, 0.01, 0.02, 0.03, 0.045, 0.06, 0.09, 0.15, 0.3, 0.6, 1.2, 3, 10))
+        self.queue_depth = Gauge("graspkit_queue_depth", "Requests waiting per model", ["model"], registry=self.registry)
+        self.batch_size = Histogram("graspkit_batch_size", "Requests answered together", ["model"],
+                                    registry=self.registry, buckets=(1, 2, 4, 8, 16, 32, 64))
+
+
+def _save_upload(folder: Path, name: str, data: bytes, filename: str | None) -> Path:
+    """An upload as a file of the private request folder, keeping only a safe suffix of its name."""
+    suffix = Path(filename or "").suffix.lower()
+    if not suffix.replace(".", "").isalnum() or len(suffix) > 6:
+        suffix = ""
+    path = folder / f"{name}{suffix}"
+    path.write_bytes(data)
+    return path
+
+
+def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any] | None = None):
+    """The ASGI app. ``predictors`` (endpoint -> loaded Predictor) replaces loading ``settings.models``."""
+    from fastapi import FastAPI, File, Form, Request, UploadFile
+    from fastapi.exceptions import RequestValidationError
+    from fastapi.responses import JSONResponse, PlainTextResponse
+
+    from graspkit.io.errors import DataFormatError
+
+    settings = settings or ServeSettings()
+    metrics = Metrics()
+    loaded = predictors if predictors is not None else load_models(settings)
+    batchers = {ep: Batcher(ep, _runner(ep, p), settings, metrics) for ep, p in loaded.items()}
+    from contextlib import asynccontextmanager
+
+    @asynccontextmanager
+    async def lifespan(_app):
+        yield
+        for b in batchers.values():  # graceful shutdown: what is queued is answered first
+            b.close()
+
+    app = FastAPI(title="graspkit", version=_version(), docs_url="/docs", lifespan=lifespan)
+    app.state.settings, app.state.batchers, app.state.metrics = settings, batchers, metrics
+
+    def error(status: int, message: str, field_name: str | None = None, headers: dict | None = None):
+        return JSONResponse({"error": message, "field": field_name}, status_code=status, headers=headers)
+
+    @app.middleware("http")
+    async def guard(request: Request, call_next):
+        t0 = time.perf_counter()
+        endpoint = request.url.path
+        if settings.token and endpoint.startswith("/v1/"):
+            if request.headers.get("authorization", "") != f"Bearer {settings.token}":
+                metrics.requests.labels(endpoint, "401").inc()
+                return error(401, "missing or wrong bearer token", "authorization")
+        length = request.headers.get("content-length")
+        if length and length.isdigit() and int(length) > settings.max_body_mb * 2**20:
+            metrics.requests.labels(endpoint, "413").inc()
+            return error(413, f"the request is {int(length) / 2**20:.1f} MB; at most {settings.max_body_mb} MB",
+                         "content-length")
+        try:
+            response = await call_next(request)
+        except Exception:  # a real bug: logged with its traceback here, a plain 500 for the client
+            log.exception("serving %s", endpoint)
+            response = error(500, "internal error (logged by the server)")
+        metrics.requests.labels(endpoint, str(response.status_code)).inc()
+        metrics.latency.labels(endpoint).observe(time.perf_counter() - t0)
+        return response
+
+    @app.exception_handler(RequestValidationError)
+    async def bad_request(request, exc: RequestValidationError):
+        first = exc.errors()[0] if exc.errors() else {}
+        where = ".".join(str(p) for p in first.get("loc", ()) if p not in ("body", "query", "form"))
+        return error(422, first.get("msg", "invalid request"), where or None)
+
+    async def answer(endpoint: str, work: Any):
+        import asyncio
+
+        if endpoint not in batchers:
+            return error(404, f"no {endpoint} model is served (start `graspkit serve --models ...` with one)", "model")
+        try:
+            future = batchers[endpoint].submit(work)
+        except QueueFull:
+            return error(503, f"the {endpoint} queue is full; try again", None, {"Retry-After": "1"})
+        try:
+            result = await asyncio.wait_for(asyncio.wrap_future(future), settings.timeout_s)
+        except asyncio.TimeoutError:
+            return error(504, f"no answer within {settings.timeout_s} s", None)
+        except DataFormatError as exc:
+            return error(422, exc.message if hasattr(exc, "message") else str(exc), getattr(exc, "field", None))
+        except (ValueError, FileNotFoundError) as exc:
+            return error(422, str(exc), getattr(exc, "field", None))
+        return JSONResponse(result)
+
+    @app.get("/healthz")
+    async def healthz():
+        return {"status": "ok"}
+
+    @app.get("/readyz")
+    async def readyz():
+        alive = {ep: b.thread.is_alive() for ep, b in batchers.items()}
+        ok = all(alive.values()) and bool(alive)
+        return JSONResponse({"ready": ok, "models": alive}, status_code=200 if ok else 503)
+
+    @app.get("/metrics")
+    async def prometheus():
+        from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+
+        return PlainTextResponse(generate_latest(metrics.registry).decode(), media_type=CONTENT_TYPE_LATEST)
+
+    @app.get("/v1/models")
+    async def models():
+        return {"models": {ep: _describe(p) for ep, p in loaded.items()}, "settings": {
+            k: v for k, v in asdict(settings).items() if k != "token"}}
+
+    @app.post("/v1/grasp")
+    async def grasp(rgb: UploadFile = File(...), depth: UploadFile = File(...),
+                    depth_scale: float | None = Form(None), top_k: int = Form(5),
+                    intrinsics: str | None = Form(None), camera_pose: str | None = Form(None)):
+        if not 1 <= top_k <= 100:
+            return error(422, f"expected 1..100, got {top_k}", "top_k")
+        if depth_scale is not None and not 0 < depth_scale <= 10:
+            return error(422, f"metres per depth unit: expected (0, 10], got {depth_scale}", "depth_scale")
+        return await answer("grasp", {"rgb": (await rgb.read(), rgb.filename), "depth": (await depth.read(), depth.filename),
+                                      "depth_scale": depth_scale, "top_k": top_k, "intrinsics": intrinsics,
+                                      "camera_pose": camera_pose})
+
+    @app.post("/v1/verify")
+    async def verify(before: UploadFile | None = File(None), after: UploadFile | None = File(None),
+                     table: UploadFile | None = File(None)):
+        if table is not None and (before or after):
+            return error(422, "give either a state table or two scans, not both", "table")
+        if table is None and not (before and after):
+            return error(422, "give two scan files (before, after) or a state table", "before" if not before else "after")
+        work = {"table": (await table.read(), table.filename)} if table is not None else {
+            "before": (await before.read(), before.filename), "after": (await after.read(), after.filename)}
+        return await answer("verify", work)
+
+    @app.post("/v1/material")
+    async def material(image: UploadFile = File(...)):
+        return await answer("material", {"image": (await image.read(), image.filename)})
+
+    @app.post("/v1/points")
+    async def points(image: UploadFile = File(...)):
+        return await answer("points", {"image": (await image.read(), image.filename)})
+
+    return app
+
+
+def load_models(settings: ServeSettings) -> dict[str, Any]:
+    """Load and warm every ``--models`` entry once; two models of one job are refused."""
+    from graspkit.models.registry import load
+
+    out: dict[str, Any] = {}
+    for name in settings.models:
+        p = load(name, device=settings.device)
+        endpoint = p.config.job
+        if endpoint in out:
+            raise ValueError(f"--models: two {endpoint} models ({name!r} and an earlier one); serve one per job")
+        p.warmup()
+        out[endpoint] = p
+    return out
+
+
+def _describe(p: Any) -> dict[str, Any]:
+    c = p.config
+    return {"job": c.job, "architecture": c.architecture.name, "input_shape": list(p.input_shape),
+            "backend": p.backend, "classes": list(c.classes) or None}
+
+
+def _version() -> str:
+    from graspkit._version import __version__
+
+    return __version__
+
+
+def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
+    """The batch function of one endpoint: its requests' uploads -> JSON answers (or exceptions)."""
+
+    def each(fn):
+        def run(batch: list[Any]) -> list[Any]:
+            out: list[Any] = []
+            for work in batch:
+                try:
+                    out.append(fn(work))
+                except Exception as exc:  # this request's error; the others of the batch still answer
+                    out.append(exc)
+            return out
+        return run
+
+    def grasp(work: dict) -> dict:
+        from graspkit.grasp.predict import predict_files
+
+        with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
+            folder = Path(tmp)
+            rgb = _save_upload(folder, "rgb", *work["rgb"])
+            depth = _save_upload(folder, "depth", *work["depth"])
+            if work["depth_scale"] is not None:  # a 16-bit PNG in other units than mm: convert before reading
+                depth = _rescale_depth(depth, work["depth_scale"])
+            cam = _save_upload(folder, "intrinsics", work["intrinsics"].encode(), "i.json") if work["intrinsics"] else None
+            pose = _save_upload(folder, "camera_pose", work["camera_pose"].encode(), "p.json") if work["camera_pose"] else None
+            try:
+                return predict_files(predictor, rgb, depth, cam, pose, top_k=work["top_k"])
+            except Exception as exc:
+                raise _named(exc, {rgb: "rgb", depth: "depth", cam: "intrinsics", pose: "camera_pose"}) from None
+
+    def material(work: dict) -> dict:
+        from graspkit.material.data import read_rgb
+
+        with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
+            path = _save_upload(Path(tmp), "image", *work["image"])
+            try:
+                picture = read_rgb(path)
+                predictor.check_input(picture)
+            except Exception as exc:
+                raise _named(exc, {path: "image"}) from None
+        return predictor.predict(picture).to_dict()
+
+    def material_batch(batch: list[Any]) -> list[Any]:
+        # read and check each upload on its own, then one network batch for the good ones
+        from graspkit.material.data import read_rgb
+
+        pictures: list[Any] = []
+        for work in batch:
+            with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
+                path = _save_upload(Path(tmp), "image", *work["image"])
+                try:
+                    pic = read_rgb(path)
+                    predictor.check_input(pic)
+                    pictures.append(pic)
+                except Exception as exc:
+                    pictures.append(_named(exc, {path: "image"}))
+        good = [i for i, p in enumerate(pictures) if not isinstance(p, BaseException)]
+        results = predictor.predict_many([pictures[i] for i in good]) if good else []
+        out: list[Any] = list(pictures)
+        for i, r in zip(good, results):
+            out[i] = r.to_dict()
+        return out
+
+    def points(work: dict) -> dict:
+        with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
+            path = _save_upload(Path(tmp), "image", *work["image"])
+            try:
+                image = predictor.transform.read_image(path)
+                return predictor.predict(image).to_dict()
+            except Exception as exc:
+                raise _named(exc, {path: "image"}) from None
+
+    def verify_batch(batch: list[Any]) -> list[Any]:
+        from graspkit.io.container_scans import iter_table_pairs, read_scan_file, read_state_table
+
+        pairs: list[Any] = []  # per request: a list of (before, after) or an exception
+        for work in batch:
+            with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
+                names: dict = {}
+                try:
+                    if "table" in work:
+                        t = _save_upload(Path(tmp), "table", *work["table"])
+                        names[t] = "table"
+                        got = list(iter_table_pairs(read_state_table(t)))
+                        if not got:
+                            raise ValueError("the table holds no consecutive pair of states")
+                    else:
+                        b = _save_upload(Path(tmp), "before", *work["before"])
+                        a = _save_upload(Path(tmp), "after", *work["after"])
+                        names = {b: "before", a: "after"}
+                        got = [(read_scan_file(b), read_scan_file(a))]
+                    pairs.append(got)
+                except Exception as exc:
+                    pairs.append(_named(exc, names))
+        flat = [pr for p in pairs if not isinstance(p, BaseException) for pr in p]
+        results = iter(predictor.predict_pairs(flat)) if flat else iter(())  # one network batch for all
+        return [p if isinstance(p, BaseException) else {"results": [next(results).to_dict() for _ in p]}
+                for p in pairs]
+
+    return {"grasp": each(grasp), "material": material_batch, "points": each(points),
+            "verify": verify_batch}[endpoint]
+
+
+def _rescale_depth(path: Path, scale: float) -> Path:
+    """A 16-bit PNG depth of ``scale`` metres per unit rewritten as float metres (a .npy)."""
+    import cv2
+    import numpy as np
+
+    from graspkit.io.errors import DataFormatError
+
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if raw is None or raw.ndim != 2 or raw.dtype != np.uint16:
+        raise DataFormatError("depth_scale applies to a 16-bit PNG depth image", path=path, field="depth_scale")
+    out = path.with_suffix(".npy")
+    np.save(out, raw.astype(np.float32) * float(scale))
+    return out
+
+
+def _named(exc: Exception, names: dict) -> Exception:
+    """A reader's error about a temporary upload file, re-worded to name the request field instead."""
+    from graspkit.io.errors import DataFormatError
+
+    text = str(exc)
+    field = None
+    for path, name in names.items():
+        if path is not None and str(path) in text:
+            text, field = text.replace(str(path), name), name
+    if field is None and isinstance(exc, DataFormatError) and getattr(exc, "field", None):
+        field = exc.field
+    err = ValueError(text)
+    err.field = field or next(iter(names.values()), None)  # type: ignore[attr-defined]
+    return err
