@@ -180,3 +180,64 @@ def test_graspkit_serve_runs_answers_and_shuts_down_cleanly(tmp_path):
     # uvicorn drains and then re-raises the signal it caught, so the exit status is SIGTERM's own
     assert proc.returncode in (0, -signal.SIGTERM), out
     assert "Traceback" not in out
+
+
+def _serve(port, *args):
+    import subprocess
+    import sys
+
+    return subprocess.Popen([sys.executable, "-m", "graspkit.cli.main", "--quiet", "serve", "--port", str(port),
+                             "--models", "material-default", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+@pytest.mark.slow
+def test_no_request_is_lost_when_the_server_is_killed_during_load(tmp_path):
+    """Requests stream in while the server is killed (-9) twice and started again (this test is
+    the supervisor): every request ends answered or with a clear error, none hangs or vanishes."""
+    import signal
+    import socket
+    from concurrent.futures import ThreadPoolExecutor
+
+    import httpx
+
+    from graspkit.client import Client, ServiceError
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    photo = np.random.default_rng(0).integers(0, 255, (80, 80, 3), dtype=np.uint8)
+    cv2.imwrite(str(tmp_path / "p.png"), photo)
+    proc = _serve(port)
+    outcomes = []
+
+    def one(i):
+        c = Client(f"http://127.0.0.1:{port}", retries=60, backoff=0.1, timeout=5)
+        try:
+            return ("ok", c.material(tmp_path / "p.png")["material"])
+        except ServiceError as exc:
+            return ("error", str(exc))
+        except httpx.HTTPError as exc:
+            return ("error", type(exc).__name__)
+        finally:
+            c.close()
+
+    try:
+        Client(f"http://127.0.0.1:{port}", retries=80, backoff=0.25).models()  # up
+        with ThreadPoolExecutor(4) as pool:
+            futures = [pool.submit(one, i) for i in range(40)]
+            import time
+
+            for _ in range(2):
+                time.sleep(0.5)
+                proc.send_signal(signal.SIGKILL)
+                proc.wait()
+                proc = _serve(port)
+            outcomes = [f.result(timeout=120) for f in futures]  # none may hang
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+    assert len(outcomes) == 40
+    assert all(kind in ("ok", "error") for kind, _ in outcomes)
+    print("outcomes:", {k: sum(kind == k for kind, _ in outcomes) for k in ("ok", "error")})
+    assert sum(kind == "ok" for kind, _ in outcomes) >= 30, outcomes  # the retries ride out the restarts
