@@ -241,3 +241,22 @@ def test_no_request_is_lost_when_the_server_is_killed_during_load(tmp_path):
     assert all(kind in ("ok", "error") for kind, _ in outcomes)
     print("outcomes:", {k: sum(kind == k for kind, _ in outcomes) for k in ("ok", "error")})
     assert sum(kind == "ok" for kind, _ in outcomes) >= 30, outcomes  # the retries ride out the restarts
+
+
+def test_scene_plan_endpoint_answers_as_the_pipeline_does(client, tmp_path):
+    from graspkit.io.pointcloud import read_cloud
+    from graspkit.scene.config import load_config
+    from graspkit.scene.pipeline import plan_picks
+    from graspkit.scene.pose import load_pose
+    from graspkit.scene.simulate import write_scene_set
+
+    write_scene_set(tmp_path / "s", 1, 0)
+    d = next((tmp_path / "s").iterdir())
+    r = _post(client, "/v1/scene/plan", {"cloud": ("cloud.pcd", d / "cloud.pcd")},
+              {"pose": (d / "scene.json").read_text()})
+    assert r.status_code == 200, r.text
+    want = plan_picks(read_cloud(d / "cloud.pcd"), load_config(None), load_pose(d / "scene.json"), 0).to_dict()
+    got = r.json()
+    assert [o["tool"] for o in got["objects"]] == [o["tool"] for o in want["objects"]] and got["objects"]
+    r = _post(client, "/v1/scene/plan", {"cloud": ("cloud.ply", b"ply\nformat ascii 1.0\nelement vertex 9\n")})
+    assert r.status_code == 422 and r.json()["field"] == "cloud"

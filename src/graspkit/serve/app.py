@@ -28,7 +28,6 @@ from typing import Any
 log = logging.getLogger(__name__)
 
 #: endpoint -> the job whose model serves it
-ENDPOINTS = {"grasp": "grasp", "verify": "verify", "material": "material", "points": "points"}
 DEFAULT_MODELS = ("grasp-default", "verify-default", "material-default", "points-conveyor")
 
 
@@ -156,6 +155,7 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
     metrics = Metrics()
     loaded = predictors if predictors is not None else load_models(settings)
     batchers = {ep: Batcher(ep, _runner(ep, p), settings, metrics) for ep, p in loaded.items()}
+    batchers["scene"] = Batcher("scene", _scene_runner(), settings, metrics)  # geometry only: no model to load
     from contextlib import asynccontextmanager
 
     @asynccontextmanager
@@ -260,6 +260,12 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
         work = {"table": (await table.read(), table.filename)} if table is not None else {
             "before": (await before.read(), before.filename), "after": (await after.read(), after.filename)}
         return await answer("verify", work)
+
+    @app.post("/v1/scene/plan")
+    async def scene_plan(cloud: UploadFile = File(...), pose: str | None = Form(None), config: str | None = Form(None),
+                         intrinsics: str | None = Form(None), depth_scale: float | None = Form(None)):
+        return await answer("scene", {"cloud": (await cloud.read(), cloud.filename), "pose": pose, "config": config,
+                                      "intrinsics": intrinsics, "depth_scale": depth_scale})
 
     @app.post("/v1/material")
     async def material(image: UploadFile = File(...)):
@@ -400,6 +406,44 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
 
     return {"grasp": each(grasp), "material": material_batch, "points": each(points),
             "verify": verify_batch}[endpoint]
+
+
+def _scene_runner() -> Callable[[list[Any]], list[Any]]:
+    """``/v1/scene/plan``: a point cloud (PCD / PLY, or a depth image with intrinsics) -> the pick plan."""
+
+    def plan(work: dict) -> dict:
+        from graspkit.io.pointcloud import DEPTH_SUFFIXES, check_depth_scale, read_cloud
+        from graspkit.scene.config import load_config
+        from graspkit.scene.pipeline import plan_picks
+        from graspkit.scene.pose import load_pose
+
+        with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
+            folder = Path(tmp)
+            cloud = _save_upload(folder, "cloud", *work["cloud"])
+            side = {name: _save_upload(folder, name, work[name].encode(), f"{name}.json")
+                    for name in ("pose", "config", "intrinsics") if work[name]}
+            names = {cloud: "cloud", **{p: n for n, p in side.items()}}
+            try:
+                check_depth_scale(work["depth_scale"])
+                if work["depth_scale"] is not None and cloud.suffix not in DEPTH_SUFFIXES:
+                    raise ValueError("depth_scale applies to depth images, not to point clouds")
+                cfg = load_config(side.get("config"))
+                T = load_pose(side["pose"]) if "pose" in side else None
+                pc = read_cloud(cloud, side.get("intrinsics"), work["depth_scale"])
+                return plan_picks(pc, cfg, T, 0).to_dict()
+            except Exception as exc:
+                raise _named(exc, names) from None
+
+    def run(batch: list[Any]) -> list[Any]:
+        out: list[Any] = []
+        for work in batch:
+            try:
+                out.append(plan(work))
+            except Exception as exc:
+                out.append(exc)
+        return out
+
+    return run
 
 
 def _rescale_depth(path: Path, scale: float) -> Path:
