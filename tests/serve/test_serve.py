@@ -260,3 +260,21 @@ def test_scene_plan_endpoint_answers_as_the_pipeline_does(client, tmp_path):
     assert [o["tool"] for o in got["objects"]] == [o["tool"] for o in want["objects"]] and got["objects"]
     r = _post(client, "/v1/scene/plan", {"cloud": ("cloud.ply", b"ply\nformat ascii 1.0\nelement vertex 9\n")})
     assert r.status_code == 422 and r.json()["field"] == "cloud"
+
+
+@pytest.mark.parametrize("body, headers", [
+    (b"--xyz\r\nContent-Disposition: form-data; name=\"image\"\r\n\r\nabc", {"content-type": "multipart/form-data; boundary=xyz"}),
+    (b"not multipart at all", {"content-type": "multipart/form-data; boundary=xyz"}),
+    (b"", {"content-type": "multipart/form-data"}),
+    (b'{"image": "x"}', {"content-type": "application/json"}),
+])
+def test_malformed_or_truncated_multipart_is_a_4xx(client, body, headers):
+    r = client.post("/v1/material", content=body, headers=headers)
+    assert 400 <= r.status_code < 500, (r.status_code, r.text)
+    assert "Traceback" not in r.text and r.json()["error"]
+
+
+def test_an_upload_over_the_size_limit_is_413(predictors):
+    with TestClient(create_app(ServeSettings(max_body_mb=0.01), {"material": predictors["material"]})) as c:
+        r = c.post("/v1/material", files={"image": ("big.png", b"\0" * 20_000)})
+        assert r.status_code == 413 and r.json()["field"] == "content-length"

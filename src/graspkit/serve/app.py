@@ -192,6 +192,13 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
         metrics.latency.labels(endpoint).observe(time.perf_counter() - t0)
         return response
 
+    from starlette.exceptions import HTTPException as StarletteHTTPException
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request, exc: StarletteHTTPException):  # malformed multipart, unknown path, ...
+        return error(exc.status_code, str(exc.detail), "body" if exc.status_code == 400 else None,
+                     getattr(exc, "headers", None))
+
     @app.exception_handler(RequestValidationError)
     async def bad_request(request, exc: RequestValidationError):
         first = exc.errors()[0] if exc.errors() else {}
