@@ -149,8 +149,6 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
     from fastapi.exceptions import RequestValidationError
     from fastapi.responses import JSONResponse, PlainTextResponse
 
-    from graspkit.io.errors import DataFormatError
-
     settings = settings or ServeSettings()
     metrics = Metrics()
     loaded = predictors if predictors is not None else load_models(settings)
@@ -218,9 +216,7 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
             result = await asyncio.wait_for(asyncio.wrap_future(future), settings.timeout_s)
         except asyncio.TimeoutError:
             return error(504, f"no answer within {settings.timeout_s} s", None)
-        except DataFormatError as exc:
-            return error(422, exc.message if hasattr(exc, "message") else str(exc), getattr(exc, "field", None))
-        except (ValueError, FileNotFoundError) as exc:
+        except (ValueError, FileNotFoundError) as exc:  # DataFormatError and InputError are ValueErrors
             return error(422, str(exc), getattr(exc, "field", None))
         return JSONResponse(result)
 
@@ -341,18 +337,6 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
                 return predict_files(predictor, rgb, depth, cam, pose, top_k=work["top_k"])
             except Exception as exc:
                 raise _named(exc, {rgb: "rgb", depth: "depth", cam: "intrinsics", pose: "camera_pose"}) from None
-
-    def material(work: dict) -> dict:
-        from graspkit.material.data import read_rgb
-
-        with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
-            path = _save_upload(Path(tmp), "image", *work["image"])
-            try:
-                picture = read_rgb(path)
-                predictor.check_input(picture)
-            except Exception as exc:
-                raise _named(exc, {path: "image"}) from None
-        return predictor.predict(picture).to_dict()
 
     def material_batch(batch: list[Any]) -> list[Any]:
         # read and check each upload on its own, then one network batch for the good ones
