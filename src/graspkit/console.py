@@ -349,12 +349,7 @@ def check_range(value: float | int | None, option: str, low: float | None = None
 
 def check_positive(value: float | int | None, option: str, allow_zero: bool = False) -> None:
     """Refuse a non-positive number (``None`` = not given) for an option typer cannot bound."""
-    import math
-
-    if value is None:
-        return
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        fail(f"{option}: expected a number {'>=' if allow_zero else '>'} 0, got {value!r}")
+    check_range(value, option, 0, open_low=not allow_zero)
 
 
 # --- the grammar every job shares -------------------------------------------------------------

@@ -308,19 +308,24 @@ def _version() -> str:
     return __version__
 
 
+def _each(fn: Callable[[Any], Any]) -> Callable[[list[Any]], list[Any]]:
+    """A batch function that answers each request on its own: one request's error (returned, not
+    raised) leaves the others of its batch answered."""
+
+    def run(batch: list[Any]) -> list[Any]:
+        out: list[Any] = []
+        for work in batch:
+            try:
+                out.append(fn(work))
+            except Exception as exc:
+                out.append(exc)
+        return out
+
+    return run
+
+
 def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
     """The batch function of one endpoint: its requests' uploads -> JSON answers (or exceptions)."""
-
-    def each(fn):
-        def run(batch: list[Any]) -> list[Any]:
-            out: list[Any] = []
-            for work in batch:
-                try:
-                    out.append(fn(work))
-                except Exception as exc:  # this request's error; the others of the batch still answer
-                    out.append(exc)
-            return out
-        return run
 
     def grasp(work: dict) -> dict:
         from graspkit.grasp.predict import predict_files
@@ -395,7 +400,7 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
         return [p if isinstance(p, BaseException) else {"results": [next(results).to_dict() for _ in p]}
                 for p in pairs]
 
-    return {"grasp": each(grasp), "material": material_batch, "points": each(points),
+    return {"grasp": _each(grasp), "material": material_batch, "points": _each(points),
             "verify": verify_batch}[endpoint]
 
 
@@ -425,16 +430,7 @@ def _scene_runner() -> Callable[[list[Any]], list[Any]]:
             except Exception as exc:
                 raise _named(exc, names) from None
 
-    def run(batch: list[Any]) -> list[Any]:
-        out: list[Any] = []
-        for work in batch:
-            try:
-                out.append(plan(work))
-            except Exception as exc:
-                out.append(exc)
-        return out
-
-    return run
+    return _each(plan)
 
 
 def _rescale_depth(path: Path, scale: float) -> Path:
