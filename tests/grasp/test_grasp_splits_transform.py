@@ -365,3 +365,44 @@ def test_depth_holes_do_not_spread_when_resizing():
     assert GraspTransform().nan_resize == "majority"
     with pytest.raises(ValueError, match="preprocessing.nan_resize"):
         GraspTransform(nan_resize="nearest")
+
+
+def _fit_table_loop(depth, tolerance=0.008, hypotheses=96, stride=4):
+    """The RANSAC of fit_table one hypothesis at a time (as it was before it was batched): the
+    second implementation the batched one must agree with on which pixels are the table."""
+    from graspkit.grasp.transform import _surface_features
+
+    H, W = depth.shape
+    valid = np.isfinite(depth) & (depth > 0)
+    ys, xs = np.mgrid[0:H:stride, 0:W:stride]
+    keep = valid[::stride, ::stride]
+    z = depth[::stride, ::stride][keep].astype(np.float64)
+    X = _surface_features(xs[keep] / W - 0.5, ys[keep] / H - 0.5)
+    inv = 1.0 / z
+    rng = np.random.default_rng([H, W])
+    best, best_count = None, -1
+    for _ in range(hypotheses):
+        idx = rng.choice(len(z), X.shape[1], replace=False)
+        try:
+            coef = np.linalg.solve(X[idx], inv[idx])
+        except np.linalg.LinAlgError:
+            continue
+        pred = X @ coef
+        inl = (pred > 1e-6) & (np.abs(1.0 / np.maximum(pred, 1e-6) - z) < tolerance)
+        if int(inl.sum()) > best_count:
+            best, best_count = inl, int(inl.sum())
+    for _ in range(3):
+        coef, *_ = np.linalg.lstsq(X[best], inv[best], rcond=None)
+        best = np.abs(1.0 / np.maximum(X @ coef, 1e-6) - z) < tolerance
+    gy, gx = np.mgrid[0:H, 0:W]
+    plane = 1.0 / np.maximum(_surface_features(gx / W - 0.5, gy / H - 0.5) @ coef, 1e-6)
+    return valid & (np.abs(plane - np.where(valid, depth, 0)) < tolerance)
+
+
+def test_batched_table_fit_agrees_with_one_hypothesis_at_a_time():
+    from graspkit.sim.tabletop import SceneConfig, render_scene
+
+    depth, _, _ = _table_and_wall_scene()
+    scenes = [depth] + [render_scene(i, 0, SceneConfig(size=96)).stereo_depth for i in range(3)]
+    for d in scenes:
+        assert np.array_equal(fit_table(d).support, _fit_table_loop(d))

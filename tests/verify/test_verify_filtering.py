@@ -80,3 +80,16 @@ def test_counts_by_reason_and_simulated_scans_pass():
         b.seq_num = 100 + k
     res = filter_scans([good(1), *bad, *sim])
     assert res.counts == {"kept": 1 + len(sim), "calibration": 1, "corrupted": 0, "empty": 1, "saturated": 1}
+
+
+@pytest.mark.parametrize("values", [
+    np.array([3.0, 1.0, 3.0, 2.0, 3.0]),              # whole millimetres: the bincount path
+    np.array([1030.0] * 7 + [1031.0] * 3 + [8190.0]),
+    np.array([0.5, 0.5, 0.25, 7.0]),                  # fractions: the sort path
+    np.array([-1.0, -1.0, 2.0]),
+    np.array([2.0**21, 2.0**21, 3.0]),                # beyond the bincount range
+])
+def test_counts_of_most_common_matches_np_unique(values):
+    from graspkit.verify.filtering import counts_of_most_common
+
+    assert counts_of_most_common(values) == np.unique(values, return_counts=True)[1].max()

@@ -138,3 +138,27 @@ def test_pick_labels_round_trip_and_errors():
     with pytest.raises(DataFormatError) as e:
         parse_pick_labels("before_seq,after_seq,mode\n", path="l.csv")
     assert e.value.field == "label"
+
+
+def test_fast_scan_reader_agrees_with_the_strict_one(monkeypatch):
+    # numpy's C reader is the fast path; the line-by-line reader (kept for its error messages) is
+    # the second implementation it must agree with, bit for bit
+    import graspkit.io.container_scans as cs
+
+    texts = [format_scan_file(make_scan(12)), format_scan_file(make_scan(13, per_point=True))]
+    fast = [parse_scan_file(t) for t in texts]
+    monkeypatch.setattr(cs, "_fast_point_lines", lambda lines: None)
+    strict = [parse_scan_file(t) for t in texts]
+    for a, b in zip(fast, strict):
+        assert a.equals(b) and np.array_equal(a.distances, b.distances) and np.array_equal(a.pitches, b.pitches)
+
+
+@pytest.mark.parametrize("bad", ["1e999", "0x10", "1_000", "#"])
+def test_what_the_fast_reader_refuses_goes_to_the_strict_one(bad):
+    from graspkit.io.container_scans import _fast_point_lines
+
+    lines = _scan_text()[6:]
+    assert _fast_point_lines(lines) is not None and _fast_point_lines(lines).shape == (len(lines), 6)
+    broken = lines[:3] + [" ".join([bad] + lines[3].split()[1:])] + lines[4:]
+    assert _fast_point_lines(broken) is None or np.array_equal(
+        _fast_point_lines(broken)[3, 0], float(bad))  # accepted only as the number Python reads

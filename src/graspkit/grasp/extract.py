@@ -76,7 +76,7 @@ def extract_grasps(maps: dict[str, np.ndarray], width_scale: float, jaw_ratio: f
     the jaw of each grasp is ``opening * jaw_ratio``. Sorted by quality, at most ``top_k``.
     """
     from scipy.ndimage import gaussian_filter
-    from skimage.feature import peak_local_max
+    from skimage.feature.peak import peak_local_max  # the module itself: skimage.feature's lazy loader costs 1.6 ms a call
 
     q = gaussian_filter(np.asarray(maps["quality"], np.float64), settings.sigma)
     if workspace is not None:

@@ -18,6 +18,7 @@ Pipeline for one RGB-D image ``(H, W)``:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
+from functools import lru_cache
 
 import numpy as np
 
@@ -213,6 +214,29 @@ class TableFit:
     support: np.ndarray
 
 
+@lru_cache(maxsize=4)
+def _grid_features(H: int, W: int) -> np.ndarray:
+    """The surface features of every pixel of an ``H x W`` image (read-only; the same few sizes recur)."""
+    gy, gx = np.mgrid[0:H, 0:W]
+    f = _surface_features(gx / W - 0.5, gy / H - 0.5)
+    f.flags.writeable = False
+    return f
+
+
+def _solve_each(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve each square system ``A[i] x = b[i]``; ``ok[i]`` is False (and ``x[i]`` 0) where ``A[i]`` is singular."""
+    try:
+        return np.linalg.solve(A, b[..., None])[..., 0], np.ones(len(A), bool)
+    except np.linalg.LinAlgError:  # one singular sample: solve them one by one and skip it
+        x, ok = np.zeros(b.shape), np.ones(len(A), bool)
+        for i in range(len(A)):
+            try:
+                x[i] = np.linalg.solve(A[i], b[i])
+            except np.linalg.LinAlgError:
+                ok[i] = False
+        return x, ok
+
+
 def fit_table(depth: np.ndarray, tolerance: float = 0.008, hypotheses: int = 96, stride: int = 4,
               below: float = 0.03) -> TableFit:
     """Fit the dominant surface (the table) of a depth image ``(H, W)`` metres; NaN = no data.
@@ -240,26 +264,20 @@ def fit_table(depth: np.ndarray, tolerance: float = 0.008, hypotheses: int = 96,
     X = _surface_features(xs[keep] / W - 0.5, ys[keep] / H - 0.5)
     inv = 1.0 / z
     rng = np.random.default_rng([H, W])
-    best, best_count = None, -1
-    for _ in range(hypotheses):
-        idx = rng.choice(len(z), X.shape[1], replace=False)
-        try:
-            coef = np.linalg.solve(X[idx], inv[idx])
-        except np.linalg.LinAlgError:
-            continue
-        pred = X @ coef
-        inl = (pred > 1e-6) & (np.abs(1.0 / np.maximum(pred, 1e-6) - z) < tolerance)
-        count = int(inl.sum())
-        if count > best_count:
-            best, best_count = inl, count
+    # all hypotheses at once: one batched solve and one matrix product instead of a loop of them
+    idx = np.stack([rng.choice(len(z), X.shape[1], replace=False) for _ in range(hypotheses)])
+    coefs, ok = _solve_each(X[idx], inv[idx])
+    pred = X @ coefs.T  # (points, hypotheses)
+    inl = (pred > 1e-6) & (np.abs(1.0 / np.maximum(pred, 1e-6) - z[:, None]) < tolerance)
+    counts = np.where(ok, inl.sum(axis=0), -1)
+    best = inl[:, int(np.argmax(counts))] if ok.any() else None  # the first of the most supported
     coef = np.array([float(np.median(inv)), 0, 0, 0, 0, 0])
     for _ in range(3):  # refine on the inliers
         if best is None or best.sum() < X.shape[1]:
             break
         coef, *_ = np.linalg.lstsq(X[best], inv[best], rcond=None)
         best = np.abs(1.0 / np.maximum(X @ coef, 1e-6) - z) < tolerance
-    gy, gx = np.mgrid[0:H, 0:W]
-    plane = 1.0 / np.maximum(_surface_features(gx / W - 0.5, gy / H - 0.5) @ coef, 1e-6)
+    plane = 1.0 / np.maximum(_grid_features(H, W) @ coef, 1e-6)
     h = plane[valid] - depth[valid]
     out[valid] = np.where(h < -below, 0.0, h).astype(np.float32)
     support = np.zeros((H, W), bool)

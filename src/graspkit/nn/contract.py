@@ -30,6 +30,7 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
@@ -265,10 +266,17 @@ def resolve_bundle(name_or_path: str | Path | None, default: str) -> Path:
 @contextmanager
 def blas_single_thread() -> Iterator[None]:
     """NumPy's BLAS on one thread inside (the pre-processing of one input is small)."""
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas_controller().limit(limits=1, user_api="blas"):
         yield
+
+
+@lru_cache(maxsize=1)
+def _blas_controller():
+    """threadpoolctl's view of the loaded BLAS libraries, made once: finding them costs about 4 ms,
+    which ``threadpool_limits`` would pay on every call (numpy's BLAS is loaded by the time we get here)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 def provenance(command: str, **extra: Any) -> dict[str, Any]:

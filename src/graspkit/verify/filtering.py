@@ -71,8 +71,7 @@ def rejection_reason(scan: ContainerScan, cfg: FilterConfig = FilterConfig()) ->
         if dup.mean() > cfg.max_duplicate_row_fraction:
             return "corrupted"
     r = scan.distances[valid]
-    _, counts = np.unique(r, return_counts=True)
-    if counts.max() / r.size > cfg.max_same_value_fraction or np.mean(r < cfg.min_range_mm) > cfg.max_too_close_fraction:
+    if counts_of_most_common(r) / r.size > cfg.max_same_value_fraction or np.mean(r < cfg.min_range_mm) > cfg.max_too_close_fraction:
         return "saturated"
     return None
 
@@ -86,6 +85,14 @@ def filter_scans(scans: Sequence[ContainerScan], cfg: FilterConfig = FilterConfi
         else:
             out.rejected[s.seq_num] = reason
     return out
+
+
+def counts_of_most_common(values: np.ndarray) -> int:
+    """How often the most common value of ``values`` (non-empty) occurs. Scanners report whole
+    millimetres, so that is a ``bincount`` (linear); other values take ``np.unique`` (a sort)."""
+    if values.size and values.min() >= 0 and values.max() < 1 << 20 and np.all(values == np.floor(values)):
+        return int(np.bincount(values.astype(np.int64)).max())
+    return int(np.unique(values, return_counts=True)[1].max())
 
 
 def _monotone(x: np.ndarray) -> bool:

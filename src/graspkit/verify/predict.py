@@ -91,7 +91,8 @@ class Verifier(Predictor):
         """One :class:`VerifyResult` per ``(before, after)`` pair, run as one batch."""
         if not pairs:
             return []
-        unusable = [self.unusable(b, a) for b, a in pairs]
+        seen: dict[int, str | None] = {}  # a table's states are each the after of one pair and the before of the next
+        unusable = [self.unusable(b, a, seen) for b, a in pairs]
         ok = [i for i, why in enumerate(unusable) if why is None]
         p = np.full(len(pairs), np.nan)
         if ok:
@@ -108,13 +109,17 @@ class Verifier(Predictor):
         return out
 
     @staticmethod
-    def unusable(before: ContainerScan, after: ContainerScan) -> str | None:
+    def unusable(before: ContainerScan, after: ContainerScan, seen: dict[int, str | None] | None = None) -> str | None:
         """Why a pair cannot be judged: a scan that the data filter (`verify check`, paper 000
-        section 4.3) rejects as empty, saturated, corrupted or a calibration state; else ``None``."""
+        section 4.3) rejects as empty, saturated, corrupted or a calibration state; else ``None``.
+        ``seen`` (``id(scan)`` -> reason) keeps the filter's answers across the pairs of one call."""
         from graspkit.verify.filtering import rejection_reason
 
+        seen = {} if seen is None else seen
         for name, scan in (("before", before), ("after", after)):
-            reason = rejection_reason(scan)
+            if id(scan) not in seen:
+                seen[id(scan)] = rejection_reason(scan)
+            reason = seen[id(scan)]
             if reason is not None:
                 return f"the {name} scan (seq {int(scan.seq_num)}) is {reason} (`verify check` rejects it)"
         return None
