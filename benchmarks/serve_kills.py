@@ -1,8 +1,12 @@
 """Requests lost when ``graspkit serve`` is killed during load (issue 18: 0 over 20 kills).
 
-A loopback server (material model) takes a stream of requests from 4 client threads while this
-script kills it with SIGKILL ``--kills`` times and starts it again, as a supervisor would. Each
-request goes through :class:`graspkit.client.Client` (retries on connection errors and 503).
+A loopback server (material model, ``graspkit serve --workers 2``) takes a stream of requests from
+4 client threads while this script kills one of its worker processes (a random live one, whether
+or not the other is up) with SIGKILL every ``--every`` seconds, ``--kills`` times; graspkit's
+supervisor (uvicorn's, behind ``--workers``) starts a new worker each time. ``--workers 1
+--restart-here`` instead kills the whole server and starts it again from this script, as an outside
+supervisor (systemd) would. Each request goes through :class:`graspkit.client.Client` (retries on
+connection errors and 503).
 Counted: answered, clear errors, and lost (no answer and no error within the time cap). Bounded:
 ``--requests`` requests, each retried for at most ~60 s; loopback only.
 
@@ -26,9 +30,27 @@ import cv2
 import numpy as np
 
 
-def serve(port: int) -> subprocess.Popen:
+def serve(port: int, workers: int) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "graspkit.cli.main", "--quiet", "serve", "--port", str(port),
-                             "--models", "material-default"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             "--models", "material-default", "--workers", str(workers)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def children(pid: int) -> list[int]:
+    """The server's worker processes: live children of ``pid`` started by multiprocessing's spawn
+    (Linux /proc; a resource tracker or other helper is not a worker)."""
+    out = []
+    try:
+        kids = [int(c) for t in Path(f"/proc/{pid}/task").iterdir() for c in (t / "children").read_text().split()]
+    except (OSError, ValueError):
+        return []
+    for c in kids:
+        try:
+            if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes():
+                out.append(c)
+        except OSError:
+            pass
+    return out
 
 
 def main() -> None:
@@ -36,8 +58,12 @@ def main() -> None:
     ap.add_argument("--kills", type=int, default=20)
     ap.add_argument("--requests", type=int, default=400)
     ap.add_argument("--every", type=float, default=1.5, help="seconds between kills (after a restart)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--restart-here", action="store_true", help="kill the whole server and restart it from here")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    if args.workers < 2 and not args.restart_here:
+        ap.error("one worker has no supervisor inside graspkit: use --workers 2 or --restart-here")
 
     import httpx
 
@@ -60,27 +86,46 @@ def main() -> None:
             except httpx.HTTPError:
                 return "clear error"
 
-    proc = serve(port)
-    Client(url, retries=100, backoff=0.25).models()
+    import os
+    import random
+
+    rng = random.Random(0)
+    proc = serve(port, args.workers)
+    Client(url, retries=400, backoff=0.25).models()
     t0 = time.time()
-    kills = 0
+    kills, victims = 0, []
     with ThreadPoolExecutor(4) as pool:
         futures = [pool.submit(one, i) for i in range(args.requests)]
         while kills < args.kills and not all(f.done() for f in futures):
             time.sleep(args.every)
-            proc.send_signal(signal.SIGKILL)
-            proc.wait()
+            if args.restart_here:
+                proc.send_signal(signal.SIGKILL)
+                proc.wait()
+                proc = serve(port, args.workers)
+            else:
+                live = children(proc.pid)
+                if not live:
+                    continue  # the supervisor is between workers: nothing to kill this round
+                victim = rng.choice(live)
+                os.kill(victim, signal.SIGKILL)
+                victims.append(victim)
             kills += 1
-            proc = serve(port)
         counts = {"answered": 0, "clear error": 0, "lost": 0}
         for f in futures:
             try:
                 counts[f.result(timeout=120)] += 1
             except FutureTimeout:
                 counts["lost"] += 1
+    if not args.restart_here:  # let the supervisor bring the pool back before counting it
+        deadline = time.time() + 120
+        while time.time() < deadline and len(children(proc.pid)) < args.workers:
+            time.sleep(1)
+    alive = len(children(proc.pid))
     proc.send_signal(signal.SIGTERM)
-    proc.wait(timeout=30)
-    out = {"kills": kills, "requests": args.requests, **counts, "seconds": round(time.time() - t0, 1)}
+    proc.wait(timeout=60)
+    out = {"kills": kills, "workers": args.workers, "restart": "here" if args.restart_here else "graspkit supervisor",
+           "requests": args.requests, **counts, "seconds": round(time.time() - t0, 1),
+           "workers_alive_at_end": alive if not args.restart_here else None}
     print(json.dumps(out, indent=2))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,8 @@ What it does, every loop bounded in request count *and* wall-clock time (it stop
    a 640x640 render is cropped to its middle 480 rows, so no pixel is interpolated) written as an
    RGB PNG and a 16-bit depth PNG in mm (``--depth-format tiff``: float TIFF in metres), and
    container-scan pairs (``simulate_sequence`` + ``write_scan_file``) plus one state table;
-2. measures the in-process predictors on the same files (``graspkit.load(..., device="cpu")``,
+2. measures the in-process predictors on the same files (``graspkit.load(..., device="cpu",
+   backend=...)``, the server's backend: ``auto`` = onnxruntime on the CPU),
    ``predict_files`` for grasp, ``read_scan_file`` x 2 + ``predict_pairs`` per pair for verify), in
    this process, before the server is started (so the two never share the cores);
 3. starts ``python -m graspkit.cli.main serve`` on a free 127.0.0.1 port with the grasp and verify
@@ -89,13 +90,20 @@ def cpu_steal_ticks() -> int | None:
 
 
 def proc_cpu_s(pid: int) -> float | None:
-    """User + system CPU seconds of process ``pid`` (Linux /proc), None elsewhere."""
+    """User + system CPU seconds of process ``pid`` and its live children (the workers of
+    ``--workers N``; Linux /proc), None elsewhere."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         fields = stat[stat.rindex(")") + 2:].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        own = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
     except (OSError, ValueError, IndexError):
         return None
+    try:
+        children = [int(c) for t in Path(f"/proc/{pid}/task").iterdir()
+                    for c in (t / "children").read_text().split()]
+    except (OSError, ValueError):
+        children = []
+    return own + sum(proc_cpu_s(c) or 0.0 for c in children)
 
 
 def self_cpu_s() -> float:
@@ -177,15 +185,15 @@ def make_inputs(work: Path, n_scenes: int, n_sequences: int, depth_format: str, 
 
 # --- in-process figures -------------------------------------------------------------------------------
 
-def inprocess(inputs: dict[str, Any], wall_s: float, n_max: int, top_k: int) -> dict[str, Any]:
+def inprocess(inputs: dict[str, Any], wall_s: float, n_max: int, top_k: int, backend: str) -> dict[str, Any]:
     import torch
 
     import graspkit
     from graspkit.grasp.predict import predict_files
     from graspkit.io.container_scans import iter_table_pairs, read_scan_file, read_state_table
 
-    out: dict[str, Any] = {"torch_threads": torch.get_num_threads()}
-    g = graspkit.load("grasp-default", device="cpu")
+    out: dict[str, Any] = {"torch_threads": torch.get_num_threads(), "backend": backend}
+    g = graspkit.load("grasp-default", device="cpu", backend=backend)
     g.warmup()
     imgs = inputs["images"]
     for im in imgs[:2]:
@@ -203,7 +211,7 @@ def inprocess(inputs: dict[str, Any], wall_s: float, n_max: int, top_k: int) -> 
                     "p50_ms": ms(pct(lat, 50)), "p99_ms": ms(pct(lat, 99)),
                     "predict_p50_ms": ms(pct(fwd, 50)), "what": "predict_files(rgb.png, depth) per image, top_k"}
 
-    v = graspkit.load("verify-default", device="cpu")
+    v = graspkit.load("verify-default", device="cpu", backend=backend)
     v.warmup()
     pairs = inputs["pairs"]
     v.predict_pairs([(read_scan_file(pairs[0]["before"]), read_scan_file(pairs[0]["after"]))])
@@ -244,7 +252,8 @@ def start_server(args, port: int, log_path: Path) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "graspkit.cli.main", "serve", "--host", HOST, "--port", str(port),
            "--models", "grasp-default,verify-default", "--device", "cpu",
            "--max-batch", str(args.max_batch), "--max-wait-ms", str(args.max_wait_ms),
-           "--queue", str(args.queue), "--timeout", str(args.timeout)]
+           "--queue", str(args.queue), "--timeout", str(args.timeout), "--workers", str(args.workers),
+           "--backend", args.backend]
     env = dict(os.environ)
     src = str(REPO / "src")
     env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
@@ -594,6 +603,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--max-wait-ms", type=float, default=5.0, help="passed to graspkit serve (default 5)")
     ap.add_argument("--queue", type=int, default=32, help="passed to graspkit serve --queue (default 32)")
     ap.add_argument("--timeout", type=float, default=10.0, help="passed to graspkit serve --timeout (default 10 s)")
+    ap.add_argument("--workers", type=int, default=1, help="passed to graspkit serve --workers (default 1)")
+    ap.add_argument("--backend", choices=("auto", "torch", "onnx"), default="auto",
+                    help="passed to graspkit serve; the in-process figures use the same (auto = onnx on the CPU)")
     ap.add_argument("--concurrency", default="1,2,4,8,16,32", help="closed-loop levels (comma-separated)")
     ap.add_argument("--per-worker", type=int, default=40, help="requests per worker per level ...")
     ap.add_argument("--cap", type=int, default=200, help="... at most this many per level")
@@ -646,7 +658,8 @@ def main(argv: list[str] | None = None) -> int:
         "commit": git_commit(),
         "settings": {"host": HOST, "models": ["grasp-default", "verify-default"], "device": "cpu",
                      "max_batch": args.max_batch, "max_wait_ms": args.max_wait_ms, "queue": args.queue,
-                     "timeout_s": args.timeout, "concurrency": args.concurrency, "per_worker": args.per_worker,
+                     "timeout_s": args.timeout, "workers": args.workers, "backend": args.backend,
+                     "table_states": args.table_states, "concurrency": args.concurrency, "per_worker": args.per_worker,
                      "cap": args.cap, "level_s": args.level_s, "budget_s": args.budget_s, "rate": args.rate,
                      "open_s": args.open_s, "table_s": args.table_s, "table_concurrency": args.table_concurrency,
                      "inproc_s": args.inproc_s, "inproc_n": args.inproc_n, "scenes": args.scenes,
@@ -674,7 +687,8 @@ def main(argv: list[str] | None = None) -> int:
             "table_pairs": inputs["table"]["pairs"], "table_kb": len(inputs["table"]["bytes"]) // 1024}
 
         console.print("in-process predictors ...")
-        report["in_process"] = inprocess(inputs, args.inproc_s, args.inproc_n, args.top_k)
+        report["in_process"] = inprocess(inputs, args.inproc_s, args.inproc_n, args.top_k,
+                                         "onnx" if args.backend == "auto" else args.backend)
         report["machine"]["torch_threads"] = report["in_process"]["torch_threads"]
         ip = report["in_process"]
         console.print(f"  grasp {ip['grasp']['per_s']} /s (p50 {ip['grasp']['p50_ms']} ms), verify "

@@ -191,28 +191,43 @@ def _serve(port, *args):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-@pytest.mark.slow
-def test_no_request_is_lost_when_the_server_is_killed_during_load(tmp_path):
-    """Requests stream in while the server is killed (-9) twice and started again (this test is
-    the supervisor): every request ends answered or with a clear error, none hangs or vanishes."""
-    import signal
+def _free_port():
     import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_no_request_is_lost_when_workers_are_killed_during_load(tmp_path):
+    """`graspkit serve --workers 2` under load while a worker is killed (-9) twice: the supervisor
+    starts a new worker each time, and every request ends answered or with a clear error (the
+    client retries what a dying worker dropped); none hangs or vanishes."""
+    import os
+    import signal
+    import time
     from concurrent.futures import ThreadPoolExecutor
 
     import httpx
 
     from graspkit.client import Client, ServiceError
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = _free_port()
     photo = np.random.default_rng(0).integers(0, 255, (80, 80, 3), dtype=np.uint8)
     cv2.imwrite(str(tmp_path / "p.png"), photo)
-    proc = _serve(port)
-    outcomes = []
+    proc = _serve(port, "--workers", "2")
+    base = f"http://127.0.0.1:{port}"
+
+    def workers_seen(n=12):
+        pids = set()
+        for _ in range(n):  # a new connection each time: the kernel spreads them over the workers
+            with httpx.Client(base_url=base, timeout=30, trust_env=False) as c:
+                pids.add(c.get("/healthz").json()["pid"])
+        return pids
 
     def one(i):
-        c = Client(f"http://127.0.0.1:{port}", retries=60, backoff=0.1, timeout=5)
+        c = Client(base, retries=60, backoff=0.1, timeout=5)
         try:
             return ("ok", c.material(tmp_path / "p.png")["material"])
         except ServiceError as exc:
@@ -223,24 +238,27 @@ def test_no_request_is_lost_when_the_server_is_killed_during_load(tmp_path):
             c.close()
 
     try:
-        Client(f"http://127.0.0.1:{port}", retries=80, backoff=0.25).models()  # up
+        Client(base, retries=200, backoff=0.25).models()  # up
+        killed = set()
         with ThreadPoolExecutor(4) as pool:
             futures = [pool.submit(one, i) for i in range(40)]
-            import time
-
             for _ in range(2):
                 time.sleep(0.5)
-                proc.send_signal(signal.SIGKILL)
-                proc.wait()
-                proc = _serve(port)
-            outcomes = [f.result(timeout=120) for f in futures]  # none may hang
+                victim = min(workers_seen() - killed)
+                os.kill(victim, signal.SIGKILL)
+                killed.add(victim)
+            outcomes = [f.result(timeout=180) for f in futures]  # none may hang
+        deadline = time.time() + 120
+        while time.time() < deadline and len(workers_seen() - killed) < 2:
+            time.sleep(1)  # the supervisor brings the pool back to 2 workers
+        alive = workers_seen(20) - killed
     finally:
         proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=30)
-    assert len(outcomes) == 40
-    assert all(kind in ("ok", "error") for kind, _ in outcomes)
-    print("outcomes:", {k: sum(kind == k for kind, _ in outcomes) for k in ("ok", "error")})
-    assert sum(kind == "ok" for kind, _ in outcomes) >= 30, outcomes  # the retries ride out the restarts
+        proc.wait(timeout=60)
+    assert len(outcomes) == 40 and all(kind in ("ok", "error") for kind, _ in outcomes)
+    assert sum(kind == "ok" for kind, _ in outcomes) >= 36, outcomes  # the other worker and the retries carry on
+    assert len(alive) == 2 and not alive & killed, (alive, killed)
+    assert proc.returncode in (0, -signal.SIGTERM)
 
 
 def test_scene_plan_endpoint_answers_as_the_pipeline_does(client, tmp_path):
@@ -278,3 +296,124 @@ def test_an_upload_over_the_size_limit_is_413(predictors):
     with TestClient(create_app(ServeSettings(max_body_mb=0.01), {"material": predictors["material"]})) as c:
         r = c.post("/v1/material", files={"image": ("big.png", b"\0" * 20_000)})
         assert r.status_code == 413 and r.json()["field"] == "content-length"
+
+
+def test_an_upload_without_a_length_is_counted_as_it_arrives(predictors):
+    # chunked transfer: no Content-Length to refuse up front, so the bytes are counted
+    with TestClient(create_app(ServeSettings(max_body_mb=0.01), {"material": predictors["material"]})) as c:
+        boundary = "b0undary"
+        def body():
+            yield (f"--{boundary}\r\nContent-Disposition: form-data; name=\"image\"; filename=\"x.png\"\r\n"
+                   "Content-Type: image/png\r\n\r\n").encode()
+            for _ in range(40):
+                yield b"\0" * 1000
+            yield f"\r\n--{boundary}--\r\n".encode()
+        r = c.post("/v1/material", content=body(), headers={"content-type": f"multipart/form-data; boundary={boundary}"})
+        assert r.status_code == 413 and r.json()["field"] == "body" and "0.01 MB" in r.json()["error"]
+
+
+@pytest.mark.slow
+def test_a_slow_client_gets_408_and_does_not_block_others(predictors):
+    """A real server: one client sends its headers and 10 bytes of a 1000-byte body, then stalls;
+    it is answered 408 within the upload timeout while another client is served meanwhile."""
+    import socket
+    import time
+
+    import httpx
+    import uvicorn
+
+    port = _free_port()
+    app = create_app(ServeSettings(upload_timeout_s=1.0), {"material": predictors["material"]})
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    try:
+        for _ in range(100):
+            if server.started:
+                break
+            time.sleep(0.05)
+        slow = socket.create_connection(("127.0.0.1", port), timeout=10)
+        slow.sendall(b"POST /v1/material HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; boundary=b\r\n"
+                     b"Content-Length: 1000\r\n\r\n--b\r\nConte")
+        t0 = time.perf_counter()
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", trust_env=False, timeout=5) as c:
+            assert c.get("/healthz").status_code == 200  # served while the slow one stalls
+        answer = slow.recv(4096).decode()
+        waited = time.perf_counter() - t0
+        while "\r\n\r\n" in answer and len(answer.split("\r\n\r\n", 1)[1]) < int(
+                answer.lower().split("content-length:")[1].split("\r\n")[0]):
+            answer += slow.recv(4096).decode()  # the body may come in a packet of its own
+        slow.close()
+        assert answer.startswith("HTTP/1.1 408"), answer
+        assert '"field":"body"' in answer.replace(" ", "") and 0.5 < waited < 5, waited
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
+
+
+def test_openapi_publishes_each_answer_and_the_error_schema(client):
+    spec = client.get("/openapi.json").json()
+    names = {"/v1/grasp": "GraspAnswer", "/v1/verify": "VerifyAnswer", "/v1/material": "MaterialResult",
+             "/v1/points": "PointsAnswer", "/v1/scene/plan": "PlanAnswer"}
+    for path, name in names.items():
+        responses = spec["paths"][path]["post"]["responses"]
+        assert responses["200"]["content"]["application/json"]["schema"]["$ref"].endswith("/" + name), path
+        assert responses["422"]["content"]["application/json"]["schema"]["$ref"].endswith("/Error"), path
+    verdict = spec["components"]["schemas"]["VerifyResult"]["properties"]  # the contract's own dataclass
+    assert {"before_seq", "after_seq", "p_failure", "outcome", "threshold", "reason"} <= set(verdict)
+
+
+def test_an_answer_that_breaks_its_schema_is_a_500_not_a_wrong_answer(predictors):
+    class Broken:  # a material model whose results lack their fields: a server bug, not the client's fault
+        config = predictors["material"].config
+        input_shape = predictors["material"].input_shape
+        backend = "torch"
+
+        def check_input(self, image):
+            pass
+
+        def predict_many(self, images):
+            class R:
+                def to_dict(self):
+                    return {"material": 3}
+            return [R() for _ in images]
+
+    photo = np.random.default_rng(0).integers(0, 255, (40, 40, 3), dtype=np.uint8)
+    ok, png = cv2.imencode(".png", photo)
+    with TestClient(create_app(ServeSettings(), {"material": Broken()}), raise_server_exceptions=False) as c:
+        r = c.post("/v1/material", files={"image": ("p.png", png.tobytes())})
+        assert r.status_code == 500 and "Traceback" not in r.text
+
+
+def test_grasp_in_the_robot_frame_and_other_depth_encodings(client, predictors, scene, tmp_path):
+    from graspkit.grasp.predict import predict_arrays, predict_files, read_rgb
+    from graspkit.io.pointcloud import read_depth_image
+
+    d, view = scene
+    H, W = view.stereo_depth.shape
+    cam = {"fx": 500.0, "fy": 500.0, "cx": (W - 1) / 2, "cy": (H - 1) / 2, "width": W, "height": H}
+    pose = {"T_robot_camera": [[1, 0, 0, 0.4], [0, -1, 0, 0.0], [0, 0, -1, 0.8], [0, 0, 0, 1]]}
+    (tmp_path / "cam.json").write_text(json.dumps(cam))
+    (tmp_path / "pose.json").write_text(json.dumps(pose))
+    r = _post(client, "/v1/grasp", {"rgb": ("rgb.png", d / "rgb.png"), "depth": ("depth.png", d / "depth.png")},
+              {"top_k": "3", "intrinsics": json.dumps(cam), "camera_pose": json.dumps(pose)})
+    assert r.status_code == 200, r.text
+    want = predict_files(predictors["grasp"], d / "rgb.png", d / "depth.png", tmp_path / "cam.json",
+                         tmp_path / "pose.json", top_k=3)
+    got = r.json()
+    assert got["frame"] == "robot" and got["robot"] and len(got["robot"]) == len(want["robot"])
+    for a, b in zip(got["robot"], want["robot"]):
+        assert a["position"] == pytest.approx(b["position"]) and a["approach"] == pytest.approx(b["approach"])
+
+    metres = read_depth_image(d / "depth.png").astype(np.float32)
+    cv2.imwrite(str(tmp_path / "depth.tiff"), metres)                       # float TIFF in metres
+    np.save(tmp_path / "depth.npy", metres)                                 # .npy in metres, no pickle
+    cv2.imwrite(str(tmp_path / "half_mm.png"), np.round(metres / 0.0005).astype(np.uint16))  # 0.5 mm units
+    rgb = read_rgb(d / "rgb.png")
+    for name, data, scale in (("depth.tiff", "depth.tiff", None), ("blob", "depth.npy", None),
+                              ("half_mm.png", "half_mm.png", "0.0005")):
+        r = _post(client, "/v1/grasp", {"rgb": ("rgb.png", d / "rgb.png"), "depth": (name, tmp_path / data)},
+                  {"top_k": "3", **({"depth_scale": scale} if scale else {})})
+        assert r.status_code == 200, (name, r.text)
+        depth = read_depth_image(tmp_path / data, float(scale) if scale else None).astype(np.float32)
+        assert r.json()["image"] == predict_arrays(predictors["grasp"], rgb, depth, top_k=3)["image"], name

@@ -116,15 +116,25 @@ def serve(
     models: Optional[list[str]] = typer.Option(None, "--models", help="Model names or bundle folders to serve, one "
                                                "per job (repeat, or comma-separated); default: the shipped ones."),
     token: Optional[Path] = typer.Option(None, "--token", help="File holding a bearer token that every /v1 call must send."),
+    workers: int = typer.Option(1, "--workers", min=1, max=64, help="Worker processes (each loads the models); "
+                                "with 2 or more a supervisor starts a new worker when one dies."),
     max_batch: int = typer.Option(8, "--max-batch", min=1, help="Requests one model answers together at most."),
     max_wait_ms: float = typer.Option(5.0, "--max-wait-ms", min=0, help="How long a model waits for more requests."),
     queue_size: int = typer.Option(32, "--queue", min=1, help="Requests waiting per model before 503 + Retry-After."),
     timeout_s: float = typer.Option(10.0, "--timeout", min=0.001, help="Longest wait for an answer (504)."),
     max_body_mb: float = typer.Option(32.0, "--max-body-mb", min=0.001, help="Larger uploads get 413."),
+    upload_timeout_s: float = typer.Option(10.0, "--upload-timeout", min=0.001,
+                                           help="A request body that takes longer to arrive gets 408."),
+    max_connections: int = typer.Option(128, "--max-connections", min=1,
+                                        help="Open connections per worker beyond which new ones get 503."),
     device: Optional[str] = common.device_option(),
+    backend: str = typer.Option("auto", "--backend", help="auto (onnxruntime on the CPU, torch on CUDA), torch or onnx."),
 ) -> None:
     """graspkit as an HTTP service for a cell controller (docs/serve.md): models loaded once."""
-    from graspkit.serve.app import DEFAULT_MODELS, ServeSettings, create_app
+    import os
+
+    from graspkit.serve.app import (DEFAULT_MODELS, SETTINGS_ENV, ServeSettings, create_app, load_models,
+                                    settings_to_environment)
 
     with common.user_errors():
         names = tuple(n.strip() for m in (models or DEFAULT_MODELS) for n in m.split(",") if n.strip())
@@ -135,14 +145,24 @@ def serve(
             secret = read_text(token).strip()
             if not secret or any(c.isspace() for c in secret):
                 raise ValueError(f"{token}: expected one token (no spaces) in the file")
+        # N workers share the cores: one intra-op thread each beyond the first
+        threads = None if workers == 1 else max(1, (os.cpu_count() or 1) // workers)
         settings = ServeSettings(models=names, max_batch=max_batch, max_wait_ms=max_wait_ms, queue_size=queue_size,
-                                 timeout_s=timeout_s, max_body_mb=max_body_mb, token=secret,
-                                 device=common.device(device))
-        application = create_app(settings)
+                                 timeout_s=timeout_s, max_body_mb=max_body_mb, upload_timeout_s=upload_timeout_s,
+                                 token=secret, device=common.device(device), backend=backend, threads=threads)
+        if workers == 1:
+            application = create_app(settings)
+        else:  # every model is loaded once here, so that a bad one is a clear error, not N dead workers
+            load_models(settings)
+            os.environ[SETTINGS_ENV] = settings_to_environment(settings, str(token.resolve()) if token else None)
+            application = "graspkit.serve.app:app_from_environment"
     import uvicorn
 
-    common.console.print(f"graspkit serve: {', '.join(names)} on http://{host}:{port} (docs at /docs)")
-    uvicorn.run(application, host=host, port=port, log_level="warning", timeout_graceful_shutdown=int(timeout_s) + 1)
+    common.console.print(f"graspkit serve: {', '.join(names)} on http://{host}:{port} (docs at /docs)"
+                         + (f", {workers} workers" if workers > 1 else ""))
+    uvicorn.run(application, host=host, port=port, log_level="warning" if workers == 1 else "info",
+                access_log=False, factory=workers > 1, workers=workers, limit_concurrency=max_connections,
+                timeout_graceful_shutdown=int(timeout_s) + 1)
 
 
 def main() -> None:

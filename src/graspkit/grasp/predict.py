@@ -19,6 +19,16 @@ def read_rgb(path: str | Path) -> np.ndarray:
     return np.ascontiguousarray(bgr[:, :, ::-1])
 
 
+def decode_rgb(data: bytes, where: str) -> np.ndarray:
+    """:func:`read_rgb` of a file's bytes (an upload: PNG, JPEG, ...); errors name ``where``."""
+    import cv2
+
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if data else None
+    if bgr is None:
+        raise DataFormatError("cannot read an RGB image", path=where)
+    return np.ascontiguousarray(bgr[:, :, ::-1])
+
+
 def read_depth(path: str | Path) -> np.ndarray:
     """Depth in metres (0 = no data) from a float tiff (metres), a 16-bit PNG (millimetres) or a
     ``.npy`` array (metres): the point-cloud reader's depth loader, as float32."""
@@ -48,7 +58,6 @@ def read_pose(path: str | Path) -> np.ndarray:
 
 def predict_files(predictor, rgb_path, depth_path, intrinsics=None, camera_pose=None, top_k: int = 5) -> dict:
     """Grasps of one image pair as a JSON-able dict (``image`` list; ``robot`` list when intrinsics are given)."""
-    from graspkit.geometry import image_to_robot_grasps
     from graspkit.io.camera_file import read_camera
 
     if camera_pose is not None and intrinsics is None:
@@ -56,17 +65,27 @@ def predict_files(predictor, rgb_path, depth_path, intrinsics=None, camera_pose=
     # every input is read and checked before the network runs
     cam = read_camera(intrinsics) if intrinsics is not None else None
     T = read_pose(camera_pose) if camera_pose is not None else None
-    rgb, depth = read_rgb(rgb_path), read_depth(depth_path)
+    return predict_arrays(predictor, read_rgb(rgb_path), read_depth(depth_path), cam, T, top_k,
+                          where={"rgb": rgb_path, "depth": depth_path, "intrinsics": intrinsics})
+
+
+def predict_arrays(predictor, rgb: np.ndarray, depth: np.ndarray, cam=None, T=None, top_k: int = 5,
+                   where: dict | None = None) -> dict:
+    """:func:`predict_files` of images already read (``graspkit serve`` decodes uploads in memory).
+    ``where`` names the source of ``rgb``, ``depth`` and ``intrinsics`` in errors."""
+    from graspkit.geometry import image_to_robot_grasps
+
+    where = {"rgb": "rgb", "depth": "depth", "intrinsics": "intrinsics", **(where or {})}
     if rgb.shape[:2] != depth.shape:
         raise DataFormatError(f"depth is {depth.shape[1]}x{depth.shape[0]} but the image is "
-                              f"{rgb.shape[1]}x{rgb.shape[0]}", path=depth_path)
+                              f"{rgb.shape[1]}x{rgb.shape[0]}", path=where["depth"])
     if cam is not None and (cam.width, cam.height) != (depth.shape[1], depth.shape[0]):
         raise DataFormatError(f"the camera is {cam.width}x{cam.height} but the images are "
-                              f"{depth.shape[1]}x{depth.shape[0]}", path=intrinsics)
+                              f"{depth.shape[1]}x{depth.shape[0]}", path=where["intrinsics"])
     try:
         pred = predictor.predict(rgb, depth, top_k=top_k)
     except InputError as exc:  # name the file the bad input came from
-        raise DataFormatError(exc.reason, path=depth_path if exc.field == "depth" else rgb_path) from None
+        raise DataFormatError(exc.reason, path=where["depth"] if exc.field == "depth" else where["rgb"]) from None
     g = pred.grasps
     out: dict = {"image": pred.to_dict()["grasps"], "ms": round(pred.ms_total, 2)}
     if cam is not None:

@@ -472,29 +472,43 @@ def read_depth_image(path: str | Path, depth_scale: float | None = None) -> np.n
 
     Refused, naming the file: an 8-bit PNG (no millimetres fit in 8 bits), float depth whose values
     look like millimetres (median > 20), and an image of one flat value (no sensor gives that)."""
-    import cv2
-
     check_depth_scale(depth_scale)
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such depth image")
-    suffix = path.suffix.lower()
+    return decode_depth_image(path.read_bytes(), path, depth_scale, path.suffix)
+
+
+#: the first bytes of each depth format graspkit reads, for uploads whose name says nothing
+DEPTH_MAGIC = {b"\x89PNG": ".png", b"II*\x00": ".tiff", b"MM\x00*": ".tiff", b"\x93NUMPY": ".npy"}
+
+
+def decode_depth_image(data: bytes, where: str | Path, depth_scale: float | None = None,
+                       suffix: str | None = None) -> np.ndarray:
+    """:func:`read_depth_image` of a file's bytes (an upload); errors name ``where``. The format is
+    told by ``suffix`` (the file name's), or by the data's first bytes when ``suffix`` is None."""
+    import io
+
+    import cv2
+
+    check_depth_scale(depth_scale)
+    suffix = (suffix or next((s for m, s in DEPTH_MAGIC.items() if data.startswith(m)), "")).lower()
     if suffix == ".npy":
         try:
-            d = np.load(path, allow_pickle=False)
-        except ValueError as exc:
-            raise DataFormatError(f"not a numeric .npy array ({exc})", path=path) from None
+            d = np.load(io.BytesIO(data), allow_pickle=False)
+        except (ValueError, OSError, EOFError) as exc:
+            raise DataFormatError(f"not a numeric .npy array ({exc})", path=where) from None
     else:
-        d = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        d = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
         if d is None:
-            raise DataFormatError("not a readable image", path=path)
+            raise DataFormatError("not a readable image", path=where)
     if d.ndim != 2:
-        raise DataFormatError(f"a depth image has one channel, got shape {d.shape}", path=path)
+        raise DataFormatError(f"a depth image has one channel, got shape {d.shape}", path=where)
     if np.issubdtype(d.dtype, np.integer):
         if suffix != ".png" and depth_scale is None:
-            raise DataFormatError(f"integer depth ({d.dtype}) needs --depth-scale (metres per unit)", path=path)
+            raise DataFormatError(f"integer depth ({d.dtype}) needs --depth-scale (metres per unit)", path=where)
         if d.dtype.itemsize == 1 and depth_scale is None:
-            raise DataFormatError("8-bit image: expected a 16-bit PNG in millimetres", path=path)
+            raise DataFormatError("8-bit image: expected a 16-bit PNG in millimetres", path=where)
         d = d.astype(np.float64) * (PNG_DEPTH_SCALE if depth_scale is None else depth_scale)
     elif np.issubdtype(d.dtype, np.floating):
         d = d.astype(np.float64)
@@ -503,19 +517,19 @@ def read_depth_image(path: str | Path, depth_scale: float | None = None) -> np.n
             median = float(np.median(valid)) if valid.size else 0.0
             if 50 <= median <= 20_000:  # 5 cm - 20 m once divided by 1000
                 raise DataFormatError(f"looks like millimetres; float depth is in metres (median of the valid "
-                                      f"values {median:.4g})", path=path)
+                                      f"values {median:.4g})", path=where)
             if median > MM_LOOKING_FLOAT:
                 raise DataFormatError(f"implausible depth: the median valid value is {median:.4g} (float depth is "
-                                      f"metres, 0.05-{MM_LOOKING_FLOAT:g} m)", path=path)
+                                      f"metres, 0.05-{MM_LOOKING_FLOAT:g} m)", path=where)
         else:
             d *= depth_scale
     else:
-        raise DataFormatError(f"unsupported depth dtype {d.dtype}", path=path)
+        raise DataFormatError(f"unsupported depth dtype {d.dtype}", path=where)
     d[~np.isfinite(d) | (d < 0)] = 0.0
     valid = d[d > 0]
     if valid.size > 1 and valid.min() == valid.max():
         raise DataFormatError(f"one flat value ({valid[0]:.4g} m at every valid pixel): not a sensor's depth image",
-                              path=path)
+                              path=where)
     return d
 
 

@@ -25,6 +25,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 log = logging.getLogger(__name__)
 
 #: endpoint -> the job whose model serves it
@@ -40,18 +42,27 @@ class ServeSettings:
     max_wait_ms: float = 5.0    # how long a worker waits for more requests to batch
     queue_size: int = 32        # requests waiting per model before 503
     timeout_s: float = 10.0     # the longest a request waits for its answer
-    max_body_mb: float = 32.0   # larger uploads are refused (413)
+    max_body_mb: float = 32.0   # larger uploads are refused (413), whether they say their length or not
+    upload_timeout_s: float = 10.0  # a client that takes longer to send its request body gets 408
     token: str | None = None    # bearer token; None = no authentication
     device: str = "auto"
+    backend: str = "auto"       # auto = onnxruntime on the CPU (measured faster there), torch on CUDA
+    threads: int | None = None  # intra-op threads per model (None: the runtime's default)
 
     def __post_init__(self) -> None:
         from graspkit.nn.contract import check_number
+
+        if self.threads is not None:
+            check_number("threads", self.threads, 1, 1024, integer=True)
+        if self.backend not in ("auto", "torch", "onnx"):
+            raise ValueError(f"backend must be auto, torch or onnx, got {self.backend!r}")
 
         check_number("max_batch", self.max_batch, 1, 1024, integer=True)
         check_number("max_wait_ms", self.max_wait_ms, 0, 1000)
         check_number("queue_size", self.queue_size, 1, 100_000, integer=True)
         check_number("timeout_s", self.timeout_s, 0, 3600, open_low=True)
         check_number("max_body_mb", self.max_body_mb, 0, 4096, open_low=True)
+        check_number("upload_timeout_s", self.upload_timeout_s, 0, 3600, open_low=True)
 
 
 class QueueFull(Exception):
@@ -133,6 +144,45 @@ class Metrics:
                                     registry=self.registry, buckets=(1, 2, 4, 8, 16, 32, 64))
 
 
+class UploadGuard:
+    """ASGI middleware bounding what a client sends: the whole request body must arrive within
+    ``seconds`` of the request's start (else 408: a trickling upload cannot hold a connection) and
+    hold at most ``max_mb`` (else 413, counted as the bytes arrive: a chunked upload has no
+    Content-Length to check beforehand). Both are raised as HTTPExceptions from ``receive``, which
+    FastAPI's body parsing passes on to the service's JSON error handler."""
+
+    def __init__(self, app, seconds: float, max_mb: float) -> None:
+        self.app, self.seconds, self.max_mb = app, seconds, max_mb
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        import asyncio
+
+        from starlette.exceptions import HTTPException
+
+        loop = asyncio.get_running_loop()
+        deadline, limit = loop.time() + self.seconds, self.max_mb * 2**20
+        done, size = False, 0
+
+        async def bounded_receive():
+            nonlocal done, size
+            if done:  # the body is in: what follows (a disconnect) may take as long as it takes
+                return await receive()
+            try:
+                message = await asyncio.wait_for(receive(), max(deadline - loop.time(), 0.0))
+            except asyncio.TimeoutError:
+                raise HTTPException(408, f"the request body did not arrive within {self.seconds:g} s") from None
+            if message["type"] == "http.request":
+                size += len(message.get("body", b""))
+                if size > limit:
+                    raise HTTPException(413, f"the request body exceeds {self.max_mb:g} MB")
+            done = message["type"] != "http.request" or not message.get("more_body", False)
+            return message
+
+        await self.app(scope, bounded_receive, send)
+
+
 def _save_upload(folder: Path, name: str, data: bytes, filename: str | None) -> Path:
     """An upload as a file of the private request folder, keeping only a safe suffix of its name."""
     suffix = Path(filename or "").suffix.lower()
@@ -149,6 +199,13 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
     from fastapi.exceptions import RequestValidationError
     from fastapi.responses import JSONResponse, PlainTextResponse
 
+    from graspkit.serve import schemas
+
+    ERRORS = {code: {"model": schemas.Error, "description": what} for code, what in (
+        (401, "missing or wrong bearer token"), (404, "no model of this job is served"),
+        (408, "the request body came too slowly"), (413, "the request is too large"),
+        (422, "bad input: the message names the field (and the line inside an upload)"),
+        (503, "the model's queue is full (Retry-After)"), (504, "no answer within the timeout"))}
     settings = settings or ServeSettings()
     metrics = Metrics()
     loaded = predictors if predictors is not None else load_models(settings)
@@ -163,6 +220,7 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
             b.close()
 
     app = FastAPI(title="graspkit", version=_version(), docs_url="/docs", lifespan=lifespan)
+    app.add_middleware(UploadGuard, seconds=settings.upload_timeout_s, max_mb=settings.max_body_mb)
     app.state.settings, app.state.batchers, app.state.metrics = settings, batchers, metrics
 
     def error(status: int, message: str, field_name: str | None = None, headers: dict | None = None):
@@ -194,7 +252,7 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request, exc: StarletteHTTPException):  # malformed multipart, unknown path, ...
-        return error(exc.status_code, str(exc.detail), "body" if exc.status_code == 400 else None,
+        return error(exc.status_code, str(exc.detail), "body" if exc.status_code in (400, 408, 413) else None,
                      getattr(exc, "headers", None))
 
     @app.exception_handler(RequestValidationError)
@@ -218,11 +276,13 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
             return error(504, f"no answer within {settings.timeout_s} s", None)
         except (ValueError, FileNotFoundError) as exc:  # DataFormatError and InputError are ValueErrors
             return error(422, str(exc), getattr(exc, "field", None))
-        return JSONResponse(result)
+        return result  # validated against the endpoint's response model (schemas.ANSWERS) on the way out
 
     @app.get("/healthz")
-    async def healthz():
-        return {"status": "ok"}
+    async def healthz():  # pid: which worker answered (``--workers N``)
+        import os
+
+        return {"status": "ok", "pid": os.getpid()}
 
     @app.get("/readyz")
     async def readyz():
@@ -236,12 +296,12 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
 
         return PlainTextResponse(generate_latest(metrics.registry).decode(), media_type=CONTENT_TYPE_LATEST)
 
-    @app.get("/v1/models")
+    @app.get("/v1/models", response_model=schemas.ModelsAnswer)
     async def models():
         return {"models": {ep: _describe(p) for ep, p in loaded.items()}, "settings": {
             k: v for k, v in asdict(settings).items() if k != "token"}}
 
-    @app.post("/v1/grasp")
+    @app.post("/v1/grasp", response_model=schemas.ANSWERS["grasp"], responses=ERRORS)
     async def grasp(rgb: UploadFile = File(...), depth: UploadFile = File(...),
                     depth_scale: float | None = Form(None), top_k: int = Form(5),
                     intrinsics: str | None = Form(None), camera_pose: str | None = Form(None)):
@@ -253,7 +313,7 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
                                       "depth_scale": depth_scale, "top_k": top_k, "intrinsics": intrinsics,
                                       "camera_pose": camera_pose})
 
-    @app.post("/v1/verify")
+    @app.post("/v1/verify", response_model=schemas.ANSWERS["verify"], responses=ERRORS)
     async def verify(before: UploadFile | None = File(None), after: UploadFile | None = File(None),
                      table: UploadFile | None = File(None)):
         if table is not None and (before or after):
@@ -264,21 +324,51 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
             "before": (await before.read(), before.filename), "after": (await after.read(), after.filename)}
         return await answer("verify", work)
 
-    @app.post("/v1/scene/plan")
+    @app.post("/v1/scene/plan", response_model=schemas.ANSWERS["scene"], responses=ERRORS)
     async def scene_plan(cloud: UploadFile = File(...), pose: str | None = Form(None), config: str | None = Form(None),
                          intrinsics: str | None = Form(None), depth_scale: float | None = Form(None)):
         return await answer("scene", {"cloud": (await cloud.read(), cloud.filename), "pose": pose, "config": config,
                                       "intrinsics": intrinsics, "depth_scale": depth_scale})
 
-    @app.post("/v1/material")
+    @app.post("/v1/material", response_model=schemas.ANSWERS["material"], responses=ERRORS)
     async def material(image: UploadFile = File(...)):
         return await answer("material", {"image": (await image.read(), image.filename)})
 
-    @app.post("/v1/points")
+    @app.post("/v1/points", response_model=schemas.ANSWERS["points"], responses=ERRORS)
     async def points(image: UploadFile = File(...)):
         return await answer("points", {"image": (await image.read(), image.filename)})
 
     return app
+
+
+#: how ``graspkit serve --workers N`` hands its settings to the worker processes it starts
+SETTINGS_ENV = "GRASPKIT_SERVE_SETTINGS"
+
+
+def settings_to_environment(settings: ServeSettings, token_file: str | None) -> str:
+    """The settings as JSON for :data:`SETTINGS_ENV`: the token stays in its file (a worker reads
+    it there), out of the environment other processes of the user can read."""
+    import json
+
+    d = {k: v for k, v in asdict(settings).items() if k != "token"}
+    d["models"] = list(settings.models)
+    d["token_file"] = token_file
+    return json.dumps(d)
+
+
+def app_from_environment():
+    """The app of one worker of ``graspkit serve --workers N`` (uvicorn's supervisor imports this
+    factory in each worker process it starts, and starts a new one when a worker dies)."""
+    import json
+    import os
+
+    from graspkit.io.textfile import read_text
+
+    d = json.loads(os.environ[SETTINGS_ENV])
+    token_file = d.pop("token_file", None)
+    d["models"] = tuple(d["models"])
+    token = read_text(token_file).strip() if token_file else None
+    return create_app(ServeSettings(**d, token=token))
 
 
 def load_models(settings: ServeSettings) -> dict[str, Any]:
@@ -286,8 +376,13 @@ def load_models(settings: ServeSettings) -> dict[str, Any]:
     from graspkit.models.registry import load
 
     out: dict[str, Any] = {}
+    backend = settings.backend
+    if backend == "auto":
+        from graspkit.runtime import resolve_device
+
+        backend = "onnx" if resolve_device(settings.device).type == "cpu" else "torch"
     for name in settings.models:
-        p = load(name, device=settings.device)
+        p = load(name, device=settings.device, backend=backend, threads=settings.threads)
         endpoint = p.config.job
         if endpoint in out:
             raise ValueError(f"--models: two {endpoint} models ({name!r} and an earlier one); serve one per job")
@@ -328,20 +423,38 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
     """The batch function of one endpoint: its requests' uploads -> JSON answers (or exceptions)."""
 
     def grasp(work: dict) -> dict:
-        from graspkit.grasp.predict import predict_files
+        # the images are decoded in memory (no file round trip on the hot path); the two small
+        # JSON side files go through the CLI's readers
+        from graspkit.grasp.predict import decode_rgb, predict_arrays, read_pose
+        from graspkit.io.camera_file import read_camera
+        from graspkit.io.pointcloud import decode_depth_image
 
-        with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
-            folder = Path(tmp)
-            rgb = _save_upload(folder, "rgb", *work["rgb"])
-            depth = _save_upload(folder, "depth", *work["depth"])
-            if work["depth_scale"] is not None:  # a 16-bit PNG in other units than mm: convert before reading
-                depth = _rescale_depth(depth, work["depth_scale"])
-            cam = _save_upload(folder, "intrinsics", work["intrinsics"].encode(), "i.json") if work["intrinsics"] else None
-            pose = _save_upload(folder, "camera_pose", work["camera_pose"].encode(), "p.json") if work["camera_pose"] else None
-            try:
-                return predict_files(predictor, rgb, depth, cam, pose, top_k=work["top_k"])
-            except Exception as exc:
-                raise _named(exc, {rgb: "rgb", depth: "depth", cam: "intrinsics", pose: "camera_pose"}) from None
+        if work["camera_pose"] and not work["intrinsics"]:
+            raise _field_error(ValueError("camera_pose needs intrinsics to lift grasps into 3-D"), "camera_pose")
+        cam = T = None
+        if work["intrinsics"] or work["camera_pose"]:
+            with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
+                folder = Path(tmp)
+                side = {name: _save_upload(folder, name, work[name].encode(), f"{name}.json")
+                        for name in ("intrinsics", "camera_pose") if work[name]}
+                try:
+                    cam = read_camera(side["intrinsics"]) if "intrinsics" in side else None
+                    T = read_pose(side["camera_pose"]) if "camera_pose" in side else None
+                except Exception as exc:
+                    raise _named(exc, {p: n for n, p in side.items()}) from None
+        try:
+            rgb = decode_rgb(work["rgb"][0], "rgb")
+        except Exception as exc:
+            raise _field_error(exc, "rgb") from None
+        try:
+            depth = decode_depth_image(work["depth"][0], "depth", work["depth_scale"], _suffix(work["depth"][1]))
+            depth = depth.astype(np.float32)
+        except Exception as exc:
+            raise _field_error(exc, "depth") from None
+        try:
+            return predict_arrays(predictor, rgb, depth, cam, T, top_k=work["top_k"])
+        except Exception as exc:
+            raise _field_error(exc, getattr(exc, "path", None) or "depth") from None
 
     def material_batch(batch: list[Any]) -> list[Any]:
         # read and check each upload on its own, then one network batch for the good ones
@@ -374,27 +487,29 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
                 raise _named(exc, {path: "image"}) from None
 
     def verify_batch(batch: list[Any]) -> list[Any]:
-        from graspkit.io.container_scans import iter_table_pairs, read_scan_file, read_state_table
+        # scans and tables are parsed in memory, by the CLI's own parsers
+        from graspkit.io.container_scans import iter_table_pairs, parse_scan_file, parse_state_table
+        from graspkit.io.textfile import decode_text
+
+        def text(name: str, data: bytes) -> str:
+            return decode_text(data, name).replace("\r\n", "\n")
 
         pairs: list[Any] = []  # per request: a list of (before, after) or an exception
         for work in batch:
-            with tempfile.TemporaryDirectory(prefix="graspkit-serve-") as tmp:
-                names: dict = {}
-                try:
-                    if "table" in work:
-                        t = _save_upload(Path(tmp), "table", *work["table"])
-                        names[t] = "table"
-                        got = list(iter_table_pairs(read_state_table(t)))
-                        if not got:
-                            raise ValueError("the table holds no consecutive pair of states")
-                    else:
-                        b = _save_upload(Path(tmp), "before", *work["before"])
-                        a = _save_upload(Path(tmp), "after", *work["after"])
-                        names = {b: "before", a: "after"}
-                        got = [(read_scan_file(b), read_scan_file(a))]
-                    pairs.append(got)
-                except Exception as exc:
-                    pairs.append(_named(exc, names))
+            name = "table"
+            try:
+                if "table" in work:
+                    got = list(iter_table_pairs(parse_state_table(text("table", work["table"][0]), path="table")))
+                    if not got:
+                        raise ValueError("the table holds no consecutive pair of states")
+                else:
+                    name = "before"
+                    b = parse_scan_file(text("before", work["before"][0]), path="before")
+                    name = "after"
+                    got = [(b, parse_scan_file(text("after", work["after"][0]), path="after"))]
+                pairs.append(got)
+            except Exception as exc:
+                pairs.append(_field_error(exc, name))
         flat = [pr for p in pairs if not isinstance(p, BaseException) for pr in p]
         results = iter(predictor.predict_pairs(flat)) if flat else iter(())  # one network batch for all
         return [p if isinstance(p, BaseException) else {"results": [next(results).to_dict() for _ in p]}
@@ -433,25 +548,29 @@ def _scene_runner() -> Callable[[list[Any]], list[Any]]:
     return _each(plan)
 
 
-def _rescale_depth(path: Path, scale: float) -> Path:
-    """A 16-bit PNG depth of ``scale`` metres per unit rewritten as float metres (a .npy)."""
-    import cv2
-    import numpy as np
+def _suffix(filename: str | None) -> str | None:
+    """An upload's file-name suffix when it is a plain one (``.png``), else None (the data tells)."""
+    suffix = Path(filename or "").suffix.lower()
+    return suffix if 1 < len(suffix) <= 6 and suffix[1:].isalnum() else None
 
-    from graspkit.io.errors import DataFormatError
 
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if raw is None or raw.ndim != 2 or raw.dtype != np.uint16:
-        raise DataFormatError("depth_scale applies to a 16-bit PNG depth image", path=path, field="depth_scale")
-    out = path.with_suffix(".npy")
-    np.save(out, raw.astype(np.float32) * float(scale))
-    return out
+def _field_error(exc: Exception, field: str) -> Exception:
+    """A reader's error about the upload ``field`` as the ValueError the service answers 422 with
+    (its message names the line and the field inside the upload). Anything else is a bug and stays
+    itself (logged, 500)."""
+    if not isinstance(exc, (ValueError, FileNotFoundError)):
+        return exc
+    err = ValueError(str(exc))
+    err.field = field  # type: ignore[attr-defined]
+    return err
 
 
 def _named(exc: Exception, names: dict) -> Exception:
     """A reader's error about a temporary upload file, re-worded to name the request field instead."""
     from graspkit.io.errors import DataFormatError
 
+    if not isinstance(exc, (ValueError, FileNotFoundError)):  # a bug, not bad input: logged, 500
+        return exc
     text = str(exc)
     field = None
     for path, name in names.items():
