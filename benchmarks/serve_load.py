@@ -176,7 +176,11 @@ def make_inputs(work: Path, n_scenes: int, n_sequences: int, depth_format: str, 
             b, a = work / f"seq{s}_{k}_before.scan", work / f"seq{s}_{k}_after.scan"
             write_scan_file(b, scans[k])
             write_scan_file(a, scans[k + 1])
-            pairs.append({"before": b, "after": a, "before_bytes": b.read_bytes(), "after_bytes": a.read_bytes()})
+            bn, an = work / f"seq{s}_{k}_before.npz", work / f"seq{s}_{k}_after.npz"  # the binary twins
+            write_scan_file(bn, scans[k])
+            write_scan_file(an, scans[k + 1])
+            pairs.append({"before": b, "after": a, "before_bytes": b.read_bytes(), "after_bytes": a.read_bytes(),
+                          "before_npz": bn.read_bytes(), "after_npz": an.read_bytes()})
     scans, _ = simulate_sequence(100, 7, SimConfig(picks=(table_states - 1, table_states - 1)))
     tp = write_state_table(work / "states.tsv", scans)
     table = {"path": Path(tp), "bytes": Path(tp).read_bytes(), "pairs": len(scans) - 1}
@@ -232,6 +236,17 @@ def inprocess(inputs: dict[str, Any], wall_s: float, n_max: int, top_k: int, bac
                      "p50_ms": ms(pct(lat, 50)), "p99_ms": ms(pct(lat, 99)),
                      "read_two_scans_p50_ms": ms(pct(rd, 50)), "predict_pairs_p50_ms": ms(pct(nn, 50)),
                      "what": "read_scan_file x2 + predict_pairs([pair]) per pair"}
+
+    from graspkit.io.container_scans import parse_scan_npz
+
+    n, t0 = 0, time.perf_counter()
+    while n < n_max and time.perf_counter() - t0 < wall_s / 2:
+        p = pairs[n % len(pairs)]
+        v.predict_pairs([(parse_scan_npz(p["before_npz"]), parse_scan_npz(p["after_npz"]))])
+        n += 1
+    el = time.perf_counter() - t0
+    out["verify_npz"] = {"n": n, "seconds": round(el, 2), "pairs_per_s": round(n / el, 2),
+                         "what": "parse_scan_npz x2 + predict_pairs([pair]) per pair"}
 
     tab = inputs["table"]
     n, t0 = 0, time.perf_counter()
@@ -344,13 +359,20 @@ def senders(inputs: dict[str, Any], top_k: int) -> dict[str, Callable[[Any], Awa
             "before": (p["before"].name, p["before_bytes"], "text/plain"),
             "after": (p["after"].name, p["after_bytes"], "text/plain")})
 
+    async def verify_npz(client):
+        p = pairs[count["verify_npz"] % len(pairs)]
+        count["verify_npz"] += 1
+        return await client.post("/v1/verify", files={
+            "before": ("before.npz", p["before_npz"], "application/octet-stream"),
+            "after": ("after.npz", p["after_npz"], "application/octet-stream")})
+
     async def verify_table(client):
         return await client.post("/v1/verify", files={"table": ("states.tsv", table["bytes"], "text/tab-separated-values")})
 
-    return {"grasp": grasp, "verify": verify, "verify_table": verify_table}
+    return {"grasp": grasp, "verify": verify, "verify_npz": verify_npz, "verify_table": verify_table}
 
 
-EXPECT = {"grasp": "image", "verify": "results", "verify_table": "results"}
+EXPECT = {"grasp": "image", "verify": "results", "verify_npz": "results", "verify_table": "results"}
 
 
 async def one_request(client, send, endpoint: str) -> str:
@@ -470,12 +492,12 @@ async def run_load(args, base: str, inputs: dict[str, Any], server_pid: int, con
     out: dict[str, Any] = {"closed_loop": {"grasp": [], "verify": []}}
     async with httpx.AsyncClient(base_url=base, timeout=httpx.Timeout(args.timeout + 20, connect=5.0),
                                  limits=limits, trust_env=False) as client:
-        for ep in ("grasp", "verify", "verify_table"):  # warm-up, not measured
+        for ep in ("grasp", "verify", "verify_npz", "verify_table"):  # warm-up, not measured
             for _ in range(args.warmup):
                 await one_request(client, send[ep], ep)
         budget_end = time.perf_counter() + args.budget_s
         levels = [(ep, c) for ep in ("grasp", "verify") for c in args.concurrency]
-        reserve = args.open_s + args.table_s + 4  # kept for the open loop and the table run
+        reserve = args.open_s + 2 * args.table_s + 6  # kept for the open loop, the table and binary runs
         for i, (ep, c) in enumerate(levels):
             left = budget_end - reserve - time.perf_counter()
             wall = max(1.0, min(args.level_s, left / (len(levels) - i)))
@@ -496,6 +518,11 @@ async def run_load(args, base: str, inputs: dict[str, Any], server_pid: int, con
         out["verify_table"] = r
         console.print(f"  verify table ({tab['pairs']} pairs/request) c={args.table_concurrency}: "
                       f"{r['pairs_per_s']} pairs/s, p50 {r['p50_ms']} ms")
+        r = await closed_loop(client, send["verify_npz"], "verify_npz", args.npz_concurrency, args.cap * 4,
+                              args.table_s, server_pid)
+        out["verify_npz"] = r
+        console.print(f"  verify binary scans c={args.npz_concurrency}: {r['pairs_per_s']} pairs/s, "
+                      f"p50 {r['p50_ms']} ms, p99 {r['p99_ms']} ms, batch {r.get('mean_batch')}")
         out["budget_s"] = args.budget_s
     return out
 
@@ -529,8 +556,13 @@ def figures(report: dict[str, Any]) -> dict[str, Any]:
         "verify_peak_share_of_inprocess": round(vshare, 3) if vshare is not None else None,
         "verify_pairs_target_met": bool(pv) and pv["pairs_per_s"] >= TARGETS["verify_pairs_per_s"],
         "verify_table_pairs_per_s": tab["pairs_per_s"],
+        "verify_npz_pairs_per_s": report["load"]["verify_npz"]["pairs_per_s"],
+        "verify_npz_inprocess_pairs_per_s": ip["verify_npz"]["pairs_per_s"],
+        "verify_any_form_target_met": max(x or 0 for x in (pv["pairs_per_s"] if pv else 0, tab["pairs_per_s"],
+                                          report["load"]["verify_npz"]["pairs_per_s"])) >= TARGETS["verify_pairs_per_s"],
         "verify_table_inprocess_pairs_per_s": ip["verify_table"]["pairs_per_s"],
-        "errors_total": sum(r["errors"] for rows in cl.values() for r in rows) + ol["errors"] + tab["errors"],
+        "errors_total": sum(r["errors"] for rows in cl.values() for r in rows) + ol["errors"] + tab["errors"]
+        + report["load"]["verify_npz"]["errors"],
     }
     return f
 
@@ -561,6 +593,11 @@ def print_report(report: dict[str, Any], console) -> None:
               str(tb["req_per_s"]), str(tb["pairs_per_s"]), str(tb["p50_ms"]), str(tb["p99_ms"]),
               str(tb.get("mean_batch")), str(tb["server_cpu_pct"]), str(tb["client_cpu_pct"]),
               f"{tb['stopped_by']} {tb['seconds']} s")
+    nz = report["load"]["verify_npz"]
+    t.add_row("/v1/verify binary scans", str(nz["concurrency"]), str(nz["ok"]), str(nz["errors"]),
+              str(nz["req_per_s"]), str(nz["pairs_per_s"]), str(nz["p50_ms"]), str(nz["p99_ms"]),
+              str(nz.get("mean_batch")), str(nz["server_cpu_pct"]), str(nz["client_cpu_pct"]),
+              f"{nz['stopped_by']} {nz['seconds']} s")
     ip = report["in_process"]
     t.add_row("in-process grasp", "1", str(ip["grasp"]["n"]), "-", str(ip["grasp"]["per_s"]), "-",
               str(ip["grasp"]["p50_ms"]), str(ip["grasp"]["p99_ms"]), "-", "-", "-", f"{ip['grasp']['seconds']} s")
@@ -569,6 +606,8 @@ def print_report(report: dict[str, Any], console) -> None:
               "-", f"{ip['verify']['seconds']} s")
     t.add_row(f"in-process verify table x{ip['verify_table']['pairs_per_table']}", "1", str(ip["verify_table"]["n_tables"]),
               "-", "-", str(ip["verify_table"]["pairs_per_s"]), "-", "-", "-", "-", "-", f"{ip['verify_table']['seconds']} s")
+    t.add_row("in-process verify binary", "1", str(ip["verify_npz"]["n"]), "-", "-", str(ip["verify_npz"]["pairs_per_s"]),
+              "-", "-", "-", "-", "-", f"{ip['verify_npz']['seconds']} s")
     console.print(t)
 
     f = report["figures"]
@@ -588,6 +627,9 @@ def print_report(report: dict[str, Any], console) -> None:
     ft.add_row("/v1/verify pairs/s (state table per request)",
                f"{f['verify_table_pairs_per_s']} (in-process {f['verify_table_inprocess_pairs_per_s']})", ">= 200",
                "met" if (f["verify_table_pairs_per_s"] or 0) >= 200 else "short")
+    ft.add_row("/v1/verify pairs/s (two binary .npz scans per request)",
+               f"{f['verify_npz_pairs_per_s']} (in-process {f['verify_npz_inprocess_pairs_per_s']})", ">= 200",
+               "met" if (f["verify_npz_pairs_per_s"] or 0) >= 200 else "short")
     ft.add_row("errors (all load runs)", str(f["errors_total"]), "-", "-")
     console.print(ft)
 
@@ -616,6 +658,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--open-s", type=float, default=10.0, help="open-loop duration (s)")
     ap.add_argument("--table-s", type=float, default=6.0, help="state-table verify run duration cap (s)")
     ap.add_argument("--table-concurrency", type=int, default=2)
+    ap.add_argument("--npz-concurrency", type=int, default=8, help="concurrency of the binary-scan verify run")
     ap.add_argument("--table-states", type=int, default=9, help="states in the state table (pairs = states - 1)")
     ap.add_argument("--inproc-s", type=float, default=6.0, help="wall-clock cap of each in-process measurement")
     ap.add_argument("--inproc-n", type=int, default=200, help="request cap of each in-process measurement")
@@ -659,7 +702,8 @@ def main(argv: list[str] | None = None) -> int:
         "settings": {"host": HOST, "models": ["grasp-default", "verify-default"], "device": "cpu",
                      "max_batch": args.max_batch, "max_wait_ms": args.max_wait_ms, "queue": args.queue,
                      "timeout_s": args.timeout, "workers": args.workers, "backend": args.backend,
-                     "table_states": args.table_states, "concurrency": args.concurrency, "per_worker": args.per_worker,
+                     "table_states": args.table_states, "npz_concurrency": args.npz_concurrency,
+                     "concurrency": args.concurrency, "per_worker": args.per_worker,
                      "cap": args.cap, "level_s": args.level_s, "budget_s": args.budget_s, "rate": args.rate,
                      "open_s": args.open_s, "table_s": args.table_s, "table_concurrency": args.table_concurrency,
                      "inproc_s": args.inproc_s, "inproc_n": args.inproc_n, "scenes": args.scenes,

@@ -417,3 +417,19 @@ def test_grasp_in_the_robot_frame_and_other_depth_encodings(client, predictors, 
         assert r.status_code == 200, (name, r.text)
         depth = read_depth_image(tmp_path / data, float(scale) if scale else None).astype(np.float32)
         assert r.json()["image"] == predict_arrays(predictors["grasp"], rgb, depth, top_k=3)["image"], name
+
+
+def test_verify_takes_binary_scans_and_answers_as_for_text_scans(client, predictors, tmp_path):
+    from graspkit.io.container_scans import write_scan_file
+    from graspkit.sim.container import SimConfig, simulate_sequence
+
+    scans, _ = simulate_sequence(3, 7, SimConfig(picks=(1, 1)))
+    for name, scan in (("a", scans[0]), ("b", scans[1])):
+        write_scan_file(tmp_path / f"{name}.scan", scan)
+        write_scan_file(tmp_path / f"{name}.npz", scan)
+    text = _post(client, "/v1/verify", {"before": ("a.scan", tmp_path / "a.scan"), "after": ("b.scan", tmp_path / "b.scan")})
+    binary = _post(client, "/v1/verify", {"before": ("x", tmp_path / "a.npz"), "after": ("y", tmp_path / "b.npz")})
+    assert text.status_code == binary.status_code == 200, binary.text
+    assert binary.json() == text.json() == {"results": [predictors["verify"].predict((scans[0], scans[1])).to_dict()]}
+    bad = _post(client, "/v1/verify", {"before": ("a.npz", b"PK\x03\x04 nothing"), "after": ("b.npz", tmp_path / "b.npz")})
+    assert bad.status_code == 422 and bad.json()["field"] == "before" and "binary scan" in bad.json()["error"]

@@ -162,3 +162,59 @@ def test_what_the_fast_reader_refuses_goes_to_the_strict_one(bad):
     broken = lines[:3] + [" ".join([bad] + lines[3].split()[1:])] + lines[4:]
     assert _fast_point_lines(broken) is None or np.array_equal(
         _fast_point_lines(broken)[3, 0], float(bad))  # accepted only as the number Python reads
+
+
+def test_binary_scan_round_trip_is_exact_and_read_like_a_scan_file(tmp_path):
+    from graspkit.io.container_scans import parse_scan_npz, read_scan_file, read_scans, write_scan_file
+
+    for k, scan in enumerate((make_scan(12), make_scan(13, per_point=True, extra={"operator": "sim"}))):
+        write_scan_file(tmp_path / f"s{k}.npz", scan)
+        write_scan_file(tmp_path / f"s{k}.scan", scan)
+        assert read_scan_file(tmp_path / f"s{k}.npz").equals(scan)
+        assert parse_scan_npz((tmp_path / f"s{k}.npz").read_bytes()).equals(read_scan_file(tmp_path / f"s{k}.scan"))
+    assert [s.seq_num for s in read_scans(tmp_path)] == [12, 12, 13, 13]  # a folder of both kinds
+
+
+def _npz(**arrays):
+    import io as _io
+
+    base = {"seq_num": np.int64(3), "distances": np.full((4, 5), 1000.0), "yaws": np.arange(5.0),
+            "pitches": np.arange(4.0), "max_range_mm": np.float64(8191)}
+    base.update(arrays)
+    buf = _io.BytesIO()
+    np.savez(buf, **{k: v for k, v in base.items() if v is not None})
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize("data, field, words", [
+    (_npz(yaws=None), "yaws", ["missing array"]),
+    (_npz(distances=np.full((4, 6), 1.0)), "distances", ["(n_rows, 5)"]),
+    (_npz(pitches=np.arange(3.0)), "pitches", ["4 (per row)"]),
+    (_npz(distances=np.where(np.eye(4, 5) > 0, np.nan, 1.0)), "distances", ["finite"]),
+    (_npz(distances=np.full((4, 5), -1.0)), "distances", ["negative"]),
+    (_npz(seq_num=np.float64(2.5)), "seq_num", ["integer"]),
+    (_npz(max_range_mm=np.float64(0)), "max_range_mm", ["> 0"]),
+    (_npz(extra=np.str_("[1, 2]")), "extra", ["JSON object"]),
+    (_npz(distances=np.array([["a"] * 5] * 4)), "distances", ["numbers"]),
+    (b"PK\x03\x04 truncated", None, ["not a binary scan"]),
+])
+def test_bad_binary_scans_name_the_array(data, field, words):
+    from graspkit.io.container_scans import parse_scan_npz
+
+    with pytest.raises(DataFormatError) as e:
+        parse_scan_npz(data, path="b.npz")
+    assert e.value.field == field and str(e.value).startswith("b.npz")
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_a_pickled_array_in_a_binary_scan_is_refused_not_loaded():
+    import io as _io
+
+    from graspkit.io.container_scans import parse_scan_npz
+
+    buf = _io.BytesIO()
+    np.savez(buf, seq_num=np.int64(1), distances=np.array([{"a": 1}], dtype=object), yaws=np.arange(1.0),
+             pitches=np.arange(1.0), max_range_mm=np.float64(8191))
+    with pytest.raises(DataFormatError, match="not a binary scan"):
+        parse_scan_npz(buf.getvalue(), path="evil.npz")

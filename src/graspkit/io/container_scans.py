@@ -9,6 +9,11 @@ Formats (see docs/verify.md and DESIGN.md):
 * **Scan file**: ``# key: value`` header lines (at least ``seq_num``, ``n_rows``, ``yaw_min``,
   ``yaw_max``, ``yaw_step``, ``max_range_mm``), then one point per line ``r theta phi x y z``
   (mm, yaw degrees, pitch degrees, mm), rows in scan order.
+* **Binary scan** (``.npz``, numpy's zip of arrays, read without pickle): the scan file's content
+  as arrays ``distances`` (mm, ``(n_rows, n_yaw)``), ``yaws``, ``pitches`` (degrees), scalars
+  ``seq_num`` and ``max_range_mm``, and ``extra`` (a JSON object of strings), for a controller
+  that has the scanner's arrays at hand: a fraction of a millisecond to read where a 12,000-point
+  text scan takes about 20 ms.
 * **Pick labels** (``.csv``): ``before_seq,after_seq,label,mode``; label 0 (success), 1 (failure)
   or empty (not evaluable).
 
@@ -30,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.geometry.spherical import spherical_to_cartesian
-from graspkit.io.atomic import write_text
+from graspkit.io.atomic import write_bytes, write_text
 from graspkit.io.errors import DataFormatError
 from graspkit.io.textfile import read_text_exact
 
@@ -296,8 +301,13 @@ def write_state_table(path: str | os.PathLike, scans: Sequence[ContainerScan]) -
 # ----------------------------------------------------------------------------- scan file
 
 def read_scan_file(path: str | os.PathLike) -> ContainerScan:
-    """Read a one-state scan file; pitches come back one per row when constant within every row."""
+    """Read a one-state scan file (text, or binary ``.npz``); pitches come back one per row when
+    constant within every row (text files)."""
     path = Path(path)
+    if path.suffix.lower() == NPZ_SUFFIX:
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such scan file")
+        return parse_scan_npz(path.read_bytes(), path=path)
     text = read_text_exact(path)
     return parse_scan_file(text, path=path)
 
@@ -423,10 +433,80 @@ def format_scan_file(scan: ContainerScan) -> str:
 
 
 def write_scan_file(path: str | os.PathLike, scan: ContainerScan) -> Path:
+    """A scan as a text scan file, or as a binary scan when ``path`` ends in ``.npz``."""
+    if Path(path).suffix.lower() == NPZ_SUFFIX:
+        return write_bytes(path, format_scan_npz(scan))
     return write_text(path, format_scan_file(scan))
 
 
-SCAN_SUFFIXES = (".scan", ".txt")
+NPZ_SUFFIX = ".npz"
+NPZ_ARRAYS = ("seq_num", "distances", "yaws", "pitches", "max_range_mm")
+
+
+def format_scan_npz(scan: ContainerScan) -> bytes:
+    """The bytes of a binary scan (``.npz``; float64 arrays, so reading gives back every number)."""
+    import json
+
+    buf = io.BytesIO()
+    np.savez(buf, seq_num=np.int64(scan.seq_num), distances=scan.distances, yaws=scan.yaws, pitches=scan.pitches,
+             max_range_mm=np.float64(scan.max_range_mm), extra=np.str_(json.dumps(scan.extra)))
+    return buf.getvalue()
+
+
+def parse_scan_npz(data: bytes, *, path: str | os.PathLike | None = None) -> ContainerScan:
+    """A binary scan from its bytes; every array checked (present, numeric, finite, its shape), a
+    DataFormatError naming ``path`` and the array otherwise. Object arrays are refused (no pickle)."""
+    import json
+    import zipfile
+
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            names = set(z.files)
+            missing = [k for k in NPZ_ARRAYS if k not in names]
+            if missing:
+                raise DataFormatError(f"missing array {missing[0]!r} (a binary scan holds {', '.join(NPZ_ARRAYS)})",
+                                      path=path, field=missing[0])
+            arrays = {k: z[k] for k in (*NPZ_ARRAYS, *(("extra",) if "extra" in names else ()))}
+    except DataFormatError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise DataFormatError(f"not a binary scan (.npz of arrays, no pickle): {exc}", path=path) from None
+    for k in NPZ_ARRAYS:
+        a = arrays[k]
+        if a.dtype.kind not in "iuf":
+            raise DataFormatError(f"expected numbers, got dtype {a.dtype}", path=path, field=k)
+        if not np.all(np.isfinite(a)):
+            raise DataFormatError(f"item {int(np.flatnonzero(~np.isfinite(a.ravel()))[0])}: expected finite numbers",
+                                  path=path, field=k)
+    for k in ("seq_num", "max_range_mm"):
+        if arrays[k].shape != ():
+            raise DataFormatError(f"expected one number, got shape {arrays[k].shape}", path=path, field=k)
+    seq = float(arrays["seq_num"])
+    if seq != int(seq):
+        raise DataFormatError(f"expected an integer, got {seq!r}", path=path, field="seq_num")
+    if not float(arrays["max_range_mm"]) > 0:
+        raise DataFormatError(f"expected a range > 0 mm, got {float(arrays['max_range_mm'])!r}", path=path,
+                              field="max_range_mm")
+    d = arrays["distances"]
+    if d.size and d.min() < 0:
+        raise DataFormatError(f"distances cannot be negative, found {float(d.min())!r}", path=path, field="distances")
+    extra: dict[str, str] = {}
+    if "extra" in arrays:
+        e = arrays["extra"]
+        try:
+            extra = json.loads(str(e)) if e.shape == () and e.dtype.kind == "U" else None
+        except json.JSONDecodeError:
+            extra = None
+        if not isinstance(extra, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in extra.items()):
+            raise DataFormatError("expected a JSON object of strings", path=path, field="extra")
+    try:
+        return ContainerScan(seq_num=int(seq), distances=d, yaws=arrays["yaws"], pitches=arrays["pitches"],
+                             max_range_mm=float(arrays["max_range_mm"]), extra=extra)
+    except ValueError as exc:  # the shapes do not fit together; the message names the array
+        raise DataFormatError(str(exc).split(":", 1)[1].strip(), path=path, field=str(exc).split(":", 1)[0]) from None
+
+
+SCAN_SUFFIXES = (".scan", ".txt", NPZ_SUFFIX)
 
 
 def read_scan_dir(folder: str | os.PathLike, *, skip_bad: bool = False,
@@ -520,6 +600,7 @@ def iter_table_pairs(scans: Sequence[ContainerScan]) -> Iterator[tuple[Container
 
 
 __all__ = ["ContainerScan", "NO_RETURN_MM", "PickLabel", "ReadReport", "format_pick_labels", "format_scan_file",
+           "format_scan_npz", "parse_scan_npz",
            "format_state_table", "iter_table_pairs", "parse_pick_labels", "parse_scan_file", "parse_state_table",
            "read_pick_labels", "read_scan_dir", "read_scan_file", "read_scans", "read_state_table",
            "write_pick_labels", "write_scan_file", "write_state_table"]

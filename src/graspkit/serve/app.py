@@ -488,11 +488,17 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
 
     def verify_batch(batch: list[Any]) -> list[Any]:
         # scans and tables are parsed in memory, by the CLI's own parsers
-        from graspkit.io.container_scans import iter_table_pairs, parse_scan_file, parse_state_table
+        from graspkit.io.container_scans import iter_table_pairs, parse_scan_file, parse_scan_npz, parse_state_table
         from graspkit.io.textfile import decode_text
 
         def text(name: str, data: bytes) -> str:
             return decode_text(data, name).replace("\r\n", "\n")
+
+        def scan(name: str, data: bytes, filename: str | None):
+            # a binary scan (.npz: a zip) or a text scan file, told by the data's first bytes
+            if data.startswith(b"PK\x03\x04") or _suffix(filename) == ".npz":
+                return parse_scan_npz(data, path=name)
+            return parse_scan_file(text(name, data), path=name)
 
         pairs: list[Any] = []  # per request: a list of (before, after) or an exception
         for work in batch:
@@ -504,9 +510,9 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
                         raise ValueError("the table holds no consecutive pair of states")
                 else:
                     name = "before"
-                    b = parse_scan_file(text("before", work["before"][0]), path="before")
+                    b = scan(name, *work["before"])
                     name = "after"
-                    got = [(b, parse_scan_file(text("after", work["after"][0]), path="after"))]
+                    got = [(b, scan(name, *work["after"]))]
                 pairs.append(got)
             except Exception as exc:
                 pairs.append(_field_error(exc, name))
