@@ -433,3 +433,53 @@ def test_verify_takes_binary_scans_and_answers_as_for_text_scans(client, predict
     assert binary.json() == text.json() == {"results": [predictors["verify"].predict((scans[0], scans[1])).to_dict()]}
     bad = _post(client, "/v1/verify", {"before": ("a.npz", b"PK\x03\x04 nothing"), "after": ("b.npz", tmp_path / "b.npz")})
     assert bad.status_code == 422 and bad.json()["field"] == "before" and "binary scan" in bad.json()["error"]
+
+
+@pytest.mark.slow
+def test_shutdown_drains_a_request_in_flight(predictors):
+    """The server is told to stop while a request is inside the model (held at a gate): it stops
+    taking new connections, lets that request finish with its real answer, then exits."""
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+
+    import httpx
+    import uvicorn
+
+    real = predictors["material"]
+    inside, gate = threading.Event(), threading.Event()
+
+    class Held:  # the real material model, held at a gate once a request is inside it
+        config, input_shape, backend = real.config, real.input_shape, real.backend
+
+        def check_input(self, image):
+            real.check_input(image)
+
+        def predict_many(self, images):
+            inside.set()
+            gate.wait(10)
+            return real.predict_many(images)
+
+    port = _free_port()
+    app = create_app(ServeSettings(), {"material": Held()})
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
+                                           timeout_graceful_shutdown=10))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    for _ in range(100):
+        if server.started:
+            break
+        time.sleep(0.05)
+    photo = np.random.default_rng(0).integers(0, 255, (40, 40, 3), dtype=np.uint8)
+    png = cv2.imencode(".png", photo[:, :, ::-1])[1].tobytes()  # cv2 writes BGR
+    with ThreadPoolExecutor(1) as pool:
+        pending = pool.submit(lambda: httpx.post(f"http://127.0.0.1:{port}/v1/material", timeout=20,
+                                                 files={"image": ("p.png", png)}, trust_env=False))
+        assert inside.wait(10)
+        server.should_exit = True      # what SIGTERM does
+        time.sleep(0.5)
+        assert thread.is_alive()       # still draining: the request is not answered yet
+        gate.set()
+        r = pending.result(timeout=20)
+    thread.join(timeout=15)
+    assert r.status_code == 200 and r.json() == real.predict(photo).to_dict()
+    assert not thread.is_alive()
