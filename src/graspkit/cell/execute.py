@@ -1,0 +1,131 @@
+"""Running motions in the physics: the arm's position servos follow a trajectory, the gripper
+opens or closes, and the simulation records what the scenarios judge by (contacts, object pose).
+
+The arm's six actuators are Menagerie's position servos; each physics step sets their targets to
+the trajectory's joints at that time. The 2F-85's one actuator takes 0 (open) to 255 (closed).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from graspkit.cell.motion import Trajectory
+from graspkit.cell.world import Cell
+
+OPEN, CLOSED = 0.0, 255.0
+
+
+@dataclass
+class Monitor:
+    """What happened while a motion ran: the largest force (N) of a robot-table/bin contact, and
+    of a contact between the robot's non-pad parts and the object."""
+
+    table_force: float = 0.0
+    object_hit_force: float = 0.0
+    steps: int = 0
+
+
+@dataclass
+class Executor:
+    """Steps one cell's simulation; ``on_frame(data, label)`` is called where key frames are wanted."""
+
+    cell: Cell
+    data: object
+    on_frame: Callable | None = None
+    grip: float = OPEN
+    monitor: Monitor = field(default_factory=Monitor)
+    target: np.ndarray | None = None  # the arm's commanded joints at rest
+    planning_ms: float = 0.0  # planning done between motions (kept for the trial's timing)
+
+    def __post_init__(self) -> None:
+        m = self.cell.model
+        self._robot = np.zeros(m.ngeom, bool)
+        self._robot[self.cell.robot_geoms] = True
+        self._env = np.zeros(m.ngeom, bool)
+        self._env[[self.cell.table_geom, *self.cell.bin_geoms]] = True
+        self._obj = np.zeros(m.ngeom, bool)
+        if len(self.cell.object_geoms):
+            self._obj[self.cell.object_geoms] = True
+        self._pad = np.zeros(m.ngeom, bool)
+        self._pad[self.cell.pad_geoms] = True
+        # the servos' damping over stiffness: commanding q + (kd / kp) * qdot makes them a PD
+        # controller on the trajectory's position and velocity (no lag while moving)
+        a = self.cell.arm_ctrl
+        self._lead = -m.actuator_biasprm[a, 2] / m.actuator_gainprm[a, 0]
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def frame(self, label: str) -> None:
+        if self.on_frame is not None:
+            self.on_frame(self.data, label)
+
+    def _step(self, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
+        import mujoco
+
+        d = self.data
+        d.ctrl[self.cell.arm_ctrl] = q if qdot is None else q + self._lead * qdot
+        d.ctrl[self.cell.grip_ctrl] = self.grip
+        mujoco.mj_step(self.cell.model, d)
+        self.monitor.steps += 1
+        if d.ncon:
+            self._watch()
+
+    def _watch(self) -> None:
+        import mujoco
+
+        d, m = self.data, self.cell.model
+        g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
+        robot_env = (self._robot[g1] & self._env[g2]) | (self._robot[g2] & self._env[g1])
+        hit = ((self._robot[g1] & ~self._pad[g1] & self._obj[g2]) | (self._robot[g2] & ~self._pad[g2] & self._obj[g1]))
+        f = np.zeros(6)
+        for i in np.flatnonzero(robot_env | hit):
+            mujoco.mj_contactForce(m, d, int(i), f)
+            if robot_env[i]:
+                self.monitor.table_force = max(self.monitor.table_force, abs(f[0]))
+            else:
+                self.monitor.object_hit_force = max(self.monitor.object_hit_force, abs(f[0]))
+
+    def follow(self, trajectory: Trajectory, settle: float = 0.15) -> None:
+        """Track ``trajectory`` from the current time, then hold its end for ``settle`` seconds."""
+        dt = self.cell.model.opt.timestep
+        n = int(np.ceil((trajectory.duration + settle) / dt))
+        for k in range(n):
+            q, q_next = trajectory.sample((k + 1) * dt), trajectory.sample((k + 2) * dt)
+            self._step(q, (q_next - q) / dt)
+        self.target = trajectory.end
+
+    def hold(self, seconds: float) -> None:
+        """Keep the arm where it is commanded for ``seconds``."""
+        q = self.target if self.target is not None else self.data.qpos[self.cell.arm_qpos].copy()
+        for _ in range(int(round(seconds / self.cell.model.opt.timestep))):
+            self._step(q)
+
+    def set_gripper(self, value: float, seconds: float = 0.8) -> None:
+        """Command the gripper (0 open .. 255 closed) and wait ``seconds`` for the fingers."""
+        self.grip = float(value)
+        self.hold(seconds)
+
+    def arm_q(self) -> np.ndarray:
+        return self.data.qpos[self.cell.arm_qpos].copy()
+
+    def tcp(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.data
+        return d.site_xpos[self.cell.tcp_site].copy(), d.site_xmat[self.cell.tcp_site].reshape(3, 3).copy()
+
+    def pads_touch_object(self) -> tuple[bool, bool]:
+        """Whether a right pad and a left pad each touch the object."""
+        d = self.data
+        right, left = set(self.cell.pad_geoms[:2].tolist()), set(self.cell.pad_geoms[2:].tolist())
+        r = l = False
+        for i in range(d.ncon):
+            a, b = int(d.contact.geom1[i]), int(d.contact.geom2[i])
+            for pad, other in ((a, b), (b, a)):
+                if self._obj[other]:
+                    r |= pad in right
+                    l |= pad in left
+        return r, l

@@ -1,0 +1,100 @@
+"""Motion: IK within 1 mm / 1 degree (checked by the full cell's own forward kinematics), planned
+paths free of collisions (checked by MuJoCo's collision queries on a fresh state), unreachable
+targets refused with a reason, and trajectories within their speed limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import graspkit.cell  # noqa: F401
+
+mujoco = pytest.importorskip("mujoco")
+pytest.importorskip("mink")
+pytest.importorskip("ompl")
+
+from graspkit.cell import motion  # noqa: E402
+from graspkit.cell.motion import Planner, Unreachable, time_parameterise, top_down_rotation  # noqa: E402
+from graspkit.cell.world import BIN_CENTRE, HOME, PICK_CENTRE, build_cell  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return build_cell(None)
+
+
+@pytest.fixture(scope="module")
+def planner(cell):
+    p = Planner(cell)
+    p.snapshot(cell.new_data())
+    return p
+
+
+def _tcp_in_cell(cell, q):
+    """The TCP pose with the arm at ``q`` in the full cell model (not the IK's robot-only model)."""
+    d = cell.new_data()
+    d.qpos[cell.arm_qpos] = q
+    mujoco.mj_forward(cell.model, d)
+    return d.site_xpos[cell.tcp_site].copy(), d.site_xmat[cell.tcp_site].reshape(3, 3).copy()
+
+
+def test_ik_reaches_poses_within_1mm_and_1deg(cell, planner):
+    rng = np.random.default_rng(3)
+    targets = [(np.r_[PICK_CENTRE + rng.uniform(-0.1, 0.1, 2), rng.uniform(0.01, 0.25)], rng.uniform(-np.pi, np.pi))
+               for _ in range(6)]
+    targets.append((np.r_[BIN_CENTRE, 0.25], 0.3))
+    for p, yaw in targets:
+        R = top_down_rotation(yaw)
+        q = planner.kin.inverse(p, R, seeds=[HOME])
+        pos, rot = _tcp_in_cell(cell, q)
+        assert np.linalg.norm(pos - p) <= 1e-3
+        assert np.rad2deg(motion.rotation_angle(rot, R)) <= 1.0
+        assert rot[:, 2] @ [0, 0, -1] > 0.999  # the approach axis points down
+        assert abs(rot[:, 1] @ [np.cos(yaw), np.sin(yaw), 0]) > 0.999  # the jaws close along yaw
+
+
+def test_unreachable_targets_are_refused_with_a_reason(planner):
+    with pytest.raises(Unreachable, match="out of reach"):
+        planner.kin.inverse([0.0, 1.3, 0.1], top_down_rotation(0.0))
+    # a pose whose fingers are inside the table: IK finds it, the planner refuses it
+    q = planner.kin.inverse([PICK_CENTRE[0], PICK_CENTRE[1], -0.01], top_down_rotation(0.0), seeds=[HOME])
+    with pytest.raises(Unreachable, match="collides .*table"):
+        planner.plan(HOME, q)
+
+
+def _free_by_mujoco(cell, q) -> bool:
+    d = cell.new_data()
+    d.qpos[cell.arm_qpos] = q
+    mujoco.mj_forward(cell.model, d)
+    robot = set(cell.robot_geoms.tolist())
+    for i in range(d.ncon):
+        g1, g2 = int(d.contact.geom1[i]), int(d.contact.geom2[i])
+        if (g1 in robot) != (g2 in robot) and d.contact.dist[i] <= 0:
+            return False
+    return True
+
+
+def test_planned_path_around_the_bin_wall_is_collision_free(cell, planner):
+    R = top_down_rotation(0.0)
+    inside = planner.kin.inverse([BIN_CENTRE[0], BIN_CENTRE[1], 0.06], R, seeds=[HOME])
+    outside = planner.kin.inverse([BIN_CENTRE[0], BIN_CENTRE[1] + 0.25, 0.06], R, seeds=[inside])
+    assert not planner.segment_free(inside, outside)  # the straight move would go through the wall
+    path = planner.plan(inside, outside, time_limit=5.0)
+    assert len(path) > 2 and np.allclose(path[0], inside) and np.allclose(path[-1], outside)
+    for a, b in zip(path, path[1:]):
+        n = int(np.ceil(np.abs(b - a).max() / 0.005)) + 1
+        assert all(_free_by_mujoco(cell, a + (b - a) * s) for s in np.linspace(0, 1, n))
+
+
+def test_trajectory_stops_at_waypoints_within_speed_limits():
+    w = [np.zeros(6), np.r_[1.0, 0, 0, 0, 0, 0], np.r_[1.0, -0.5, 0.3, 0, 0, 0]]
+    traj = time_parameterise(w)
+    dt = 1e-3
+    t = np.arange(0, traj.duration + dt, dt)
+    q = np.array([traj.sample(x) for x in t])
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    assert np.abs(v).max() <= motion.MAX_VELOCITY * 1.01
+    assert np.abs(a).max() <= motion.MAX_ACCELERATION * 1.02
+    assert np.allclose(q[0], w[0]) and np.allclose(q[-1], w[-1])
+    assert np.allclose(traj.sample(traj.durations[0]), w[1])  # passes the corner at rest
