@@ -82,8 +82,8 @@ def test_a_new_sub_package_needs_a_layer(tmp_path):
     """``exhaustive``: a new room of graspkit (a package or a top-level module) is refused until
     pyproject.toml gives it a layer, so nothing grows outside the contract."""
     src = _copy_sources(tmp_path)
-    (src / "graspkit" / "cell").mkdir()
-    (src / "graspkit" / "cell" / "__init__.py").write_text("")
+    (src / "graspkit" / "fleet").mkdir()
+    (src / "graspkit" / "fleet" / "__init__.py").write_text("")
     r = lint(src, tmp_path)
     out = r.stdout + r.stderr
-    assert r.returncode == 1 and "graspkit.cell" in out, out
+    assert r.returncode == 1 and "graspkit.fleet" in out, out

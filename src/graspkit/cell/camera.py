@@ -24,7 +24,11 @@ _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
 
 def ensure_headless_gl() -> str:
     """Pick an offscreen OpenGL backend before MuJoCo's renderer loads one: ``MUJOCO_GL`` as set,
-    else EGL (Mesa's software EGL works without a display or GPU)."""
+    else EGL (Mesa's software EGL works without a display or GPU). PyOpenGL's note that its optional
+    accelerator module is missing is kept out of the log."""
+    import logging
+
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)
     return os.environ.setdefault("MUJOCO_GL", "egl")  # also done on importing graspkit.cell
 
 

@@ -121,7 +121,8 @@ def build_cell(obj: ObjectSpec | None = None, image_size: int = 320) -> Cell:
     spec.visual.global_.offheight = max(image_size, 480)
     w = spec.worldbody
     spec.light("spotlight").castshadow = False  # the UR5e file's own light: no arm shadow on the pick area
-    w.add_light(name="top", pos=[0.1, 0.6, 1.5], dir=[0, 0, -1], diffuse=[0.7, 0.7, 0.7], castshadow=True)
+    spec.visual.headlight.diffuse = [0.3, 0.3, 0.3]
+    w.add_light(name="top", pos=[0.1, 0.6, 1.5], dir=[0, 0, -1], diffuse=[0.45, 0.45, 0.45], castshadow=True)
     _box(w, "table", (0.7, 0.65, 0.025), (0.0, 0.3, -0.025), (0.55, 0.45, 0.35, 1), friction=[0.8, 0.005, 0.0001])
     bx, by, t = BIN_CENTRE[0], BIN_CENTRE[1], 0.008
     bin_names = []

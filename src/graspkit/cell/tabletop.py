@@ -1,0 +1,323 @@
+"""Scenario ``tabletop``: paper 004's protocol in the simulated cell.
+
+One object at a time lies at a random pose (position within :data:`POSITION_SPREAD` of the pick
+centre, any yaw) on the table. The camera takes one RGB-D picture (with the stereo sensor model),
+the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
+grasps and the top one is executed:
+
+1. the image grasp becomes a robot-frame grasp (:func:`graspkit.geometry.robot.image_to_robot_grasps`
+   with the camera's intrinsics and pose): its centre and closing direction; the gripper comes
+   from straight above (the camera looks straight down) and closes :data:`GRASP_DEPTH` below the
+   highest point seen between the jaws, never lower than :data:`MIN_TCP_HEIGHT` above the table;
+2. motion: IK for the pre-grasp (:data:`APPROACH` above) and a collision-free path to it, a
+   straight descent, closing, a straight lift of :data:`LIFT`, a 3 s hold, a planned transport
+   with the object attached, a descent into the bin, release and retreat; any target refused by
+   IK or the planner ends the trial as ``unreachable`` with the reason;
+3. verdict: the object is **held** when it is at least 10 cm above where it lay at both the start
+   and the end of a 3 s hold (simulated time); the trial **succeeds** when it is held and then lies
+   in the bin. Failure causes: ``unreachable``, ``collided`` (before closing the gripper pushed
+   the object more than :data:`PUSH_LIMIT` or pressed on the table), ``missed`` (it never rose
+   :data:`MISSED_RISE`), ``slipped`` (it rose, but was not held for the 3 s), ``dropped in
+   transport`` (held, but not in the bin after placing).
+
+Each trial's times: perception (the network and the grasp's conversion; wall clock; the
+picture's rendering is timed apart as ``render_ms``), planning (IK and paths;
+wall clock) and execution (simulated seconds of the whole cycle). Trial ``t`` of object ``k`` with
+seed ``s`` depends only on ``(s, k, t)`` and the object list (and the order of OMPL's plans, see
+:mod:`graspkit.cell.motion`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from graspkit.cell.camera import CameraRig
+from graspkit.cell.execute import CLOSED, OPEN, Executor
+from graspkit.cell.motion import Attachment, Planner, Unreachable, time_parameterise, top_down_rotation
+from graspkit.cell.objects import object_spec
+from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENTRE, Cell, build_cell, place_object
+
+POSITION_SPREAD = 0.05  # m, half side of the square the object's centre is drawn in
+APPROACH = 0.12  # m above the grasp height: the pre-grasp
+GRASP_DEPTH = 0.03  # m below the local top where the TCP (the pads' tips) closes
+MIN_TCP_HEIGHT = 0.008  # m above the table
+LIFT = 0.12  # m the TCP rises after closing (the object must rise HELD_RISE)
+HELD_RISE = 0.10
+HOLD_S = 3.0
+MISSED_RISE = 0.02
+PUSH_LIMIT = 0.02  # m the object may move while the gripper comes down, before closing
+TABLE_FORCE_LIMIT = 20.0  # N of a robot-table contact that counts as a collision
+CAUSES = ("unreachable", "collided", "missed", "slipped", "dropped in transport")
+
+
+@dataclass
+class Trial:
+    object: str
+    trial: int
+    success: bool
+    cause: str | None
+    held: bool
+    grasp: dict = field(default_factory=dict)  # image grasp + robot grasp
+    reason: str = ""  # the planner's reason for an unreachable target
+    render_ms: float = 0.0  # the simulated camera's picture (software OpenGL; not perception)
+    perception_ms: float = 0.0  # the grasp model on the picture and the grasp's conversion
+    planning_ms: float = 0.0
+    execution_s: float = 0.0  # simulated
+    wall_s: float = 0.0
+    rise_m: float = 0.0
+    tool: str = "gripper"
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        for k in ("render_ms", "perception_ms", "planning_ms"):
+            d[k] = round(d[k], 2)
+        d["execution_s"], d["wall_s"], d["rise_m"] = round(self.execution_s, 3), round(self.wall_s, 3), round(self.rise_m, 4)
+        return d
+
+
+class TabletopCell:
+    """One object's cell (built once, reset per trial), its camera and planner."""
+
+    def __init__(self, name: str, index: int, seed: int, image_size: int = 320) -> None:
+        self.name = name
+        rng = np.random.default_rng([seed, index, 9999])  # the object's own draw (a carton's size)
+        self.cell: Cell = build_cell(object_spec(name, rng), image_size=image_size)
+        self.rig = CameraRig(self.cell.model, self.cell.camera, size=image_size)
+        self.planner = Planner(self.cell)
+
+    def close(self) -> None:
+        self.rig.close()
+
+
+def grasp_in_world(prediction, picture, k: int = 0) -> dict:
+    """The ``k``-th image grasp as a top-down robot grasp: centre ``(x, y)``, yaw, opening, and the
+    highest table-frame point seen between the jaws (``top``); ``None`` entries when unusable."""
+    from graspkit.geometry.robot import image_to_robot_grasps
+
+    g = prediction.grasps[k:k + 1]
+    cam, depth = picture.camera, picture.depth
+    # the highest point between the jaws (the grasp's rectangle), from the noisy depth
+    pts = cam.depth_to_points(depth, organised=True)
+    world = pts @ picture.T_world_camera[:3, :3].T + picture.T_world_camera[:3, 3]
+    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
+    u = np.array([np.cos(g.angle[0]), -np.sin(g.angle[0])])  # closing direction on screen (y down)
+    rel = np.stack([xs - g.x[0], ys - g.y[0]], axis=-1)
+    along, across = rel @ u, rel @ np.array([-u[1], u[0]])
+    inside = (np.abs(along) <= g.opening[0] / 2) & (np.abs(across) <= max(g.jaw[0], 4.0) / 2)
+    z = world[..., 2][inside]
+    z = z[np.isfinite(z)]
+    if len(z) == 0:
+        return {}
+    top = float(np.percentile(z, 98))
+    # the centre: lifted with the median depth around it when the centre pixel itself has no depth
+    d = depth.copy()
+    r, c = int(round(g.y[0])), int(round(g.x[0]))
+    if not (0 <= r < cam.height and 0 <= c < cam.width):
+        return {}
+    if not d[r, c] > 0:
+        win = depth[max(r - 6, 0):r + 7, max(c - 6, 0):c + 7]
+        if not np.any(win > 0):
+            return {}
+        d[r, c] = float(np.median(win[win > 0]))
+    rg = image_to_robot_grasps(g, d, cam, picture.T_world_camera)
+    return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "yaw": float(rg.yaw[0]),
+            "opening": float(rg.opening[0]), "top": top, "quality": float(g.quality[0]),
+            "image": {"x": float(g.x[0]), "y": float(g.y[0]), "angle": float(g.angle[0]),
+                      "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
+
+
+def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
+              on_frame: Callable | None = None) -> Trial:
+    """One pick of ``tc``'s object at a random pose (see the module's protocol)."""
+    wall0 = time.perf_counter()
+    cell = tc.cell
+    rng = np.random.default_rng([seed, index, trial])
+    data = cell.new_data()
+    x, y = PICK_CENTRE + rng.uniform(-POSITION_SPREAD, POSITION_SPREAD, 2)
+    place_object(cell, data, float(x), float(y), float(rng.uniform(0, 2 * np.pi)), settle_s=0.5)
+    data.time = 0.0
+    rest = data.xpos[cell.object_body].copy()
+    result = Trial(object=tc.name, trial=trial, success=False, cause=None, held=False)
+
+    t0 = time.perf_counter()
+    picture = tc.rig.render(data, rng)
+    result.render_ms = (time.perf_counter() - t0) * 1e3
+    t0 = time.perf_counter()
+    prediction = predictor.predict((picture.rgb, picture.depth))
+    grasp = grasp_in_world(prediction, picture) if len(prediction.grasps) else {}
+    result.perception_ms = (time.perf_counter() - t0) * 1e3
+    if on_frame is not None:
+        on_frame("camera", picture.rgb, prediction.grasps[:1] if len(prediction.grasps) else None)
+    result.grasp = grasp
+    if not grasp:
+        result.cause, result.reason = "missed", "the model gave no grasp with depth under it"
+        result.wall_s = time.perf_counter() - wall0
+        return result
+
+    frames = (lambda d, label: on_frame(label, tc.rig.view(d, "overview"), None)) if on_frame else None
+    ex = Executor(cell, data, on_frame=frames)
+    planner = tc.planner
+    planner.snapshot(data)
+    t0 = time.perf_counter()
+    try:
+        z = max(grasp["top"] - GRASP_DEPTH, MIN_TCP_HEIGHT)
+        p_grasp = np.array([grasp["x"], grasp["y"], z])
+        q_pre, R = _pre_grasp(planner, p_grasp + [0, 0, APPROACH], grasp["yaw"])
+        to_pre = planner.plan(HOME, q_pre)
+        down = planner.line(q_pre, p_grasp, R, check=False)
+        _check_env(planner, down)
+        up = planner.line(down[-1], p_grasp + [0, 0, LIFT], R, check=False)
+        _check_env(planner, up)
+    except Unreachable as exc:
+        result.cause, result.reason = "unreachable", exc.reason
+        result.planning_ms = (time.perf_counter() - t0) * 1e3
+        result.wall_s = time.perf_counter() - wall0
+        return result
+    result.planning_ms = (time.perf_counter() - t0) * 1e3
+
+    ex.follow(time_parameterise(to_pre))
+    ex.follow(time_parameterise(down, line=True))
+    pushed = float(np.linalg.norm(data.xpos[cell.object_body][:2] - rest[:2]))
+    ex.set_gripper(CLOSED, 0.8)
+    ex.frame("grasp")
+    ex.follow(time_parameterise(up, line=True))
+    rise0 = float(data.xpos[cell.object_body][2] - rest[2])
+    ex.hold(HOLD_S)
+    rise1 = float(data.xpos[cell.object_body][2] - rest[2])
+    ex.frame("held")
+    result.rise_m = rise1
+    result.held = rise0 >= HELD_RISE and rise1 >= HELD_RISE
+    if not result.held:
+        collided = pushed > PUSH_LIMIT or ex.monitor.table_force > TABLE_FORCE_LIMIT
+        result.cause = "collided" if collided else "missed" if max(rise0, rise1) < MISSED_RISE else "slipped"
+        if collided:
+            result.reason = f"pushed {pushed * 1e3:.0f} mm, table contact {ex.monitor.table_force:.0f} N"
+        _retreat(ex, planner, R)
+        result.execution_s = ex.time
+        result.wall_s = time.perf_counter() - wall0
+        return result
+
+    t0 = time.perf_counter()
+    try:
+        placed = _transport(ex, planner, R)
+    except Unreachable as exc:
+        result.planning_ms += (time.perf_counter() - t0) * 1e3
+        result.cause, result.reason = "unreachable", "transport: " + exc.reason
+        result.execution_s = ex.time
+        result.wall_s = time.perf_counter() - wall0
+        return result
+    result.planning_ms += ex.planning_ms
+    ex.frame("placed")
+    result.success = placed
+    result.cause = None if placed else "dropped in transport"
+    result.execution_s = ex.time
+    result.wall_s = time.perf_counter() - wall0
+    return result
+
+
+def _pre_grasp(planner: Planner, p, yaw: float):
+    """IK for the pre-grasp: the jaws' two symmetric yaws (yaw, yaw + pi) tried, the solution with
+    the shorter joint travel from HOME kept."""
+    best, last = None, None
+    for a in (yaw, yaw + np.pi):
+        R = top_down_rotation(a)
+        try:
+            q = planner.kin.inverse(p, R, seeds=[HOME, _ABOVE_PICK])
+        except Unreachable as exc:
+            last = exc
+            continue
+        cost = float(np.abs(q - HOME).sum())
+        if best is None or cost < best[0]:
+            best = (cost, q, R)
+    if best is None:
+        raise last
+    return best[1], best[2]
+
+
+#: a seed for IK over the pick area (elbow up, wrist down)
+_ABOVE_PICK = np.array([-1.57, -1.4, 1.9, -2.07, -1.57, 0.0])
+
+
+def _check_env(planner: Planner, path) -> None:
+    """The straight moves near the object may touch it (the physics decides), never the table or bin."""
+    env = {planner.model.geom(planner.cell.table_geom).name, *(planner.model.geom(g).name for g in planner.cell.bin_geoms)}
+    for q in path:
+        for a, b in planner.collisions(q):
+            if a in env or b in env:
+                raise Unreachable(f"the grasp pose collides ({a} with {b})")
+
+
+def _transport(ex: Executor, planner: Planner, R) -> bool:
+    """Carry the held object over the bin, lower it, release, retreat home; ``True`` when it then
+    lies inside the bin. Planning time is kept on ``ex.planning_ms``."""
+    cell, data = ex.cell, ex.data
+    t0 = time.perf_counter()
+    p_tcp, R_tcp = ex.tcp()
+    T_tcp = np.eye(4)
+    T_tcp[:3, :3], T_tcp[:3, 3] = R_tcp, p_tcp
+    T_obj = np.eye(4)
+    T_obj[:3, :3] = data.xmat[cell.object_body].reshape(3, 3)
+    T_obj[:3, 3] = data.xpos[cell.object_body]
+    held = Attachment(np.linalg.inv(T_tcp) @ T_obj)
+    planner.snapshot(data)
+    q_now = ex.target
+    above = np.array([BIN_CENTRE[0], BIN_CENTRE[1], BIN_WALL + max(0.12, p_tcp[2] - data.xpos[cell.object_body][2] + 0.1)])
+    q_above = planner.kin.inverse(above, R, seeds=[q_now, HOME])
+    path = planner.plan(q_now, q_above, attached=held)
+    lower = planner.line(q_above, above - [0, 0, 0.06], R, check=False)
+    ex.planning_ms = (time.perf_counter() - t0) * 1e3
+    ex.follow(time_parameterise(path))
+    ex.follow(time_parameterise(lower, line=True))
+    ex.set_gripper(OPEN, 0.6)
+    ex.hold(0.5)
+    t1 = time.perf_counter()
+    back = planner.line(lower[-1], above, R, check=False)
+    ex.planning_ms += (time.perf_counter() - t1) * 1e3
+    ex.follow(time_parameterise(back, line=True))
+    ex.follow(time_parameterise([back[-1], HOME]))
+    p = data.xpos[cell.object_body]
+    return bool(np.all(np.abs(p[:2] - BIN_CENTRE) < BIN_INNER) and p[2] < BIN_WALL)
+
+
+def _retreat(ex: Executor, planner: Planner, R) -> None:
+    """After a failed grasp: open, rise, go home (not part of the verdict)."""
+    ex.set_gripper(OPEN, 0.4)
+    ex.follow(time_parameterise([ex.target, HOME]))
+
+
+# --- runs and summaries --------------------------------------------------------------------------
+
+def summarise(trials: list[Trial], sim_time_s: float | None = None) -> dict:
+    """Success rate per object and overall, failures by cause, picks per hour (simulated time) and
+    perception / planning latency."""
+    n = len(trials)
+    per = {}
+    for t in trials:
+        e = per.setdefault(t.object, {"trials": 0, "successes": 0, "held": 0})
+        e["trials"] += 1
+        e["successes"] += int(t.success)
+        e["held"] += int(t.held)
+    for e in per.values():
+        e["success_rate"] = round(e["successes"] / e["trials"], 4)
+    sim = sum(t.execution_s for t in trials) if sim_time_s is None else sim_time_s
+    ok = sum(t.success for t in trials)
+    perc = np.array([t.perception_ms for t in trials]) if trials else np.zeros(1)
+    plan = np.array([t.planning_ms for t in trials if t.planning_ms > 0]) if trials else np.zeros(1)
+    return {
+        "scenario": "tabletop",
+        "trials": n,
+        "successes": int(ok),
+        "success_rate": round(ok / n, 4) if n else 0.0,
+        "held_rate": round(sum(t.held for t in trials) / n, 4) if n else 0.0,
+        "failures": {c: sum(t.cause == c for t in trials) for c in CAUSES},
+        "per_object": per,
+        "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
+        "sim_time_s": round(sim, 2),
+        "perception_ms": {"median": round(float(np.median(perc)), 1), "max": round(float(perc.max()), 1)},
+        "planning_ms": {"median": round(float(np.median(plan)), 1) if len(plan) else 0.0,
+                        "max": round(float(plan.max()), 1) if len(plan) else 0.0},
+    }
