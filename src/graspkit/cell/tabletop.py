@@ -44,7 +44,7 @@ from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENT
 POSITION_SPREAD = 0.05  # m, half side of the square the object's centre is drawn in
 APPROACH = 0.12  # m above the grasp height: the pre-grasp
 GRASP_DEPTH = 0.03  # m below the local top where the TCP (the pads' tips) closes
-MIN_TCP_HEIGHT = 0.008  # m above the table
+MIN_TCP_HEIGHT = 0.022  # m above the table: closing lowers the 2F-85's pad tips by ~13 mm (18 mm below the TCP)
 LIFT = 0.12  # m the TCP rises after closing (the object must rise HELD_RISE)
 HELD_RISE = 0.10
 HOLD_S = 3.0

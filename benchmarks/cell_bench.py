@@ -1,0 +1,104 @@
+"""Cell figures: tabletop success (paper 004's protocol), physics speed against real time, and the
+grasp model's time per pick, on this CPU.
+
+1. ``--objects`` x ``--trials`` tabletop trials through :func:`graspkit.cell.run.run_tabletop`
+   (the command's own code path): success and held rates, failures by cause, picks per hour
+   (simulated time), perception ms (median / max);
+2. physics alone: the arm carrying a held carton back and forth with the gripper closed (the
+   heaviest part of a cycle), simulated seconds per wall second, no rendering;
+3. perception alone: the model on one picture, ``--runs`` times after a warm-up (median ms).
+
+Run: .venv/bin/python benchmarks/cell_bench.py --trials 5 [--objects a,b,...] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+
+import numpy as np
+
+import graspkit.cell  # noqa: F401  (MUJOCO_GL before MuJoCo)
+
+
+def physics_speed(seconds: float = 10.0) -> dict:
+    from graspkit.cell.execute import CLOSED, Executor
+    from graspkit.cell.motion import Kinematics, time_parameterise, top_down_rotation
+    from graspkit.cell.objects import object_spec
+    from graspkit.cell.world import HOME, PICK_CENTRE, build_cell, place_object
+
+    cell = build_cell(object_spec("carton", np.random.default_rng(0)))
+    d = cell.new_data()
+    place_object(cell, d, float(PICK_CENTRE[0]), float(PICK_CENTRE[1]), 0.0)
+    k = Kinematics()
+    R = top_down_rotation(0.0)
+    top = max(d.geom_xpos[g][2] + cell.model.geom_size[g][2] for g in cell.object_geoms)
+    q_grasp = k.inverse([PICK_CENTRE[0], PICK_CENTRE[1], top - 0.03], R, seeds=[HOME])
+    q_up = k.inverse([PICK_CENTRE[0], PICK_CENTRE[1], top + 0.1], R, seeds=[q_grasp])
+    d.qpos[cell.arm_qpos] = q_grasp
+    ex = Executor(cell, d)
+    ex.target = q_grasp
+    ex.set_gripper(CLOSED, 0.8)
+    back_forth = time_parameterise([q_grasp, q_up, HOME, q_up])
+    t0, s0 = time.perf_counter(), d.time
+    while d.time - s0 < seconds:
+        ex.follow(back_forth, settle=0.0)
+        back_forth = time_parameterise([q_up, HOME, q_up])
+    wall = time.perf_counter() - t0
+    return {"sim_s": round(d.time - s0, 2), "wall_s": round(wall, 2), "real_time_factor": round((d.time - s0) / wall, 2)}
+
+
+def perception_ms(runs: int) -> dict:
+    from graspkit.cell.camera import CameraRig
+    from graspkit.cell.objects import object_spec
+    from graspkit.cell.tabletop import grasp_in_world
+    from graspkit.cell.world import PICK_CENTRE, build_cell, place_object
+    from graspkit.models.registry import load
+
+    rng = np.random.default_rng(0)
+    cell = build_cell(object_spec("005_tomato_soup_can", rng))
+    d = cell.new_data()
+    place_object(cell, d, float(PICK_CENTRE[0]), float(PICK_CENTRE[1]), 0.3)
+    rig = CameraRig(cell.model, cell.camera)
+    pic = rig.render(d, rng)
+    p = load("grasp-default", device="cpu")
+    grasp_in_world(p.predict((pic.rgb, pic.depth)), pic)  # warm-up
+    ms, render = [], []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        pic = rig.render(d, rng)
+        t1 = time.perf_counter()
+        grasp_in_world(p.predict((pic.rgb, pic.depth)), pic)
+        ms.append((time.perf_counter() - t1) * 1e3)
+        render.append((t1 - t0) * 1e3)
+    rig.close()
+    return {"perception_ms_median": round(statistics.median(ms), 1), "perception_ms_max": round(max(ms), 1),
+            "render_ms_median": round(statistics.median(render), 1)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--objects", default="", help="comma-separated (default: the 22 of DEFAULT_TABLETOP)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--out", default="")
+    args = ap.parse_args()
+    from graspkit.cell.run import run_tabletop
+
+    out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
+    objects = [o for o in args.objects.split(",") if o] or None
+    s = run_tabletop(out, args.trials, args.seed, objects, device="cpu")
+    result = {"tabletop": {k: s[k] for k in ("trials", "successes", "success_rate", "held_rate", "failures",
+                                              "picks_per_hour_sim", "perception_ms", "planning_ms", "sim_time_s",
+                                              "wall_s", "real_time_factor")},
+              "per_object": {n: e["success_rate"] for n, e in s["per_object"].items()},
+              "physics": physics_speed(), "perception": perception_ms(args.runs), "out": out}
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
