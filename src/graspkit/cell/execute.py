@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -129,3 +130,34 @@ class Executor:
                     r |= pad in right
                     l |= pad in left
         return r, l
+
+
+@lru_cache(maxsize=1)
+def tip_profile() -> tuple[np.ndarray, np.ndarray]:
+    """How far the 2F-85's pad tips reach beyond the TCP as it closes on nothing, measured once in
+    the physics: ``(gap, drop)``, the gap between the pads' inner faces (m, decreasing) and the
+    tips' distance beyond the TCP along the approach axis (m). Its four-bar linkage swings the tips
+    forward as they close: a grasp's height must leave room for that."""
+    from graspkit.cell.world import build_cell
+
+    cell = build_cell(None)
+    d = cell.new_data()
+    ex = Executor(cell, d)
+    ex.target = d.qpos[cell.arm_qpos].copy()
+    ex.grip = CLOSED
+    m = cell.model
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    gaps, drops = [], []
+    for _ in range(300):
+        ex.hold(m.opt.timestep)
+        approach = d.site_xmat[cell.tcp_site].reshape(3, 3)[:, 2]
+        closing = d.site_xmat[cell.tcp_site].reshape(3, 3)[:, 1]
+        tcp = d.site_xpos[cell.tcp_site]
+        reach = max(float(np.max((d.geom_xpos[g] + (corners * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T - tcp)
+                                 @ approach)) for g in cell.pad_geoms)
+        right, left = cell.pad_geoms[0], cell.pad_geoms[2]
+        sep = abs(float((d.geom_xpos[right] - d.geom_xpos[left]) @ closing))
+        gaps.append(sep - m.geom_size[right][1] - m.geom_size[left][1])
+        drops.append(reach)
+    order = np.argsort(gaps)
+    return np.asarray(gaps)[order], np.asarray(drops)[order]

@@ -8,7 +8,10 @@ grasps and the top one is executed:
 1. the image grasp becomes a robot-frame grasp (:func:`graspkit.geometry.robot.image_to_robot_grasps`
    with the camera's intrinsics and pose): its centre and closing direction; the gripper comes
    from straight above (the camera looks straight down) and closes :data:`GRASP_DEPTH` below the
-   highest point seen between the jaws, never lower than :data:`MIN_TCP_HEIGHT` above the table;
+   highest point seen between the jaws, but high enough that the pad tips, which the 2F-85's
+   linkage swings forward as it closes (:func:`graspkit.cell.execute.tip_profile`), stop
+   :data:`TIP_CLEARANCE` above the table when the pads meet an object as wide as the one seen
+   between the jaws;
 2. motion: IK for the pre-grasp (:data:`APPROACH` above) and a collision-free path to it, a
    straight descent, closing, a straight lift of :data:`LIFT`, a 3 s hold, a planned transport
    with the object attached, a descent into the bin, release and retreat; any target refused by
@@ -36,7 +39,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from graspkit.cell.camera import CameraRig
-from graspkit.cell.execute import CLOSED, OPEN, Executor
+from graspkit.cell.execute import CLOSED, OPEN, Executor, tip_profile
 from graspkit.cell.motion import Attachment, Planner, Unreachable, time_parameterise, top_down_rotation
 from graspkit.cell.objects import object_spec
 from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENTRE, Cell, build_cell, place_object
@@ -44,11 +47,12 @@ from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENT
 POSITION_SPREAD = 0.05  # m, half side of the square the object's centre is drawn in
 APPROACH = 0.12  # m above the grasp height: the pre-grasp
 GRASP_DEPTH = 0.03  # m below the local top where the TCP (the pads' tips) closes
-MIN_TCP_HEIGHT = 0.022  # m above the table: closing lowers the 2F-85's pad tips by ~13 mm (18 mm below the TCP)
+TIP_CLEARANCE = 0.004  # m between the pad tips and the table once the pads meet the object
 LIFT = 0.12  # m the TCP rises after closing (the object must rise HELD_RISE)
 HELD_RISE = 0.10
 HOLD_S = 3.0
 MISSED_RISE = 0.02
+OBJECT_ABOVE = 0.005  # m: depth points higher than this above the table belong to the object
 PUSH_LIMIT = 0.02  # m the object may move while the gripper comes down, before closing
 TABLE_FORCE_LIMIT = 20.0  # N of a robot-table contact that counts as a collision
 CAUSES = ("unreachable", "collided", "missed", "slipped", "dropped in transport")
@@ -108,11 +112,11 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     rel = np.stack([xs - g.x[0], ys - g.y[0]], axis=-1)
     along, across = rel @ u, rel @ np.array([-u[1], u[0]])
     inside = (np.abs(along) <= g.opening[0] / 2) & (np.abs(across) <= max(g.jaw[0], 4.0) / 2)
-    z = world[..., 2][inside]
-    z = z[np.isfinite(z)]
-    if len(z) == 0:
+    seen = world[inside]
+    seen = seen[np.isfinite(seen[:, 2])]
+    if len(seen) == 0:
         return {}
-    top = float(np.percentile(z, 98))
+    top = float(np.percentile(seen[:, 2], 98))
     # the centre: lifted with the median depth around it when the centre pixel itself has no depth
     d = depth.copy()
     r, c = int(round(g.y[0])), int(round(g.x[0]))
@@ -124,8 +128,11 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
             return {}
         d[r, c] = float(np.median(win[win > 0]))
     rg = image_to_robot_grasps(g, d, cam, picture.T_world_camera)
+    # the object's width along the closing line: the extent of what stands above the table there
+    above = seen[seen[:, 2] > OBJECT_ABOVE]
+    width = float(np.ptp(np.percentile(above[:, :2] @ rg.closing[0, :2], [2, 98]))) if len(above) else 0.0
     return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "yaw": float(rg.yaw[0]),
-            "opening": float(rg.opening[0]), "top": top, "quality": float(g.quality[0]),
+            "opening": float(rg.opening[0]), "top": top, "width": width, "quality": float(g.quality[0]),
             "image": {"x": float(g.x[0]), "y": float(g.y[0]), "angle": float(g.angle[0]),
                       "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
 
@@ -164,7 +171,8 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     planner.snapshot(data)
     t0 = time.perf_counter()
     try:
-        z = max(grasp["top"] - GRASP_DEPTH, MIN_TCP_HEIGHT)
+        gaps, drops = tip_profile()
+        z = max(grasp["top"] - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(grasp["width"], gaps, drops)))
         p_grasp = np.array([grasp["x"], grasp["y"], z])
         q_pre, R = _pre_grasp(planner, p_grasp + [0, 0, APPROACH], grasp["yaw"])
         to_pre = planner.plan(HOME, q_pre)
