@@ -64,7 +64,7 @@ def perception_ms(runs: int) -> dict:
     place_object(cell, d, float(PICK_CENTRE[0]), float(PICK_CENTRE[1]), 0.3)
     rig = CameraRig(cell.model, cell.camera)
     pic = rig.render(d, rng)
-    p = load("grasp-default", device="cpu")
+    p = load("grasp-default", device="cpu", threads=1)
     grasp_in_world(p.predict((pic.rgb, pic.depth)), pic)  # warm-up
     ms, render = [], []
     for _ in range(runs):

@@ -112,7 +112,7 @@ def object_spec(name: str, rng: np.random.Generator) -> ObjectSpec:
         return ObjectSpec("bottle", body_mass + neck_mass, colour, parts=parts, source="procedural")
     if name not in YCB_MASS_G:
         raise ValueError(f"objects: unknown object {name!r}; choose YCB names such as "
-                         f"{', '.join(DEFAULT_TABLETOP[:4])} ... (`{len(YCB_MASS_G)}` known) or "
+                         f"{', '.join(DEFAULT_TABLETOP[:4])} ... ({len(YCB_MASS_G)} known) or "
                          f"{' / '.join(PROCEDURAL_KINDS)}")
     path = ycb_dir() / f"{name}.stl"
     if not path.is_file():

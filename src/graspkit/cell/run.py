@@ -55,7 +55,9 @@ def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | N
         raise ValueError(f"--trials: expected at least 1 trial per object, got {trials}")
     names = check_object_names(list(objects) if objects else list(DEFAULT_TABLETOP))
     out = Path(out)
-    predictor = load(model or "grasp-default", device=device)
+    # one thread: the cell runs one step at a time, and on a shared 2-core machine a 2-thread
+    # forward pass waits on the busier core (measured: the same ~55 ms quiet, far worse loaded)
+    predictor = load(model or "grasp-default", device=device, threads=1)
     results, frames = [], {}
     wall0 = time.perf_counter()
     jobs = [(k, name, t) for k, name in enumerate(names) for t in range(trials)]
