@@ -40,8 +40,17 @@ def _opts(cmd) -> set[str]:
     return {o for p in cmd.params if p.param_type_name == "option" and not p.hidden for o in p.opts}
 
 
+#: command groups that are not jobs (no model of their own to simulate, train, ...): each has its own grammar
+NOT_JOBS = {"models": ("list", "show"), "cell": ("run",)}
+
+
 def test_every_job_is_covered():
-    assert set(JOB_COMMANDS) == set(JOBS) - {"models"}
+    assert set(JOB_COMMANDS) == set(JOBS) - set(NOT_JOBS)
+
+
+def test_the_cell_runs_with_the_shared_option_names():
+    run = _group("cell").commands["run"]
+    assert {"--scenario", "--trials", "--seed", "--out", "--json"} <= _opts(run)
 
 
 @pytest.mark.parametrize("job", sorted(JOB_COMMANDS))
