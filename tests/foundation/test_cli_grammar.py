@@ -40,8 +40,26 @@ def _opts(cmd) -> set[str]:
     return {o for p in cmd.params if p.param_type_name == "option" and not p.hidden for o in p.opts}
 
 
+#: groups of JOBS that are not jobs with a model (no simulate/train/...), with the commands they hold
+TOOL_COMMANDS = {"models": ("list",), "label": ("serve", "export")}
+
+
 def test_every_job_is_covered():
-    assert set(JOB_COMMANDS) == set(JOBS) - {"models"}
+    assert set(JOB_COMMANDS) == set(JOBS) - set(TOOL_COMMANDS)
+
+
+def test_label_speaks_the_same_option_names():
+    """graspkit label: DATA an argument of serve, --model a name or folder, export's --out and --json."""
+    group = _group("label")
+    assert set(group.commands) == set(TOOL_COMMANDS["label"])
+    serve, export = group.commands["serve"], group.commands["export"]
+    data = [p for p in serve.params if p.name == "data"]
+    assert data and data[0].param_type_name == "argument"
+    assert {"--db", "--model", "--device", "--host", "--port", "--annotator"} <= _opts(serve)
+    assert {"--db", "--format", "--out", "--json"} <= _opts(export)
+    assert next(p for p in export.params if "--json" in p.opts).name == "as_json"
+    res = runner.invoke(app, ["label", "serve", "--help"], terminal_width=200)
+    assert res.exit_code == 0 and "DATA" in next(line for line in res.output.splitlines() if "Usage:" in line)
 
 
 @pytest.mark.parametrize("job", sorted(JOB_COMMANDS))

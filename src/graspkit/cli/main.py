@@ -24,6 +24,7 @@ JOBS: dict[str, tuple[str, str]] = {
     "points": ("graspkit.points.cli", "Grasp points of known object types as heatmaps (papers 002, 003)."),
     "scene": ("graspkit.scene.cli", "Objects in a point cloud, the next target and the tool (paper 001)."),
     "material": ("graspkit.material.cli", "What is the picked object made of? Carton/plastic classifier (paper 001)."),
+    "label": ("graspkit.label.cli", "Label a cell's own data in the browser (pairs, rectangles, points); export it."),
     "models": ("graspkit.cli.models", "The shipped models: job, architecture, input, parameters, headline metrics."),
 }
 

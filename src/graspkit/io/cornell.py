@@ -85,8 +85,19 @@ def find_unlabelled_cornell(root: str | Path) -> list[tuple[Path, str]]:
 def read_rectangles(path: str | Path) -> Grasps:
     """Rectangles of a ``cpos``/``cneg`` file as :class:`Grasps`; rectangles with a NaN line are dropped."""
     path = Path(path)
+    return parse_rectangles(read_text(path), path)
+
+
+def format_rectangles(grasps: Grasps) -> str:
+    """The text of a ``cpos``/``cneg`` file: 4 lines ``x y`` per rectangle (corners, 3 decimals),
+    ``p0 -> p1`` spanning the opening, as :func:`read_rectangles` reads them."""
+    return "".join(f"{x:.3f} {y:.3f}\n" for rect in grasps.corners() for x, y in rect)
+
+
+def parse_rectangles(text: str, path: str | Path | None = None) -> Grasps:
+    """:func:`read_rectangles` on a file's text (``path`` only names it in errors)."""
     rows: list[tuple[float, float]] = []
-    lines = read_text(path).splitlines()
+    lines = text.splitlines()
     content = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
     if len(content) % 4:
         raise DataFormatError(f"expected 4 lines per rectangle, found {len(content)} non-empty lines",

@@ -71,8 +71,18 @@ def find_unlabelled_jacquard(root: str | Path) -> list[tuple[Path, str]]:
 def read_grasps_txt(path: str | Path) -> Grasps:
     """The grasps of a ``_grasps.txt`` file (``x;y;theta;w;h`` lines)."""
     path = Path(path)
+    return parse_grasps_txt(read_text(path), path)
+
+
+def format_grasps_txt(grasps: Grasps) -> str:
+    """The text of a ``_grasps.txt`` file, one ``x;y;theta;w;h`` line per grasp, as Jacquard writes it."""
+    return "".join(f"{x:.5f};{y:.5f};{t:.4f};{o:.4f};{j:.4f}\n" for x, y, t, o, j in grasps.to_jacquard())
+
+
+def parse_grasps_txt(text: str, path: str | Path | None = None) -> Grasps:
+    """:func:`read_grasps_txt` on a file's text (``path`` only names it in errors)."""
     rows = []
-    for lineno, ln in enumerate(read_text(path).splitlines(), start=1):
+    for lineno, ln in enumerate(text.splitlines(), start=1):
         if not ln.strip():
             continue
         parts = ln.strip().split(";")
@@ -158,6 +168,5 @@ def write_jacquard(folder: str | Path, view: int, object_id: str, rgb: np.ndarra
     imwrite("perfect_depth.tiff", np.asarray(perfect_depth, np.float32))
     imwrite("stereo_depth.tiff", stereo)
     imwrite("mask.png", np.where(np.asarray(mask, bool), 255, 0).astype(np.uint8))
-    rows = grasps.to_jacquard()
-    write_text(files.path("grasps.txt"), "".join(f"{x:.5f};{y:.5f};{t:.4f};{o:.4f};{j:.4f}\n" for x, y, t, o, j in rows))
+    write_text(files.path("grasps.txt"), format_grasps_txt(grasps))
     return files
