@@ -22,7 +22,6 @@ Endpoints (all JSON but the page and the pictures)::
 Bad requests get ``4xx {"error": "...", "field": "..."}``, never a traceback page.
 """
 
-from __future__ import annotations
 
 import getpass
 import json
