@@ -299,7 +299,7 @@ def test_bad_labels_are_4xx_json_naming_the_field(http, body, status, field):
 def test_guard_refuses_size_type_host_and_paths(http, tmp_path):
     c, lab = http
     item = lab.queue()[0].id
-    big = b'{"action": "skip", "pad": "' + b"x" * 300_000 + b'"}'
+    big = b'{"action": "skip", "pad": "' + b"x" * 1_100_000 + b'"}'
     r = c.post(f"/api/items/{item}", content=big, headers={"content-type": "application/json"})
     assert r.status_code == 413 and r.json()["field"] == "content-length"
     r = c.post(f"/api/items/{item}", content=b"action=skip", headers={"content-type": "application/x-www-form-urlencoded"})

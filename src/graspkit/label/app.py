@@ -49,7 +49,7 @@ class LabelSettings:
     model: str | None = "default"  # a model name or bundle folder; "default" = the task's shipped one; None = none
     order: str | None = None       # default: uncertainty with a model, data order without
     device: str = "cpu"
-    max_body_kb: float = 256.0
+    max_body_kb: float = 1024.0
 
     def __post_init__(self) -> None:
         if self.order is not None and self.order not in ORDERS:
@@ -281,6 +281,10 @@ def create_app(labeller: Labeller, host: str = "127.0.0.1"):
     @app.get("/")
     def index():
         return static("index.html")
+
+    @app.get("/favicon.ico")
+    def favicon():  # the browser asks for one; there is none
+        return Response(status_code=204)
 
     @app.get("/static/{name}")
     def static_file(name: str):

@@ -28,7 +28,7 @@ def serve(
     order: Optional[str] = typer.Option(None, "--order", help="uncertainty (the model's least sure first; "
                                         "the default with a model), disagreement (with DATA's own labels) or data."),
     device: Optional[str] = common.device_option(),
-    max_body_kb: float = typer.Option(256.0, "--max-body-kb", help="Larger requests get 413."),
+    max_body_kb: float = typer.Option(1024.0, "--max-body-kb", help="Larger requests get 413."),
 ) -> None:
     """Serve the labelling page for DATA on http://HOST:PORT (every label is committed when made)."""
     from graspkit.label.app import LabelSettings, Labeller, create_app

@@ -34,7 +34,7 @@ log = logging.getLogger(__name__)
 #: against the data's own labels first), ``data`` (DATA's own order)
 ORDERS = ("uncertainty", "disagreement", "data")
 PAIR_LABELS = {"success": 0, "failure": 1, "not_evaluable": None}
-MAX_RECTANGLES = 200
+MAX_RECTANGLES = 5000  # simulated Jacquard views hold several hundred
 MAX_POINTS = 500
 MAX_MODE_CHARS = 80
 

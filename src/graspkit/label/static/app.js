@@ -109,7 +109,7 @@ async function undo() {
   state.seq += 1;
   performance.mark(`key-${state.seq}`);
   try {
-    const answer = await api("POST", "/api/undo");
+    const answer = await api("POST", "/api/undo", {});
     status(answer.undone === null ? "nothing to undo" : `undone: item ${answer.undone} is back`, "saved");
     await show(answer);
   } catch (e) {
@@ -234,7 +234,7 @@ const rectangles = {
     keyHelp([["drag", "draw a rectangle: from one jaw to the other"], ["click", "select"],
              ["drag ●", "turn / open the selected one"], ["drag inside", "move it"],
              ["q e", "turn ∓5°"], ["a d", "opening −/+"], ["w s", "jaw +/−"], ["p", "positive / negative"],
-             ["x Delete", "remove the selected"], ["Tab", "next rectangle"], ["r", "back to the start"],
+             ["x Delete", "remove the selected"], ["Tab", "next rectangle"], ["Esc", "select none"], ["r", "back to the start"],
              ["Enter", "save this image"], ...COMMON_KEYS]);
     this.canvas = el("canvas", { id: "canvas" });
     this.depth = el("img", { alt: "depth" });
@@ -329,6 +329,8 @@ const rectangles = {
     if (ev.key === "Enter") {
       send({ action: "label", value: { rects: this.rects.map(({ x, y, angle, opening, jaw, positive }) =>
         ({ x, y, angle: wrapAngle(angle), opening, jaw, positive })) } });
+    } else if (ev.key === "Escape") {
+      this.selected = -1;
     } else if (ev.key === "Tab") {
       ev.preventDefault();
       if (this.rects.length) this.selected = (this.selected + 1) % this.rects.length;
