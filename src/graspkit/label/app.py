@@ -116,8 +116,6 @@ class Labeller:
         why = self.task.model_fits(predictor)
         if why is not None:
             raise ValueError(f"--model {self.model}: {why}")
-        if hasattr(self.task, "set_model"):
-            self.task.set_model(predictor)
         got = self.task.guesses(predictor, missing, self.order)
         self.store.set_guesses(tag, {self.ids[k]: v for k, v in got.items()})
 

@@ -16,7 +16,8 @@ app = typer.Typer(help="Label a cell's own data in the browser; export the label
 
 @app.command()
 def serve(
-    data: Path = typer.Argument(..., metavar="DATA", show_default=False, help="The folder to label: verify data (*.tsv), Cornell, Jacquard / "
+    data: Path = typer.Argument(..., metavar="DATA", show_default=False,
+                                help="The folder to label: verify data (*.tsv), Cornell, Jacquard / "
                                 "grasp simulate output, or a points folder (labels.json)."),
     db: Path = typer.Option(..., "--db", help="The label database (SQLite; made if missing, resumed if not)."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on (loopback by default)."),

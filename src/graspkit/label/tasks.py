@@ -203,7 +203,6 @@ class PairsTask(Task):
         super().__init__(root)
         self.tables = tables
         self._states = _Cache(4)
-        self.grid = None  # the range-image grid; the model's when a model is loaded
 
     def keys(self) -> list[str]:
         out = []
@@ -241,9 +240,10 @@ class PairsTask(Task):
     def _images(self, key: str):
         from graspkit.verify.range_image import RangeGrid, project_scan
 
-        grid = self.grid or RangeGrid()
+        # the pictures use graspkit's default grid whatever the model (which projects on its own grid),
+        # so that an item looks the same before and after a restart that found the guesses cached
         before, after = self.scans(key)
-        return project_scan(before, grid), project_scan(after, grid)
+        return project_scan(before, RangeGrid()), project_scan(after, RangeGrid())
 
     def _picture(self, key: str, which: str) -> bytes:
         from graspkit.verify.difference import difference_image
@@ -278,9 +278,6 @@ class PairsTask(Task):
         if not isinstance(mode, str) or len(mode) > MAX_MODE_CHARS or any(c in mode for c in "\r\n\t"):
             raise LabelError("value.mode", f"expected one line of at most {MAX_MODE_CHARS} characters")
         return {"label": label, "mode": mode.strip()}
-
-    def set_model(self, predictor: Any) -> None:
-        self.grid = predictor.transform.grid
 
     def guesses(self, predictor: Any, keys: Sequence[str], order: str) -> dict[str, tuple[float | None, Any]]:
         from graspkit.runtime import track
