@@ -352,3 +352,22 @@ def _round_trip(c, lab):
     assert u.json()["undone"] == first["id"] and u.json()["item"]["state"] == "open"
     h = c.get(f"/api/items/{first['id']}/history").json()["events"]
     assert [e["action"] for e in h] == ["label", "undo"] and h[0]["annotator"] == "ann"
+
+
+def test_a_file_that_resolves_outside_data_is_refused(tmp_path, points_data):
+    import shutil
+
+    data = tmp_path / "data"
+    shutil.copytree(points_data, data)
+    secret = tmp_path / "secret.png"
+    shutil.copy(data / "images" / "000001.png", secret)
+    (data / "images" / "000001.png").unlink()
+    (data / "images" / "000001.png").symlink_to(secret)  # inside DATA by name, outside by where it leads
+    lab = labeller(data, tmp_path / "l.db")
+    with client(lab) as c:
+        item = lab.ids["images/000001.png"]
+        r = c.get(f"/api/items/{item}/pictures/image")
+        assert r.status_code == 422 and r.json()["field"] == "item" and "outside DATA" in r.json()["error"]
+        ok = c.get(f"/api/items/{lab.ids['images/000000.png']}/pictures/image")
+        assert ok.status_code == 200 and ok.content[:4] == b"\x89PNG"
+    lab.close()

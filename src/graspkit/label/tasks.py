@@ -53,7 +53,9 @@ def _number(value: Any, field: str, low: float | None = None, high: float | None
         raise LabelError(field, f"expected a finite number, got {value!r}")
     v = float(value)
     if low is not None and (v <= low if open_low else v < low) or high is not None and v > high:
-        raise LabelError(field, f"expected a number in {'(' if open_low else '['}{low:g}, {high:g}], got {v:g}")
+        lo = "(-inf" if low is None else f"{'(' if open_low else '['}{low:g}"
+        hi = "inf)" if high is None else f"{high:g}]"
+        raise LabelError(field, f"expected a number in {lo}, {hi}, got {v:g}")
     return v
 
 
