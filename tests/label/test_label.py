@@ -16,6 +16,7 @@ from graspkit.cli.main import app as cli
 from graspkit.label.app import LabelSettings, Labeller, create_app
 from graspkit.label.export import export_labels
 from graspkit.label.store import Store, StoreError
+from graspkit.label.tasks import LabelError
 
 runner = CliRunner()
 
@@ -371,3 +372,37 @@ def test_a_file_that_resolves_outside_data_is_refused(tmp_path, points_data):
         ok = c.get(f"/api/items/{lab.ids['images/000000.png']}/pictures/image")
         assert ok.status_code == 200 and ok.content[:4] == b"\x89PNG"
     lab.close()
+
+
+def test_a_cells_own_images_with_classes_given_export_as_a_points_folder(tmp_path, points_data):
+    import shutil
+
+    from graspkit.io.point_labels import read_point_labels
+
+    raw = tmp_path / "raw"
+    shutil.copytree(points_data / "images", raw / "cam")  # images only: no labels.json
+    res = runner.invoke(cli, ["label", "serve", str(raw), "--db", str(tmp_path / "x.db"), "--model", "none"])
+    assert res.exit_code == 2 and "--classes" in res.output
+    lab = labeller(raw, tmp_path / "l.db", classes=["small", "large"], centre_classes=["large"])
+    assert lab.next()["item"]["start"] is None
+    ids = [it.id for it in lab.queue()]
+    with pytest.raises(LabelError, match="value.centres\\[0\\].type"):
+        lab.save(ids[0], {"action": "label", "value": {"points": [], "centres": [{"x": 1, "y": 1, "type": "small"}]}})
+    lab.save(ids[0], {"action": "label", "value": {"points": [{"x": 3.5, "y": 4.25, "type": "large"}],
+                                                   "centres": [{"x": 5, "y": 6, "type": "large"}]}})
+    lab.close()
+    lab = labeller(raw, tmp_path / "l.db")  # the classes are kept in the database
+    assert lab.task.dataset.classes == ["small", "large"] and lab.progress()["labelled"] == 1
+    lab.close()
+    with pytest.raises(ValueError, match="this database labels"):
+        labeller(raw, tmp_path / "l.db", classes=["nut"])
+    export_labels(tmp_path / "l.db", "points", tmp_path / "out")
+    ds = read_point_labels(tmp_path / "out")
+    import cv2
+
+    h, w = cv2.imread(str(raw / "cam" / "000000.png"), cv2.IMREAD_UNCHANGED).shape[:2]
+    assert ds.classes == ["small", "large"] and ds.centre_classes == ["large"]
+    im = ds.images[0]
+    assert (im.file, im.width, im.height) == ("cam/000000.png", w, h)
+    assert [(p.x, p.y, p.type) for p in im.points] == [(3.5, 4.25, "large")]
+    assert [(p.x, p.y, p.type) for p in im.centres] == [(5.0, 6.0, "large")]

@@ -50,6 +50,8 @@ class LabelSettings:
     order: str | None = None       # default: uncertainty with a model, data order without
     device: str = "cpu"
     max_body_kb: float = 1024.0
+    classes: list[str] | None = None         # grasp points on a folder of images without labels.json
+    centre_classes: list[str] | None = None  # ... and the types that get a centre of gravity
 
     def __post_init__(self) -> None:
         if self.order is not None and self.order not in ORDERS:
@@ -67,10 +69,19 @@ class Labeller:
 
     def __init__(self, settings: LabelSettings, predictor: Any = None) -> None:
         self.settings = settings
-        self.task: Task = open_task(settings.data)
         self.store = Store(settings.db)
         try:
-            self.store.bind(self.task.root, self.task.kind, {"source": getattr(self.task, "source", self.task.kind)})
+            saved = self.store.options()
+            for name in ("classes", "centre_classes"):
+                given = getattr(settings, name)
+                if given and saved.get(name) is not None and list(given) != saved[name]:
+                    raise ValueError(f"--{name.replace('_', '-')}: this database labels {saved[name]}, not {list(given)}")
+            self.task: Task = open_task(settings.data, settings.classes or saved.get("classes"),
+                                        settings.centre_classes or saved.get("centre_classes"))
+            options = {"source": getattr(self.task, "source", self.task.kind)}
+            if self.task.kind == "points" and not (self.task.root / "labels.json").is_file():  # a cell's own images
+                options.update(classes=self.task.dataset.classes, centre_classes=self.task.dataset.centre_classes)
+            self.store.bind(self.task.root, self.task.kind, options)
             keys = self.task.keys()
             if not keys:
                 raise ValueError(f"DATA: {settings.data} holds no {self.task.kind} to label")

@@ -28,6 +28,10 @@ def serve(
                                                "(default: the task's shipped model; 'none' for none)."),
     order: Optional[str] = typer.Option(None, "--order", help="uncertainty (the model's least sure first; "
                                         "the default with a model), disagreement (with DATA's own labels) or data."),
+    classes: Optional[str] = typer.Option(None, "--classes", help="Grasp points on a folder of images without "
+                                          "labels.json: the object types, comma-separated (kept in --db)."),
+    centre_classes: Optional[str] = typer.Option(None, "--centre-classes", help="... and the types that also get "
+                                                 "a centre of gravity, comma-separated."),
     device: Optional[str] = common.device_option(),
     max_body_kb: float = typer.Option(1024.0, "--max-body-kb", help="Larger requests get 413."),
 ) -> None:
@@ -38,7 +42,8 @@ def serve(
     with common.user_errors():
         settings = LabelSettings(data=data, db=db, annotator=annotator,
                                  model=None if model in ("none", "") else (model or "default"), order=order,
-                                 device=common.device(device), max_body_kb=max_body_kb)
+                                 device=common.device(device), max_body_kb=max_body_kb,
+                                 classes=_names(classes), centre_classes=_names(centre_classes))
         with common.progress():
             labeller = Labeller(settings)
     import uvicorn
@@ -68,3 +73,7 @@ def export(
     common.emit(summary, as_json, lambda: common.make_table(
         f"label export {fmt} -> {out}", ["figure", "value"],
         [[k, v if isinstance(v, str) else json.dumps(v)] for k, v in summary.items() if k not in ("format", "out")]))
+
+
+def _names(text: str | None) -> list[str] | None:
+    return None if text is None else [n.strip() for n in text.split(",") if n.strip()]

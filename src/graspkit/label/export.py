@@ -52,7 +52,8 @@ def export_labels(db: str | Path, fmt: str, out: str | Path) -> dict[str, Any]:
         data = store.meta("data")
         if data is None:
             raise StoreError(f"--db: {db} holds no labels yet (start `graspkit label serve DATA --db {db}` first)")
-        task = open_task(data)
+        options = store.options()
+        task = open_task(data, options.get("classes"), options.get("centre_classes"))
         if fmt not in task.formats:
             raise ValueError(f"--format {fmt}: {data} is {task.kind} data ({getattr(task, 'source', task.kind)}), "
                              f"which exports as {', '.join(task.formats)}")

@@ -503,19 +503,30 @@ def _rects(g) -> list[dict[str, float]]:
 
 # ----------------------------------------------------------------------------------- grasp points
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
+
+
 class PointsTask(Task):
-    """A points folder (``labels.json``): a point per object of each type, and centres of gravity
-    when the dataset names ``centre_classes``."""
+    """A points folder (``labels.json``), or a folder of a cell's own images with the object types
+    given (``classes``): a point per object of each type, and centres of gravity when the dataset
+    names ``centre_classes``."""
 
     kind = "points"
     formats = ("points",)
     job = "points"
 
-    def __init__(self, root: Path) -> None:
-        from graspkit.io.point_labels import read_point_labels
+    def __init__(self, root: Path, classes: Sequence[str] | None = None,
+                 centre_classes: Sequence[str] | None = None) -> None:
+        from graspkit.io.point_labels import LABELS, PointDataset, read_point_labels
 
         super().__init__(root)
-        self.dataset = read_point_labels(root)
+        if (root / LABELS).is_file():
+            self.dataset = read_point_labels(root)
+            if classes and list(classes) != self.dataset.classes:
+                raise ValueError(f"--classes: {root / LABELS} names its own classes {self.dataset.classes}")
+        else:
+            self.dataset = PointDataset(root, _names(classes, "--classes"), _images(root),
+                                        _names(centre_classes or [], "--centre-classes", allow_empty=True))
         self.records = {im.file: im for im in self.dataset.images}
 
     def keys(self) -> list[str]:
@@ -622,17 +633,46 @@ class PointsTask(Task):
         return out
 
 
+def _names(values: Sequence[str] | None, option: str, allow_empty: bool = False) -> list[str]:
+    names = [v.strip() for v in (values or []) if v.strip()]
+    if not names and not allow_empty:
+        raise ValueError(f"{option}: give the object types, e.g. --classes nut,plate")
+    if len(set(names)) != len(names) or any(len(n) > 64 for n in names):
+        raise ValueError(f"{option}: expected distinct names of at most 64 characters, got {names}")
+    return names
+
+
+def _images(root: Path) -> list:
+    """Every image under ``root`` (sorted by relative path) as an unlabelled record of its size."""
+    import cv2
+
+    from graspkit.io.errors import DataFormatError
+    from graspkit.io.point_labels import ImageLabels
+
+    out = []
+    for path in sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()):
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise DataFormatError("cannot read image", path=path)
+        out.append(ImageLabels(path.relative_to(root).as_posix(), int(img.shape[1]), int(img.shape[0])))
+    return out
+
+
 # ------------------------------------------------------------------------------------ choose one
 
-def open_task(data: str | Path) -> Task:
-    """The task that DATA holds (a points folder, Cornell, Jacquard or verify data, in that order)."""
+def open_task(data: str | Path, classes: Sequence[str] | None = None,
+              centre_classes: Sequence[str] | None = None) -> Task:
+    """The task that DATA holds (a points folder, Cornell, Jacquard or verify data, in that order);
+    with ``classes``, a folder of images is a points task with those object types."""
     from graspkit.io.point_labels import LABELS
 
     root = Path(data).resolve()
     if not root.is_dir():
         raise FileNotFoundError(f"DATA: {data}: no such folder")
-    if (root / LABELS).is_file():
-        return PointsTask(root)
+    if (root / LABELS).is_file() or classes:
+        return PointsTask(root, classes, centre_classes)
+    if centre_classes:
+        raise ValueError("--centre-classes needs --classes (the object types of the grasp points)")
     cornell = sorted(p for p in root.rglob("pcd*r.png") if re.fullmatch(r"pcd\d+r\.png", p.name))
     if cornell:
         return RectanglesTask(root, "cornell", cornell)
@@ -645,4 +685,5 @@ def open_task(data: str | Path) -> Task:
     if tables:
         return PairsTask(root, tables)
     raise FileNotFoundError(f"DATA: {data} holds no labels.json (points), no pcd*r.png (Cornell), no *_RGB.png "
-                            f"(Jacquard, grasp simulate) and no *.tsv state tables (verify): nothing to label")
+                            f"(Jacquard, grasp simulate) and no *.tsv state tables (verify): nothing to label "
+                            f"(for grasp points on images of your own, give --classes)")
