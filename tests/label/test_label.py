@@ -342,7 +342,7 @@ def _round_trip(c, lab):
     first = c.get("/api/next").json()["item"]
     assert first["start_from"] == "file"  # simulated views have grasps.txt: they are the start
     proposals = first["guess"]["rects"]
-    assert 0 < len(proposals) <= 5 and all(0 <= p["quality"] <= 1 for p in proposals)
+    assert 0 < len(proposals) <= 5 and all(np.isfinite(p["quality"]) for p in proposals)  # the net's quality: not capped at 1
     assert lab.queue()[0].priority == pytest.approx(abs(max(p["quality"] for p in proposals) - 0.5), abs=1e-3)
     assert set(first["pictures"]) == {"rgb", "depth"}
     assert c.get(first["pictures"]["rgb"]).content[:8] == b"\x89PNG\r\n\x1a\n"

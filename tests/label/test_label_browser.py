@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 from pathlib import Path
 
 import pytest
@@ -21,7 +20,8 @@ from conftest import Server
 from graspkit.label.export import export_labels
 from graspkit.label.store import Store
 
-CHROMIUM = "/usr/bin/chromium"
+#: Debian's Chromium; GRASPKIT_CHROMIUM names another executable
+CHROMIUM = os.environ.get("GRASPKIT_CHROMIUM", "/usr/bin/chromium")
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
         "--disable-component-update", "--disable-sync"]
 
@@ -33,7 +33,7 @@ def _missing() -> str | None:
         import playwright.sync_api  # noqa: F401
     except ImportError:
         return "playwright is not installed (pip install the dev extra)"
-    if not (Path(CHROMIUM).is_file() and os.access(CHROMIUM, os.X_OK)) and not shutil.which("chromium"):
+    if not (Path(CHROMIUM).is_file() and os.access(CHROMIUM, os.X_OK)):
         return f"no Chromium at {CHROMIUM} (apt-get install chromium; .ci/run does it)"
     return None
 
@@ -48,8 +48,7 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM if Path(CHROMIUM).is_file() else shutil.which("chromium"),
-                              headless=True, args=ARGS)
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
         yield b
         b.close()
 
@@ -176,12 +175,20 @@ def test_a_rectangle_drawn_with_the_mouse_survives_kill_9(browser, shots, tmp_pa
         page.screenshot(path=str(shots / "rectangles.png"))
         _press(page, "Enter")
         assert _item(page) != item
-        _press(page, "k")  # skip the other view
+        other = _item(page)
+        proposals = page.evaluate("graspkitLabel.item.guess.rects")
+        assert 0 < len(proposals) <= 5
+        page.keyboard.press("g")  # the model's proposals instead of the file's rectangles
+        page.screenshot(path=str(shots / "rectangles-proposals.png"))
+        _press(page, "Enter")
         assert not errors, errors
         page.close()
 
         page, errors = _restart(server, browser, shots, "rectangles")
-        rects = _labels(server.db)[item]["rects"]
+        labels = _labels(server.db)
+        assert [(r["x"], r["y"], r["positive"]) for r in labels[other]["rects"]] == \
+            [pytest.approx((p["x"], p["y"], True), abs=1e-3) for p in proposals]
+        rects = labels[item]["rects"]
         assert len(rects) == n_start + 1
         drawn = rects[-1]
         assert drawn["positive"] is False
@@ -193,8 +200,11 @@ def test_a_rectangle_drawn_with_the_mouse_survives_kill_9(browser, shots, tmp_pa
     finally:
         server.stop()
     export_labels(server.db, "jacquard", tmp_path / "out")
-    (files,) = find_jacquard(tmp_path / "out")
-    assert len(read_jacquard(files).grasps) == n_start  # positives only: the drawn negative is not Jacquard's
+    store = Store(server.db)
+    names = {it.id: Path(it.key).name for it in store.items()}
+    store.close()
+    got = {f.name: len(read_jacquard(f).grasps) for f in find_jacquard(tmp_path / "out")}
+    assert got == {names[item]: n_start, names[other]: len(proposals)}  # the drawn negative is not Jacquard's
 
 
 def test_points_clicked_survive_kill_9(browser, shots, tmp_path, points_data):

@@ -235,6 +235,7 @@ const rectangles = {
              ["drag ●", "turn / open the selected one"], ["drag inside", "move it"],
              ["q e", "turn ∓5°"], ["a d", "opening −/+"], ["w s", "jaw +/−"], ["p", "positive / negative"],
              ["x Delete", "remove the selected"], ["Tab", "next rectangle"], ["Esc", "select none"], ["r", "back to the start"],
+             ["g", "start from the model's proposals instead"],
              ["Enter", "save this image"], ...COMMON_KEYS]);
     this.canvas = el("canvas", { id: "canvas" });
     this.depth = el("img", { alt: "depth" });
@@ -329,6 +330,9 @@ const rectangles = {
     if (ev.key === "Enter") {
       send({ action: "label", value: { rects: this.rects.map(({ x, y, angle, opening, jaw, positive }) =>
         ({ x, y, angle: wrapAngle(angle), opening, jaw, positive })) } });
+    } else if (ev.key === "g" && state.item.guess && state.item.guess.rects) {
+      this.rects = state.item.guess.rects.map(({ x, y, angle, opening, jaw }) => ({ x, y, angle, opening, jaw, positive: true }));
+      this.selected = this.rects.length ? 0 : -1;
     } else if (ev.key === "Escape") {
       this.selected = -1;
     } else if (ev.key === "Tab") {
@@ -352,7 +356,8 @@ const points = {
     const t = state.task;
     keyHelp([["1 … 9", "object type"], ["click", "place a point"], ["shift+click", "remove the nearest"],
              ...(t.centre_classes.length ? [["c", "grasp points / centres of gravity"]] : []),
-             ["r", "back to the start"], ["Enter", "save this image"], ...COMMON_KEYS]);
+             ["r", "back to the start"], ["g", "start from the model's points instead"], ["Enter", "save this image"],
+             ...COMMON_KEYS]);
     this.canvas = el("canvas", { id: "canvas" });
     $("#pictures").replaceChildren(el("figure", {}, this.canvas));
     this.layer = "points";
@@ -416,6 +421,11 @@ const points = {
       this.legend(); this.draw(); return;
     }
     if (ev.key === "r") { this.show(state.item); return; }
+    if (ev.key === "g" && state.item.guess && state.item.guess.points) {
+      this.pts.points = state.item.guess.points.map(({ x, y, type }) => ({ x, y, type }));
+      this.draw();
+      return;
+    }
     if (ev.key === "Enter") {
       const clip = (q) => {
         const out = { x: Math.min(Math.max(q.x, -0.5), this.canvas.width - 0.5), y: Math.min(Math.max(q.y, -0.5), this.canvas.height - 0.5), type: q.type };
