@@ -87,36 +87,30 @@ function markReady() {
   document.body.dataset.item = state.item ? String(state.item.id) : "none";
 }
 
-async function send(body) {
-  if (state.busy || !state.item) return;
-  state.busy = true;
-  state.seq += 1;
-  performance.mark(`key-${state.seq}`);
-  try {
-    const answer = await api("POST", `/api/items/${state.item.id}`, body);
-    status(`saved (${body.action}) · event ${answer.saved}`, "saved");
-    await show(answer);
-  } catch (e) {
-    status(`not saved: ${e.message}`, "error");
-  } finally {
-    state.busy = false;
-  }
-}
-
-async function undo() {
+// One post at a time: marks the key press (for the page's timing), shows the answer's item.
+async function post(path, body, said, failed) {
   if (state.busy) return;
   state.busy = true;
   state.seq += 1;
   performance.mark(`key-${state.seq}`);
   try {
-    const answer = await api("POST", "/api/undo", {});
-    status(answer.undone === null ? "nothing to undo" : `undone: item ${answer.undone} is back`, "saved");
+    const answer = await api("POST", path, body);
+    status(said(answer), "saved");
     await show(answer);
   } catch (e) {
-    status(`undo failed: ${e.message}`, "error");
+    status(`${failed}: ${e.message}`, "error");
   } finally {
     state.busy = false;
   }
+}
+
+function send(body) {
+  if (!state.item) return;
+  post(`/api/items/${state.item.id}`, body, (a) => `saved (${body.action}) · event ${a.saved}`, "not saved");
+}
+
+function undo() {
+  post("/api/undo", {}, (a) => a.undone === null ? "nothing to undo" : `undone: item ${a.undone} is back`, "undo failed");
 }
 
 async function history() {
