@@ -243,8 +243,8 @@ def create_app(labeller: Labeller, host: str = "127.0.0.1"):
             return error(500, "internal error (logged by the server)")
         response.headers["Content-Security-Policy"] = "default-src 'self'; img-src 'self'; style-src 'self'"
         response.headers["X-Content-Type-Options"] = "nosniff"
-        response.headers["Cache-Control"] = "no-store" if request.url.path.startswith("/api/") and \
-            "/pictures/" not in request.url.path else "private, max-age=3600"
+        # an item's pictures never change while DATA does not (the page preloads them); the rest may
+        response.headers["Cache-Control"] = "private, max-age=3600" if "/pictures/" in request.url.path else "no-cache"
         return response
 
     @app.exception_handler(StarletteHTTPException)
