@@ -25,6 +25,7 @@ JOBS: dict[str, tuple[str, str]] = {
     "scene": ("graspkit.scene.cli", "Objects in a point cloud, the next target and the tool (paper 001)."),
     "material": ("graspkit.material.cli", "What is the picked object made of? Carton/plastic classifier (paper 001)."),
     "cell": ("graspkit.cell.cli", "The whole pick cycle in MuJoCo physics driven by graspkit's perception (issue 16)."),
+    "label": ("graspkit.label.cli", "Label a cell's own data in the browser (pairs, rectangles, points); export it."),
     "models": ("graspkit.cli.models", "The shipped models: job, architecture, input, parameters, headline metrics."),
 }
 
