@@ -150,6 +150,21 @@ def test_init_fine_tunes_from_a_bundle_keeping_its_transform(tiny_data, tmp_path
     assert res.exit_code != 0 and "--context" in res.output
 
 
+def test_init_takes_a_shipped_models_name(tiny_data, tmp_path):
+    # a new cell starts from the shipped default by its name, as --model takes it
+    from graspkit.nn.bundle import packaged_model
+
+    res = run("verify", "train", tiny_data, "--out", tmp_path / "t", "--epochs", "1", "--batch-size", "8",
+              "--init", "verify-default", "--lr", "0")
+    assert res.exit_code == 0, res.output
+    shipped = json.loads((packaged_model("verify-default") / "config.json").read_text())
+    tuned = json.loads((tmp_path / "t" / "config.json").read_text())
+    assert tuned["preprocessing"]["grid"] == shipped["preprocessing"]["grid"]  # its 80 x 96 grid, kept
+    assert tuned["architecture"] == shipped["architecture"]
+    res = run("verify", "train", tiny_data, "--out", tmp_path / "u", "--init", "no-such-model")
+    assert res.exit_code != 0 and "no-such-model" in res.output and "Traceback" not in res.output
+
+
 def test_init_refuses_a_bundle_that_is_no_verifier(tiny_data, tmp_path):
     from graspkit.nn.bundle import packaged_model
 

@@ -169,7 +169,7 @@ def train(
     context: Optional[bool] = typer.Option(None, "--context/--no-context",
                                            help="Also feed the before range image (4 channels; the paper uses G "
                                                 "only) [default: no-context, or --init's]."),
-    init: Optional[Path] = typer.Option(None, "--init", help="Fine-tune this bundle: start from its weights and keep "
+    init: Optional[str] = typer.Option(None, "--init", help="Fine-tune this bundle (a folder or a shipped model's name, e.g. verify-default): start from its weights and keep "
                                         "its architecture, grid and standardisation."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Keep resumable checkpoints here."),
     resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir."),

@@ -71,10 +71,13 @@ class WarmStart:
 
 
 def load_warm_start(path: str | Path) -> WarmStart:
-    """Load a verifier bundle for fine-tuning (errors name the folder when it is no verifier)."""
+    """Load a verifier bundle (a folder, or a shipped model's name such as ``verify-default``) for
+    fine-tuning (errors name the folder when it is no verifier)."""
     from graspkit.io.errors import DataFormatError
     from graspkit.nn.bundle import load_bundle
+    from graspkit.nn.contract import resolve_bundle
 
+    path = resolve_bundle(path, "verify-default")
     bundle = load_bundle(path)
     name = bundle.config["architecture"]["name"]
     if name != ARCHITECTURE:
