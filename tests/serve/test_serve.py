@@ -135,6 +135,11 @@ def test_requests_are_batched_and_counted(client, predictors, tmp_path):
     text = client.get("/metrics").text
     assert 'graspkit_requests_total{endpoint="/v1/material",status="200"}' in text
     assert "graspkit_batch_size_count" in text and "graspkit_request_seconds_bucket" in text
+    for junk in ("/nope", "/v1/../etc/passwd", "/x" * 50):  # unknown paths: a 404, counted under one label
+        r = client.get(junk)
+        assert r.status_code == 404 and r.json()["error"]
+    text = client.get("/metrics").text
+    assert 'graspkit_requests_total{endpoint="other",status="404"}' in text and "/nope" not in text
     assert client.get("/readyz").json()["ready"] is True
 
 

@@ -50,6 +50,18 @@ def export_onnx(model, example: "torch.Tensor", path: str | Path, output_names: 
     return Path(path)
 
 
+#: whether onnxruntime's worker threads spin (busy-wait) between runs, its default: the lowest
+#: latency for one caller, but the spinning burns CPU that others on the same cores need. Measured
+#: in graspkit serve (2 cores, binary-scan verify): 22 ms of server CPU per request with spinning,
+#: 10 ms without, 68 -> 92 requests/s; so the service turns it off (:func:`set_onnx_spinning`).
+_SPINNING = {"on": True}
+
+
+def set_onnx_spinning(on: bool) -> None:
+    """Spinning of the onnxruntime sessions made from now on in this process (see ``_SPINNING``)."""
+    _SPINNING["on"] = bool(on)
+
+
 class OnnxModel:
     """An exported model run by onnxruntime: ``model(x) -> {output name: array}``."""
 
@@ -59,6 +71,8 @@ class OnnxModel:
         opts = ort.SessionOptions()
         if threads:
             opts.intra_op_num_threads = threads
+        if not _SPINNING["on"]:
+            opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         self.input_name = self.session.get_inputs()[0].name

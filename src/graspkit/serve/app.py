@@ -144,6 +144,56 @@ class Metrics:
                                     registry=self.registry, buckets=(1, 2, 4, 8, 16, 32, 64))
 
 
+class Guard:
+    """ASGI middleware in front of every request: the bearer token, the declared body size, a
+    logged 500 (never a traceback page) for a bug, and the request's count and latency in the
+    metrics. A plain ASGI class rather than ``@app.middleware``: Starlette's BaseHTTPMiddleware
+    costs a task and a wrapped stream per request (15 % of the event loop's time under load).
+    Metrics label the served paths by name and any other path as ``other`` (no label per random URL)."""
+
+    PATHS = ("/healthz", "/readyz", "/metrics", "/v1/models", "/v1/grasp", "/v1/verify", "/v1/material",
+             "/v1/points", "/v1/scene/plan", "/docs", "/openapi.json")
+
+    def __init__(self, app, settings: ServeSettings, metrics: "Metrics") -> None:
+        self.app, self.settings, self.metrics = app, settings, metrics
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        from starlette.responses import JSONResponse
+
+        t0 = time.perf_counter()
+        path = scope["path"]
+        endpoint = path if path in self.PATHS else "other"
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", ())}
+        status = {"code": 500, "started": False}
+
+        async def recorded_send(message) -> None:
+            if message["type"] == "http.response.start":
+                status["code"], status["started"] = message["status"], True
+            await send(message)
+
+        def error(code: int, message: str, field_name: str | None = None):
+            return JSONResponse({"error": message, "field": field_name}, status_code=code)
+
+        s = self.settings
+        length = headers.get("content-length", "")
+        if s.token and path.startswith("/v1/") and headers.get("authorization", "") != f"Bearer {s.token}":
+            await error(401, "missing or wrong bearer token", "authorization")(scope, receive, recorded_send)
+        elif length.isdigit() and int(length) > s.max_body_mb * 2**20:
+            await error(413, f"the request is {int(length) / 2**20:.1f} MB; at most {s.max_body_mb} MB",
+                        "content-length")(scope, receive, recorded_send)
+        else:
+            try:
+                await self.app(scope, receive, recorded_send)
+            except Exception:  # a real bug: logged with its traceback here, a plain 500 for the client
+                log.exception("serving %s", path)
+                if not status["started"]:
+                    await error(500, "internal error (logged by the server)")(scope, receive, recorded_send)
+        self.metrics.requests.labels(endpoint, str(status["code"])).inc()
+        self.metrics.latency.labels(endpoint).observe(time.perf_counter() - t0)
+
+
 class UploadGuard:
     """ASGI middleware bounding what a client sends: the whole request body must arrive within
     ``seconds`` of the request's start (else 408: a trickling upload cannot hold a connection) and
@@ -195,7 +245,7 @@ def _save_upload(folder: Path, name: str, data: bytes, filename: str | None) -> 
 
 def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any] | None = None):
     """The ASGI app. ``predictors`` (endpoint -> loaded Predictor) replaces loading ``settings.models``."""
-    from fastapi import FastAPI, File, Form, Request, UploadFile
+    from fastapi import FastAPI, File, Form, UploadFile
     from fastapi.exceptions import RequestValidationError
     from fastapi.responses import JSONResponse, PlainTextResponse
 
@@ -226,27 +276,7 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
     def error(status: int, message: str, field_name: str | None = None, headers: dict | None = None):
         return JSONResponse({"error": message, "field": field_name}, status_code=status, headers=headers)
 
-    @app.middleware("http")
-    async def guard(request: Request, call_next):
-        t0 = time.perf_counter()
-        endpoint = request.url.path
-        if settings.token and endpoint.startswith("/v1/"):
-            if request.headers.get("authorization", "") != f"Bearer {settings.token}":
-                metrics.requests.labels(endpoint, "401").inc()
-                return error(401, "missing or wrong bearer token", "authorization")
-        length = request.headers.get("content-length")
-        if length and length.isdigit() and int(length) > settings.max_body_mb * 2**20:
-            metrics.requests.labels(endpoint, "413").inc()
-            return error(413, f"the request is {int(length) / 2**20:.1f} MB; at most {settings.max_body_mb} MB",
-                         "content-length")
-        try:
-            response = await call_next(request)
-        except Exception:  # a real bug: logged with its traceback here, a plain 500 for the client
-            log.exception("serving %s", endpoint)
-            response = error(500, "internal error (logged by the server)")
-        metrics.requests.labels(endpoint, str(response.status_code)).inc()
-        metrics.latency.labels(endpoint).observe(time.perf_counter() - t0)
-        return response
+    app.add_middleware(Guard, settings=settings, metrics=metrics)  # outermost: sees every answer
 
     from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -376,6 +406,9 @@ def load_models(settings: ServeSettings) -> dict[str, Any]:
     from graspkit.models.registry import load
 
     out: dict[str, Any] = {}
+    from graspkit.nn.export import set_onnx_spinning
+
+    set_onnx_spinning(False)  # the sessions share the cores with the event loop (graspkit.nn.export)
     backend = settings.backend
     if backend == "auto":
         from graspkit.runtime import resolve_device
