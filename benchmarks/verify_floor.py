@@ -121,13 +121,41 @@ def bootstrap(scores: np.ndarray, y: np.ndarray, groups: np.ndarray, threshold: 
 
 
 def score(name: str, s_test: np.ndarray, y_test: np.ndarray, g_test: np.ndarray, threshold: float,
-          how: str) -> dict:
+          how: str, modes: list[str] | None = None) -> dict:
     from graspkit.verify.evaluate import evaluate_scores
 
-    e = evaluate_scores(s_test, y_test, threshold)
+    e = evaluate_scores(s_test, y_test, threshold, modes)
     return {"model": name, "how": how, "threshold": round(threshold, 4), "auc": round(e["roc_auc"], 4),
             "fn_rate": round(e["fn_rate"], 4), "fp_rate": round(e["fp_rate"], 4), "pairs": e["pairs"],
-            "failures": e["failures"], "interval_95": bootstrap(s_test, y_test, g_test, threshold)}
+            "failures": e["failures"], "interval_95": bootstrap(s_test, y_test, g_test, threshold),
+            "per_mode": e.get("per_mode")}
+
+
+def contact_sheet(pairs, idx: np.ndarray, scores: np.ndarray, threshold: float, path: Path) -> None:
+    """The difference image G and the two validity masks of each pair in ``idx``, with its label,
+    mode and score: what a person looks at to judge whether the outcome can be seen at all."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(idx)
+    fig, axes = plt.subplots(n, 3, figsize=(7.5, 2.2 * n), squeeze=False)
+    for row, (i, s) in enumerate(zip(idx, scores)):
+        g, vb, va = pairs.raw[i, 0], pairs.raw[i, 1], pairs.raw[i, 2]
+        axes[row, 0].imshow(np.clip(g, -600, 600), cmap="coolwarm", vmin=-600, vmax=600)
+        axes[row, 1].imshow(vb, cmap="gray")
+        axes[row, 2].imshow(va, cmap="gray")
+        truth = "failure" if pairs.labels[i] else "success"
+        axes[row, 0].set_title(f"#{i} {truth} ({pairs.modes[i]}); p={s:.2f} vs {threshold:.2f}", fontsize=7, loc="left")
+        for a in axes[row]:
+            a.set_xticks([]), a.set_yticks([])
+    axes[0, 1].set_title("valid before", fontsize=7)
+    axes[0, 2].set_title("valid after", fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -135,6 +163,8 @@ def main() -> None:
     ap.add_argument("data", type=Path, help="a verify data folder (state tables + labels.csv), e.g. cell-B's")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--seed", type=int, default=0, help="the split's seed (verify train's default is 0)")
+    ap.add_argument("--sheet", type=Path, help="PNG: a random sample of the feature floor's test errors")
+    ap.add_argument("--sheet-n", type=int, default=16)
     args = ap.parse_args()
     os.environ.setdefault("COLUMNS", "160")
 
@@ -161,11 +191,18 @@ def main() -> None:
         oof = out_of_fold(factory, X[tr], y[tr], pairs.groups[tr])
         cal = calibrate_threshold(oof, y[tr])
         model = factory().fit(X[tr], y[tr])
-        rows.append(score(f"floor: boosting on {name}", model.predict_proba(X[te])[:, 1], y[te], pairs.groups[te],
-                          cal.threshold, "trained on the train part; threshold from its out-of-fold scores"))
+        s_te = model.predict_proba(X[te])[:, 1]
+        rows.append(score(f"floor: boosting on {name}", s_te, y[te], pairs.groups[te], cal.threshold,
+                          "trained on the train part; threshold from its out-of-fold scores",
+                          [pairs.modes[i] for i in te]))
+        if name == "features" and args.sheet:  # a random sample of the floor's errors, to judge by eye
+            wrong = np.flatnonzero((s_te >= cal.threshold) != (y[te] == 1))
+            pick = np.sort(np.random.default_rng(0).choice(wrong, min(args.sheet_n, len(wrong)), replace=False))
+            contact_sheet(pairs, te[pick], s_te[pick], cal.threshold, args.sheet)
+            console.print(f"wrote {args.sheet}: {len(pick)} of the floor's {len(wrong)} test errors, at random")
     p = default.p_failure(default.transform.standardise(pairs.raw[te]))
     rows.append(score("verify-default (not trained on this cell)", p, y[te], pairs.groups[te], default.threshold,
-                      "its own calibrated threshold"))
+                      "its own calibrated threshold", [pairs.modes[i] for i in te]))
     t = Table(title=f"verify floor on {args.data} (test part: {len(te)} pairs of "
                     f"{len(np.unique(pairs.groups[te]))} sequences)")
     for col in ("model", "AUC [95 %]", "FN [95 %]", "FP [95 %]", "threshold"):
@@ -176,6 +213,13 @@ def main() -> None:
                   f"{r['fn_rate']:.1%} [{iv['fn'][0]:.1%}, {iv['fn'][1]:.1%}]",
                   f"{r['fp_rate']:.1%} [{iv['fp'][0]:.1%}, {iv['fp'][1]:.1%}]", f"{r['threshold']:.3f}")
     console.print(t)
+    pm = Table(title="errors per outcome and nuisance (test part)")
+    for col in ("mode", "pairs", *[r["model"].split(" (")[0] for r in rows]):
+        pm.add_column(col)
+    for mode in sorted(rows[0]["per_mode"] or {}):
+        cells = [(r["per_mode"] or {}).get(mode, {}) for r in rows]
+        pm.add_row(mode, str(cells[0].get("pairs")), *[f"{c.get('error_rate', float('nan')):.1%}" for c in cells])
+    console.print(pm)
     import sklearn
 
     report = {"benchmark": "verify_floor", "issue": 21, "data": str(args.data), "load": info.to_dict(),
