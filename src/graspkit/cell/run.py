@@ -117,7 +117,10 @@ def _report(out: Path, summary: dict, results, frames) -> Path:
         for label, image in shots:
             k.image(f"{name}-{label}", image, caption=f"{name}, trial 0, {label} - {verdict}")
     t = rep.section("Trials")
-    t.table(["object", "trial", "success", "cause", "perception ms", "planning ms", "execution s (sim)"],
-            [[r.object, r.trial, r.success, r.cause or "", round(r.perception_ms, 1), round(r.planning_ms, 1),
+    t.table(["object", "trial", "success", "cause", "grasp rank (refused)", "perception ms", "planning ms",
+             "execution s (sim)"],
+            [[r.object, r.trial, r.success, r.cause or "",
+              ("-" if r.rank is None else str(r.rank)) + "".join(f" {x['rank']}: {x['why']}" for x in r.refused),
+              round(r.perception_ms, 1), round(r.planning_ms, 1),
               round(r.execution_s, 2)] for r in results])
     return rep.write()

@@ -3,7 +3,13 @@
 One object at a time lies at a random pose (position within :data:`POSITION_SPREAD` of the pick
 centre, any yaw) on the table. The camera takes one RGB-D picture (with the stereo sensor model),
 the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
-grasps and the top one is executed:
+best :data:`TOP_K` grasps, sorted by quality, and the best one the gripper can execute is executed
+(:func:`choose_grasp`): the first whose robot-frame opening plus :data:`OPENING_MARGIN` fits the
+2F-85's stroke (:func:`stroke`, measured in the physics) and whose pre-grasp, path, descent and lift
+IK and the planner accept. The trial records the rank taken and why each better one was refused
+(``too wide``, ``unreachable``, ``no depth``); when none is left the trial fails without moving:
+``no_fitting_grasp`` when every grasp with depth under it was too wide, ``unreachable`` when one
+fitted but could not be reached, ``missed`` when none had depth under it. Each grasp is taken as:
 
 1. the image grasp becomes a robot-frame grasp (:func:`graspkit.geometry.robot.image_to_robot_grasps`
    with the camera's intrinsics and pose): its centre and closing direction; the gripper comes
@@ -14,11 +20,12 @@ grasps and the top one is executed:
    between the jaws;
 2. motion: IK for the pre-grasp (:data:`APPROACH` above) and a collision-free path to it, a
    straight descent, closing, a straight lift of :data:`LIFT`, a 3 s hold, a planned transport
-   with the object attached, a descent into the bin, release and retreat; any target refused by
-   IK or the planner ends the trial as ``unreachable`` with the reason;
+   with the object attached, a descent into the bin, release and retreat; a grasp whose approach
+   IK or the planner refuses passes the choice to the next grasp; a refused transport ends the
+   trial as ``unreachable`` with the reason;
 3. verdict: the object is **held** when it is at least 10 cm above where it lay at both the start
    and the end of a 3 s hold (simulated time); the trial **succeeds** when it is held and then lies
-   in the bin. Failure causes: ``unreachable``, ``collided`` (before closing the gripper pushed
+   in the bin. Failure causes: ``no_fitting_grasp``, ``unreachable``, ``collided`` (before closing the gripper pushed
    the object more than :data:`PUSH_LIMIT` or pressed on the table), ``missed`` (it never rose
    :data:`MISSED_RISE`), ``slipped`` (it rose, but was not held for the 3 s), ``dropped in
    transport`` (held, but not in the bin after placing).
@@ -40,7 +47,8 @@ import numpy as np
 
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor, tip_profile
-from graspkit.cell.motion import Attachment, Planner, Unreachable, time_parameterise, top_down_rotation
+from graspkit.cell.motion import (POSITION_TOL, Attachment, Planner, Unreachable, time_parameterise,
+                                  top_down_rotation)
 from graspkit.cell.objects import object_spec
 from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENTRE, Cell, build_cell, place_object
 
@@ -55,7 +63,12 @@ MISSED_RISE = 0.02
 OBJECT_ABOVE = 0.005  # m: depth points higher than this above the table belong to the object
 PUSH_LIMIT = 0.02  # m the object may move while the gripper comes down, before closing
 TABLE_FORCE_LIMIT = 20.0  # N of a robot-table contact that counts as a collision
-CAUSES = ("unreachable", "collided", "missed", "slipped", "dropped in transport")
+TOP_K = 5  # grasps asked of the predictor (its extraction's default), best quality first
+#: m the open gap must exceed the grasp's opening: the IK puts the TCP within POSITION_TOL (1 mm)
+#: of its target, so along the closing line one pad may come down 1 mm nearer its side of the grasp;
+#: both pads stay outside the opening only if the gap is the opening plus twice that
+OPENING_MARGIN = 2 * POSITION_TOL
+CAUSES = ("no_fitting_grasp", "unreachable", "collided", "missed", "slipped", "dropped in transport")
 
 
 @dataclass
@@ -66,6 +79,8 @@ class Trial:
     cause: str | None
     held: bool
     grasp: dict = field(default_factory=dict)  # image grasp + robot grasp
+    rank: int | None = None  # the executed grasp's place in the predictor's list (0: its best)
+    refused: list = field(default_factory=list)  # the better grasps passed over: rank, opening, why
     reason: str = ""  # the planner's reason for an unreachable target
     render_ms: float = 0.0  # the simulated camera's picture (software OpenGL; not perception)
     perception_ms: float = 0.0  # the grasp model on the picture and the grasp's conversion
@@ -154,38 +169,42 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     picture = tc.rig.render(data, rng)
     result.render_ms = (time.perf_counter() - t0) * 1e3
     t0 = time.perf_counter()
-    prediction = predictor.predict((picture.rgb, picture.depth))
-    grasp = grasp_in_world(prediction, picture) if len(prediction.grasps) else {}
+    prediction = predictor.predict((picture.rgb, picture.depth), top_k=TOP_K)
     result.perception_ms = (time.perf_counter() - t0) * 1e3
+    planner = tc.planner
+    planner.snapshot(data)
+    timers = {"perception": 0.0, "planning": 0.0}
+
+    def convert(k: int) -> dict:
+        t = time.perf_counter()
+        try:
+            return grasp_in_world(prediction, picture, k)
+        finally:
+            timers["perception"] += (time.perf_counter() - t) * 1e3
+
+    def plan(g: dict):
+        t = time.perf_counter()
+        try:
+            return _plan_pick(planner, g)
+        finally:
+            timers["planning"] += (time.perf_counter() - t) * 1e3
+
+    rank, grasp, motion, refused = choose_grasp(len(prediction.grasps), convert, plan)
+    result.perception_ms += timers["perception"]
+    result.planning_ms = timers["planning"]
+    result.refused = refused
     if on_frame is not None:
-        on_frame("camera", picture.rgb, prediction.grasps[:1] if len(prediction.grasps) else None)
-    result.grasp = grasp
-    if not grasp:
-        result.cause, result.reason = "missed", "the model gave no grasp with depth under it"
+        shown = prediction.grasps[rank:rank + 1] if rank is not None else prediction.grasps[:1]
+        on_frame("camera", picture.rgb, shown if len(prediction.grasps) else None)
+    if rank is None:
+        result.cause, result.reason = no_grasp_verdict(refused)
         result.wall_s = time.perf_counter() - wall0
         return result
+    result.rank, result.grasp = rank, grasp
+    q_pre, R, to_pre, down, up = motion
 
     frames = (lambda d, label: on_frame(label, tc.rig.view(d, "overview"), None)) if on_frame else None
     ex = Executor(cell, data, on_frame=frames)
-    planner = tc.planner
-    planner.snapshot(data)
-    t0 = time.perf_counter()
-    try:
-        gaps, drops = tip_profile()
-        z = max(grasp["top"] - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(grasp["width"], gaps, drops)))
-        p_grasp = np.array([grasp["x"], grasp["y"], z])
-        q_pre, R = _pre_grasp(planner, p_grasp + [0, 0, APPROACH], grasp["yaw"])
-        to_pre = planner.plan(HOME, q_pre)
-        down = planner.line(q_pre, p_grasp, R, check=False)
-        _check_env(planner, down)
-        up = planner.line(down[-1], p_grasp + [0, 0, LIFT], R, check=False)
-        _check_env(planner, up)
-    except Unreachable as exc:
-        result.cause, result.reason = "unreachable", exc.reason
-        result.planning_ms = (time.perf_counter() - t0) * 1e3
-        result.wall_s = time.perf_counter() - wall0
-        return result
-    result.planning_ms = (time.perf_counter() - t0) * 1e3
 
     ex.follow(time_parameterise(to_pre))
     ex.follow(time_parameterise(down, line=True))
@@ -225,6 +244,82 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     result.execution_s = ex.time
     result.wall_s = time.perf_counter() - wall0
     return result
+
+
+def stroke() -> float:
+    """The 2F-85's open gap between the pads' inner faces (m), from :func:`tip_profile` (measured
+    in the physics: 85.4 mm, the datasheet's 85 mm)."""
+    gaps, _ = tip_profile()
+    return float(gaps.max())
+
+
+def fits(opening: float) -> bool:
+    """Whether a grasp's robot-frame ``opening`` (m) plus :data:`OPENING_MARGIN` fits the stroke."""
+    return opening + OPENING_MARGIN <= stroke()
+
+
+def choose_grasp(n: int, convert: Callable[[int], dict], plan: Callable[[dict], object]):
+    """The best grasp of ``n`` (ranks ``0..n-1``, best quality first) the cell can execute.
+
+    ``convert(k)`` gives rank ``k``'s robot grasp (:func:`grasp_in_world`; ``{}`` when it has no depth
+    under it); ``plan(grasp)`` its motion, raising :class:`Unreachable` when IK or the planner refuse.
+    Returns ``(rank, grasp, motion, refused)``: ``rank`` ``None`` (and ``grasp``, ``motion`` ``None``)
+    when no grasp is left; ``refused`` lists, for each grasp passed over, ``rank``, ``quality``,
+    ``opening`` (m, ``None`` without depth), ``why`` (``too wide``, ``unreachable``, ``no depth``),
+    ``reason`` and the ``grasp`` itself."""
+    if n < 0:
+        raise ValueError(f"choose_grasp: expected a number of grasps >= 0, got {n}")
+    refused = []
+    for k in range(n):
+        g = convert(k)
+        if not g:
+            refused.append({"rank": k, "quality": None, "opening": None, "why": "no depth",
+                            "reason": "no depth under the grasp", "grasp": {}})
+            continue
+        if not fits(g["opening"]):
+            refused.append({"rank": k, "quality": g["quality"], "opening": g["opening"], "why": "too wide",
+                            "reason": f"opening {g['opening'] * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
+                                      f"> the {stroke() * 1e3:.1f} mm stroke", "grasp": g})
+            continue
+        try:
+            motion = plan(g)
+        except Unreachable as exc:
+            refused.append({"rank": k, "quality": g["quality"], "opening": g["opening"], "why": "unreachable",
+                            "reason": exc.reason, "grasp": g})
+            continue
+        return k, g, motion, refused
+    return None, None, None, refused
+
+
+def no_grasp_verdict(refused: list[dict]) -> tuple[str, str]:
+    """The cause and reason of a trial whose every grasp was refused (see :func:`choose_grasp`)."""
+    whys = [r["why"] for r in refused]
+    if not refused:
+        return "missed", "the model gave no grasp"
+    if "unreachable" in whys:
+        first = next(r for r in refused if r["why"] == "unreachable")
+        return "unreachable", f"no fitting grasp could be reached (rank {first['rank']}: {first['reason']})"
+    if "too wide" in whys:
+        widest = min(r["opening"] for r in refused if r["why"] == "too wide")
+        return "no_fitting_grasp", (f"all {whys.count('too wide')} grasps with depth are wider than the stroke "
+                                    f"(narrowest {widest * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
+                                    f"> {stroke() * 1e3:.1f} mm)")
+    return "missed", "the model gave no grasp with depth under it"
+
+
+def _plan_pick(planner: Planner, grasp: dict):
+    """The approach to ``grasp``: pre-grasp IK, path from HOME, straight descent and lift, checked
+    against the table and bin; returns ``(q_pre, R, to_pre, down, up)`` or raises Unreachable."""
+    gaps, drops = tip_profile()
+    z = max(grasp["top"] - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(grasp["width"], gaps, drops)))
+    p_grasp = np.array([grasp["x"], grasp["y"], z])
+    q_pre, R = _pre_grasp(planner, p_grasp + [0, 0, APPROACH], grasp["yaw"])
+    to_pre = planner.plan(HOME, q_pre)
+    down = planner.line(q_pre, p_grasp, R, check=False)
+    _check_env(planner, down)
+    up = planner.line(down[-1], p_grasp + [0, 0, LIFT], R, check=False)
+    _check_env(planner, up)
+    return q_pre, R, to_pre, down, up
 
 
 def _pre_grasp(planner: Planner, p, yaw: float):
@@ -322,6 +417,9 @@ def summarise(trials: list[Trial], sim_time_s: float | None = None) -> dict:
         "success_rate": round(ok / n, 4) if n else 0.0,
         "held_rate": round(sum(t.held for t in trials) / n, 4) if n else 0.0,
         "failures": {c: sum(t.cause == c for t in trials) for c in CAUSES},
+        # the rank of the grasp executed (0: the model's best), and trials where none was executed
+        "ranks": {**{str(r): sum(t.rank == r for t in trials) for r in sorted({t.rank for t in trials if t.rank is not None})},
+                  "none": sum(t.rank is None for t in trials)},
         "per_object": per,
         "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
         "sim_time_s": round(sim, 2),
