@@ -13,11 +13,54 @@ import graspkit.cell  # noqa: F401
 pytest.importorskip("mujoco")
 
 from graspkit.cell.motion import Unreachable  # noqa: E402
-from graspkit.cell.tabletop import OPENING_MARGIN, choose_grasp, fits, no_grasp_verdict, stroke  # noqa: E402
+from graspkit.cell.tabletop import (OPENING_MARGIN, PAD_HALF_WIDTH, choose_grasp, fits, no_grasp_verdict,  # noqa: E402
+                                    required_opening, stroke)
 
 
-def _grasp(opening: float, quality: float, x: float = 0.5) -> dict:
-    return {"x": x, "y": 0.0, "yaw": 0.0, "opening": opening, "top": 0.05, "width": opening * 0.8, "quality": quality}
+def _grasp(required: float, quality: float, x: float = 0.5) -> dict:
+    return {"x": x, "y": 0.0, "yaw": 0.0, "opening": 0.05, "top": 0.05, "width": min(required, 0.05),
+            "required": required, "quality": quality}
+
+
+def _box_points(centre, half, yaw: float, height: float = 0.04, step: float = 0.001) -> np.ndarray:
+    """A box's top face sampled every ``step`` m, plus the table around it (z 0), world frame."""
+    u = np.arange(-half[0], half[0] + 1e-9, step)
+    v = np.arange(-half[1], half[1] + 1e-9, step)
+    uu, vv = np.meshgrid(u, v)
+    c, s = np.cos(yaw), np.sin(yaw)
+    top = np.stack([centre[0] + c * uu - s * vv, centre[1] + s * uu + c * vv, np.full_like(uu, height)], -1)
+    tx, ty = np.meshgrid(np.arange(-0.2, 0.2, 0.004), np.arange(-0.2, 0.2, 0.004))
+    table = np.stack([tx + centre[0], ty + centre[1], np.zeros_like(tx)], -1)
+    return np.concatenate([top.reshape(-1, 3), table.reshape(-1, 3)])
+
+
+@pytest.mark.parametrize("half,yaw,closing,expected", [
+    ((0.03, 0.05), 0.0, (1.0, 0.0), 0.060),  # across the short side
+    ((0.03, 0.05), 0.0, (0.0, 1.0), 0.100),  # along the long side: wider than the stroke, not cut down
+    ((0.03, 0.05), np.pi / 6, (np.cos(np.pi / 6), np.sin(np.pi / 6)), 0.060),  # turned box, turned line
+])
+def test_the_required_opening_of_a_centred_box_is_its_side_along_the_closing_line(half, yaw, closing, expected):
+    pts = _box_points((0.5, 0.1), half, yaw)
+    assert required_opening(pts, (0.5, 0.1), closing) == pytest.approx(expected, abs=0.002)
+
+
+def test_off_centre_the_jaws_need_twice_the_farther_side():
+    pts = _box_points((0.5, 0.0), (0.02, 0.02), 0.0)  # 40 mm box
+    assert required_opening(pts, (0.51, 0.0), (1.0, 0.0)) == pytest.approx(0.060, abs=0.002)  # 10 mm off: 2 x 30
+    # a long bar whose far end lies beyond the jaws' reach: the reach is cut at the stroke, still too wide
+    bar = _box_points((0.5, 0.0), (0.15, 0.01), 0.0)
+    assert not fits(required_opening(bar, (0.5, 0.0), (1.0, 0.0)))
+
+
+def test_the_required_opening_ignores_what_lies_outside_the_pads_strip_and_refuses_a_non_unit_direction():
+    box = _box_points((0.5, 0.0), (0.02, 0.02), 0.0)
+    beside = _box_points((0.5, PAD_HALF_WIDTH + 0.03), (0.08, 0.005), 0.0)  # a long bar off the strip
+    far = _box_points((0.5 + stroke() + 0.03, 0.0), (0.01, 0.01), 0.0)  # beyond the jaws' reach
+    pts = np.concatenate([box, beside, far])
+    assert required_opening(pts, (0.5, 0.0), (1.0, 0.0)) == pytest.approx(0.040, abs=0.002)
+    assert required_opening(_box_points((0.5, 0.0), (0.0, 0.0), 0.0)[1:], (0.5, 0.0), (1.0, 0.0)) == 0.0  # only table
+    with pytest.raises(ValueError, match="unit vector"):
+        required_opening(pts, (0.5, 0.0), (2.0, 0.0))
 
 
 def test_stroke_is_the_2f85s_and_the_fit_keeps_the_margin():
@@ -33,14 +76,15 @@ def test_a_too_wide_first_grasp_gives_way_to_the_second():
     planned = []
 
     def plan(g):
-        planned.append(g["opening"])
-        return ("motion", g["opening"])
+        planned.append(g["required"])
+        return ("motion", g["required"])
 
     rank, g, motion, refused = choose_grasp(3, lambda k: grasps[k], plan)
     assert rank == 1 and g is grasps[1] and motion == ("motion", 0.060)
     assert planned == [0.060]  # the wide one never reaches the planner
     assert [(r["rank"], r["why"]) for r in refused] == [(0, "too wide")]
     assert "100.0 mm" in refused[0]["reason"] and "stroke" in refused[0]["reason"]
+    assert refused[0]["required"] == 0.100
 
 
 def test_an_unreachable_fitting_grasp_gives_way_and_is_recorded():
@@ -67,14 +111,14 @@ def test_no_fitting_grasp_is_refused_with_the_reason_and_nothing_is_planned():
     assert rank is None and g is None and motion is None
     cause, reason = no_grasp_verdict(refused)
     assert cause == "no_fitting_grasp"
-    assert "92.0 mm" in reason and "85." in reason  # the narrowest refused opening against the stroke
+    assert "92.0 mm" in reason and "85." in reason  # the narrowest refused object against the stroke
 
 
 @pytest.mark.parametrize("refused,cause", [
     ([], "missed"),
-    ([{"rank": 0, "why": "no depth", "opening": None, "reason": "no depth under the grasp"}], "missed"),
-    ([{"rank": 0, "why": "too wide", "opening": 0.1, "reason": "w"},
-      {"rank": 1, "why": "unreachable", "opening": 0.05, "reason": "no path"}], "unreachable"),
+    ([{"rank": 0, "why": "no depth", "required": None, "reason": "no depth under the grasp"}], "missed"),
+    ([{"rank": 0, "why": "too wide", "required": 0.1, "reason": "w"},
+      {"rank": 1, "why": "unreachable", "required": 0.05, "reason": "no path"}], "unreachable"),
 ])
 def test_the_verdict_without_a_grasp(refused, cause):
     assert no_grasp_verdict(refused)[0] == cause
@@ -85,38 +129,44 @@ def test_choose_grasp_refuses_a_negative_count():
         choose_grasp(-1, lambda k: {}, lambda g: None)
 
 
-class _Widened:
-    """The default predictor, with the opening of its grasps of rank < ``wide`` scaled by ``factor``
-    (pixels), so that they ask for more than the stroke."""
+class _Turned:
+    """The default predictor with its best grasp turned a quarter turn and put first (``keep``: the
+    original grasps follow it; else it is the only one)."""
 
-    def __init__(self, predictor, wide: int, factor: float = 3.0) -> None:
-        self.predictor, self.wide, self.factor = predictor, wide, factor
+    def __init__(self, predictor, keep: bool) -> None:
+        self.predictor, self.keep = predictor, keep
 
     def predict(self, x, top_k=None):
         p = self.predictor.predict(x, top_k=top_k)
         g = p.grasps
-        opening = g.opening.copy()
-        opening[:self.wide] *= self.factor
-        return dataclasses.replace(p, grasps=dataclasses.replace(g, opening=opening))
+        turned = dataclasses.replace(g[:1], angle=g.angle[:1] + np.pi / 2)
+        grasps = turned if not self.keep else type(g)(*(np.concatenate([getattr(turned, f), getattr(g, f)])
+                                                         for f in ("x", "y", "angle", "opening", "jaw", "quality")))
+        return dataclasses.replace(p, grasps=grasps)
 
 
 @pytest.mark.slow
-def test_in_the_cell_a_widened_best_grasp_is_passed_over_and_all_widened_fail_without_moving():
+def test_in_the_cell_a_grasp_along_the_cartons_long_side_is_refused_and_the_next_one_picks_it():
     from graspkit.cell.tabletop import TabletopCell, run_trial
     from graspkit.models.registry import load
 
     predictor = load("grasp-default", device="cpu")
-    tc = TabletopCell("carton", 0, seed=3)
+    tc = TabletopCell("carton", 0, seed=2)
     try:
-        one = run_trial(tc, _Widened(predictor, 1), 3, 0, 0)
-        every = run_trial(tc, _Widened(predictor, 99), 3, 0, 0)
+        from graspkit.cell.objects import object_spec
+
+        (box,) = object_spec("carton", np.random.default_rng([2, 0, 9999])).parts  # TabletopCell's own draw
+        short, long = 2 * min(box.size[:2]), 2 * max(box.size[:2])
+        assert short + OPENING_MARGIN < stroke() < long - 0.01  # seed 2's carton (60 x 144 mm) makes the case
+        both = run_trial(tc, _Turned(predictor, keep=True), 2, 0, 0)
+        alone = run_trial(tc, _Turned(predictor, keep=False), 2, 0, 0)
     finally:
         tc.close()
-    assert one.rank is not None and one.rank >= 1, one.to_dict()
-    assert one.refused[0]["rank"] == 0 and one.refused[0]["why"] == "too wide"
-    assert one.refused[0]["opening"] + OPENING_MARGIN > stroke()
-    assert one.grasp["opening"] + OPENING_MARGIN <= stroke()
-    assert every.rank is None and every.cause == "no_fitting_grasp" and not every.held, every.to_dict()
-    assert every.execution_s == 0.0 and every.grasp == {}  # nothing moved
-    assert len(every.refused) >= 2 and {r["why"] for r in every.refused} <= {"too wide", "no depth"}
-    assert np.all([r["opening"] is None or r["opening"] + OPENING_MARGIN > stroke() for r in every.refused])
+    assert both.refused[0]["rank"] == 0 and both.refused[0]["why"] == "too wide", both.to_dict()
+    # along the long side the jaws need at least the whole side (more when off its centre), cut at the stroke
+    assert both.refused[0]["required"] >= min(long, 2 * stroke()) - 0.008
+    assert both.rank == 1 and both.grasp["required"] == pytest.approx(short, abs=0.008)
+    assert both.success, both.to_dict()
+    assert alone.rank is None and alone.cause == "no_fitting_grasp" and not alone.held, alone.to_dict()
+    assert alone.execution_s == 0.0 and alone.grasp == {} and len(alone.refused) == 1  # nothing moved
+    assert "stroke" in alone.reason

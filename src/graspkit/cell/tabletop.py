@@ -4,8 +4,9 @@ One object at a time lies at a random pose (position within :data:`POSITION_SPRE
 centre, any yaw) on the table. The camera takes one RGB-D picture (with the stereo sensor model),
 the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
 best :data:`TOP_K` grasps, sorted by quality, and the best one the gripper can execute is executed
-(:func:`choose_grasp`): the first whose robot-frame opening plus :data:`OPENING_MARGIN` fits the
-2F-85's stroke (:func:`stroke`, measured in the physics) and whose pre-grasp, path, descent and lift
+(:func:`choose_grasp`): the first whose required opening (:func:`required_opening`: the gap the
+object needs around the TCP along the closing line, robot frame, from the depth) plus
+:data:`OPENING_MARGIN` fits the 2F-85's stroke (:func:`stroke`, measured in the physics) and whose pre-grasp, path, descent and lift
 IK and the planner accept. The trial records the rank taken and why each better one was refused
 (``too wide``, ``unreachable``, ``no depth``); when none is left the trial fails without moving:
 ``no_fitting_grasp`` when every grasp with depth under it was too wide, ``unreachable`` when one
@@ -64,10 +65,11 @@ OBJECT_ABOVE = 0.005  # m: depth points higher than this above the table belong 
 PUSH_LIMIT = 0.02  # m the object may move while the gripper comes down, before closing
 TABLE_FORCE_LIMIT = 20.0  # N of a robot-table contact that counts as a collision
 TOP_K = 5  # grasps asked of the predictor (its extraction's default), best quality first
-#: m the open gap must exceed the grasp's opening: the IK puts the TCP within POSITION_TOL (1 mm)
-#: of its target, so along the closing line one pad may come down 1 mm nearer its side of the grasp;
-#: both pads stay outside the opening only if the gap is the opening plus twice that
+#: m the open gap must exceed the required opening: the IK puts the TCP within POSITION_TOL (1 mm)
+#: of its target, so along the closing line one pad may come down 1 mm nearer its side of the
+#: object; both pads stay outside it only if the gap is the required opening plus twice that
 OPENING_MARGIN = 2 * POSITION_TOL
+PAD_HALF_WIDTH = 0.011  # m: the 2F-85 pad boxes' half-size across the closing line (Menagerie's 11 x 4 x 9.4 mm)
 CAUSES = ("no_fitting_grasp", "unreachable", "collided", "missed", "slipped", "dropped in transport")
 
 
@@ -80,7 +82,7 @@ class Trial:
     held: bool
     grasp: dict = field(default_factory=dict)  # image grasp + robot grasp
     rank: int | None = None  # the executed grasp's place in the predictor's list (0: its best)
-    refused: list = field(default_factory=list)  # the better grasps passed over: rank, opening, why
+    refused: list = field(default_factory=list)  # the better grasps passed over: rank, required opening, why
     reason: str = ""  # the planner's reason for an unreachable target
     render_ms: float = 0.0  # the simulated camera's picture (software OpenGL; not perception)
     perception_ms: float = 0.0  # the grasp model on the picture and the grasp's conversion
@@ -114,7 +116,9 @@ class TabletopCell:
 
 def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     """The ``k``-th image grasp as a top-down robot grasp: centre ``(x, y)``, yaw, opening, and the
-    highest table-frame point seen between the jaws (``top``); ``None`` entries when unusable."""
+    highest table-frame point seen between the jaws (``top``), the object's width between the jaws
+    (``width``, for the height rule) and the opening it needs around the TCP (``required``, for the fit);
+    ``{}`` when unusable."""
     from graspkit.geometry.robot import image_to_robot_grasps
 
     g = prediction.grasps[k:k + 1]
@@ -146,10 +150,35 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     # the object's width along the closing line: the extent of what stands above the table there
     above = seen[seen[:, 2] > OBJECT_ABOVE]
     width = float(np.ptp(np.percentile(above[:, :2] @ rg.closing[0, :2], [2, 98]))) if len(above) else 0.0
+    # the jaws close level (top-down grasp): the closing line is the closing direction on the table
+    level = rg.closing[0, :2] / np.linalg.norm(rg.closing[0, :2])
     return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "yaw": float(rg.yaw[0]),
-            "opening": float(rg.opening[0]), "top": top, "width": width, "quality": float(g.quality[0]),
+            "opening": float(rg.opening[0]), "top": top, "width": width,
+            "required": required_opening(world, rg.position[0, :2], level), "quality": float(g.quality[0]),
             "image": {"x": float(g.x[0]), "y": float(g.y[0]), "angle": float(g.angle[0]),
                       "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
+
+
+def required_opening(world: np.ndarray, centre, closing) -> float:
+    """The gap the open jaws need around the TCP at ``centre`` (m): the jaws open symmetrically
+    about it along the unit ``closing`` direction (table plane), so twice the farthest reach, on
+    either side, of the points standing above the table in the strip the pads sweep
+    (:data:`PAD_HALF_WIDTH` either side of the closing line, :func:`stroke` either side of the
+    centre: farther than a pad can be, so an object too wide is never cut down to fit). For a grasp
+    centred on the object it is the object's width there; off centre, wider. The 1st and 99th
+    percentiles bound the reach (single depth outliers do not widen it). 0 when nothing stands there."""
+    closing = np.asarray(closing, float)[:2]
+    if not np.isclose(np.linalg.norm(closing), 1.0, atol=1e-6):
+        raise ValueError(f"required_opening: closing must be a unit vector, got {closing.tolist()}")
+    pts = np.asarray(world, float).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1) & (pts[:, 2] > OBJECT_ABOVE)]
+    rel = pts[:, :2] - np.asarray(centre, float)[:2]
+    along, across = rel @ closing, rel @ np.array([-closing[1], closing[0]])
+    along = along[(np.abs(across) <= PAD_HALF_WIDTH) & (np.abs(along) <= stroke())]
+    if not len(along):
+        return 0.0
+    lo, hi = np.percentile(along, [1, 99])
+    return float(2 * max(abs(lo), abs(hi)))
 
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
@@ -253,9 +282,9 @@ def stroke() -> float:
     return float(gaps.max())
 
 
-def fits(opening: float) -> bool:
-    """Whether a grasp's robot-frame ``opening`` (m) plus :data:`OPENING_MARGIN` fits the stroke."""
-    return opening + OPENING_MARGIN <= stroke()
+def fits(required: float) -> bool:
+    """Whether an opening of ``required`` m plus :data:`OPENING_MARGIN` fits the stroke."""
+    return required + OPENING_MARGIN <= stroke()
 
 
 def choose_grasp(n: int, convert: Callable[[int], dict], plan: Callable[[dict], object]):
@@ -263,9 +292,14 @@ def choose_grasp(n: int, convert: Callable[[int], dict], plan: Callable[[dict], 
 
     ``convert(k)`` gives rank ``k``'s robot grasp (:func:`grasp_in_world`; ``{}`` when it has no depth
     under it); ``plan(grasp)`` its motion, raising :class:`Unreachable` when IK or the planner refuse.
+    A grasp fits when its ``required`` opening (:func:`required_opening`, from the depth) plus
+    :data:`OPENING_MARGIN` is within the stroke. The model's predicted ``opening`` is not the test:
+    the jaws open fully before every grasp, and the model's rectangles are about 1.5 times as wide
+    as the object between them (in the last run before this rule, 28 of the 43 grasps whose
+    predicted opening exceeded the stroke lifted their object).
     Returns ``(rank, grasp, motion, refused)``: ``rank`` ``None`` (and ``grasp``, ``motion`` ``None``)
     when no grasp is left; ``refused`` lists, for each grasp passed over, ``rank``, ``quality``,
-    ``opening`` (m, ``None`` without depth), ``why`` (``too wide``, ``unreachable``, ``no depth``),
+    ``required`` (m, ``None`` without depth), ``why`` (``too wide``, ``unreachable``, ``no depth``),
     ``reason`` and the ``grasp`` itself."""
     if n < 0:
         raise ValueError(f"choose_grasp: expected a number of grasps >= 0, got {n}")
@@ -273,18 +307,18 @@ def choose_grasp(n: int, convert: Callable[[int], dict], plan: Callable[[dict], 
     for k in range(n):
         g = convert(k)
         if not g:
-            refused.append({"rank": k, "quality": None, "opening": None, "why": "no depth",
+            refused.append({"rank": k, "quality": None, "required": None, "why": "no depth",
                             "reason": "no depth under the grasp", "grasp": {}})
             continue
-        if not fits(g["opening"]):
-            refused.append({"rank": k, "quality": g["quality"], "opening": g["opening"], "why": "too wide",
-                            "reason": f"opening {g['opening'] * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
+        if not fits(g["required"]):
+            refused.append({"rank": k, "quality": g["quality"], "required": g["required"], "why": "too wide",
+                            "reason": f"needs {g['required'] * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
                                       f"> the {stroke() * 1e3:.1f} mm stroke", "grasp": g})
             continue
         try:
             motion = plan(g)
         except Unreachable as exc:
-            refused.append({"rank": k, "quality": g["quality"], "opening": g["opening"], "why": "unreachable",
+            refused.append({"rank": k, "quality": g["quality"], "required": g["required"], "why": "unreachable",
                             "reason": exc.reason, "grasp": g})
             continue
         return k, g, motion, refused
@@ -300,9 +334,9 @@ def no_grasp_verdict(refused: list[dict]) -> tuple[str, str]:
         first = next(r for r in refused if r["why"] == "unreachable")
         return "unreachable", f"no fitting grasp could be reached (rank {first['rank']}: {first['reason']})"
     if "too wide" in whys:
-        widest = min(r["opening"] for r in refused if r["why"] == "too wide")
-        return "no_fitting_grasp", (f"all {whys.count('too wide')} grasps with depth are wider than the stroke "
-                                    f"(narrowest {widest * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
+        narrowest = min(r["required"] for r in refused if r["why"] == "too wide")
+        return "no_fitting_grasp", (f"all {whys.count('too wide')} grasps with depth need more than the stroke "
+                                    f"(narrowest {narrowest * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
                                     f"> {stroke() * 1e3:.1f} mm)")
     return "missed", "the model gave no grasp with depth under it"
 
