@@ -44,6 +44,18 @@ def test_the_required_opening_of_a_centred_box_is_its_side_along_the_closing_lin
     assert required_opening(pts, (0.5, 0.1), closing) == pytest.approx(expected, abs=0.002)
 
 
+def test_a_round_object_reads_its_full_diameter():
+    r, step = 0.043, 0.001  # the tuna can: 86 mm across, just over the stroke
+    u = np.arange(-r, r + 1e-9, step)
+    uu, vv = np.meshgrid(u, u)
+    inside = uu ** 2 + vv ** 2 <= r * r
+    disc = np.stack([0.5 + uu[inside], vv[inside], np.full(inside.sum(), 0.033)], -1)
+    for a in (0.0, 0.7, 2.0):
+        need = required_opening(disc, (0.5, 0.0), (np.cos(a), np.sin(a)))
+        assert need == pytest.approx(2 * r, abs=0.0015)
+        assert not fits(need)
+
+
 def test_off_centre_the_jaws_need_twice_the_farther_side():
     pts = _box_points((0.5, 0.0), (0.02, 0.02), 0.0)  # 40 mm box
     assert required_opening(pts, (0.51, 0.0), (1.0, 0.0)) == pytest.approx(0.060, abs=0.002)  # 10 mm off: 2 x 30

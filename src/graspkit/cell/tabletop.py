@@ -165,8 +165,9 @@ def required_opening(world: np.ndarray, centre, closing) -> float:
     either side, of the points standing above the table in the strip the pads sweep
     (:data:`PAD_HALF_WIDTH` either side of the closing line, :func:`stroke` either side of the
     centre: farther than a pad can be, so an object too wide is never cut down to fit). For a grasp
-    centred on the object it is the object's width there; off centre, wider. The 1st and 99th
-    percentiles bound the reach (single depth outliers do not widen it). 0 when nothing stands there."""
+    centred on the object it is the object's width there; off centre, wider. The reach is the
+    farthest point itself: any point beyond a pad's line is under that pad (percentiles cut a round
+    object's ends: the 86 mm tuna can read 80 mm at the 1st / 99th). 0 when nothing stands there."""
     closing = np.asarray(closing, float)[:2]
     if not np.isclose(np.linalg.norm(closing), 1.0, atol=1e-6):
         raise ValueError(f"required_opening: closing must be a unit vector, got {closing.tolist()}")
@@ -177,8 +178,7 @@ def required_opening(world: np.ndarray, centre, closing) -> float:
     along = along[(np.abs(across) <= PAD_HALF_WIDTH) & (np.abs(along) <= stroke())]
     if not len(along):
         return 0.0
-    lo, hi = np.percentile(along, [1, 99])
-    return float(2 * max(abs(lo), abs(hi)))
+    return float(2 * max(-along.min(), along.max(), 0.0))
 
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
