@@ -126,6 +126,14 @@ def test_no_fitting_grasp_is_refused_with_the_reason_and_nothing_is_planned():
     assert "92.0 mm" in reason and "85." in reason  # the narrowest refused object against the stroke
 
 
+def test_a_grasp_with_nothing_between_the_jaws_is_passed_over():
+    grasps = [_grasp(0.0, 0.9), _grasp(0.05, 0.8)]
+    rank, _, _, refused = choose_grasp(2, lambda k: grasps[k], lambda g: "ok")
+    assert rank == 1 and [(r["rank"], r["why"]) for r in refused] == [(0, "empty")]
+    rank, _, _, refused = choose_grasp(1, lambda k: grasps[k], lambda g: "ok")
+    assert rank is None and no_grasp_verdict(refused)[0] == "missed"
+
+
 @pytest.mark.parametrize("refused,cause", [
     ([], "missed"),
     ([{"rank": 0, "why": "no depth", "required": None, "reason": "no depth under the grasp"}], "missed"),

@@ -8,9 +8,9 @@ best :data:`TOP_K` grasps, sorted by quality, and the best one the gripper can e
 object needs around the TCP along the closing line, robot frame, from the depth) plus
 :data:`OPENING_MARGIN` fits the 2F-85's stroke (:func:`stroke`, measured in the physics) and whose pre-grasp, path, descent and lift
 IK and the planner accept. The trial records the rank taken and why each better one was refused
-(``too wide``, ``unreachable``, ``no depth``); when none is left the trial fails without moving:
+(``too wide``, ``unreachable``, ``no depth``, ``empty``); when none is left the trial fails without moving:
 ``no_fitting_grasp`` when every grasp with depth under it was too wide, ``unreachable`` when one
-fitted but could not be reached, ``missed`` when none had depth under it. Each grasp is taken as:
+fitted but could not be reached, ``missed`` when none had depth or anything between its jaws. Each grasp is taken as:
 
 1. the image grasp becomes a robot-frame grasp (:func:`graspkit.geometry.robot.image_to_robot_grasps`
    with the camera's intrinsics and pose): its centre and closing direction; the gripper comes
@@ -152,9 +152,17 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     width = float(np.ptp(np.percentile(above[:, :2] @ rg.closing[0, :2], [2, 98]))) if len(above) else 0.0
     # the jaws close level (top-down grasp): the closing line is the closing direction on the table
     level = rg.closing[0, :2] / np.linalg.norm(rg.closing[0, :2])
+    # for the fit, heights 3 x 3 median-filtered: the stereo model leaves isolated pixels a few mm
+    # above the table far from the object (seen: 7-10 per picture), which the farthest-point reach
+    # would take for the object; a median keeps anything 2 px (2.6 mm at the table) or larger
+    from scipy.ndimage import median_filter
+
+    smooth = world.copy()
+    smooth[..., 2] = median_filter(np.nan_to_num(world[..., 2], nan=0.0), size=3)
+    smooth[~np.isfinite(world[..., 2])] = np.nan
     return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "yaw": float(rg.yaw[0]),
             "opening": float(rg.opening[0]), "top": top, "width": width,
-            "required": required_opening(world, rg.position[0, :2], level), "quality": float(g.quality[0]),
+            "required": required_opening(smooth, rg.position[0, :2], level), "quality": float(g.quality[0]),
             "image": {"x": float(g.x[0]), "y": float(g.y[0]), "angle": float(g.angle[0]),
                       "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
 
@@ -299,7 +307,8 @@ def choose_grasp(n: int, convert: Callable[[int], dict], plan: Callable[[dict], 
     predicted opening exceeded the stroke lifted their object).
     Returns ``(rank, grasp, motion, refused)``: ``rank`` ``None`` (and ``grasp``, ``motion`` ``None``)
     when no grasp is left; ``refused`` lists, for each grasp passed over, ``rank``, ``quality``,
-    ``required`` (m, ``None`` without depth), ``why`` (``too wide``, ``unreachable``, ``no depth``),
+    ``required`` (m, ``None`` without depth), ``why`` (``too wide``, ``unreachable``, ``no depth``,
+    ``empty``: nothing stands in the pads' strip),
     ``reason`` and the ``grasp`` itself."""
     if n < 0:
         raise ValueError(f"choose_grasp: expected a number of grasps >= 0, got {n}")
@@ -309,6 +318,10 @@ def choose_grasp(n: int, convert: Callable[[int], dict], plan: Callable[[dict], 
         if not g:
             refused.append({"rank": k, "quality": None, "required": None, "why": "no depth",
                             "reason": "no depth under the grasp", "grasp": {}})
+            continue
+        if g["required"] <= 0.0:
+            refused.append({"rank": k, "quality": g["quality"], "required": 0.0, "why": "empty",
+                            "reason": "nothing stands between the jaws", "grasp": g})
             continue
         if not fits(g["required"]):
             refused.append({"rank": k, "quality": g["quality"], "required": g["required"], "why": "too wide",
@@ -338,7 +351,7 @@ def no_grasp_verdict(refused: list[dict]) -> tuple[str, str]:
         return "no_fitting_grasp", (f"all {whys.count('too wide')} grasps with depth need more than the stroke "
                                     f"(narrowest {narrowest * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
                                     f"> {stroke() * 1e3:.1f} mm)")
-    return "missed", "the model gave no grasp with depth under it"
+    return "missed", "the model gave no grasp on the object (no depth under it, or nothing between the jaws)"
 
 
 def _plan_pick(planner: Planner, grasp: dict):
