@@ -3,7 +3,14 @@
 One object at a time lies at a random pose (position within :data:`POSITION_SPREAD` of the pick
 centre, any yaw) on the table. The camera takes one RGB-D picture (with the stereo sensor model),
 the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
-grasps and the top one is executed:
+best :data:`TOP_K` grasps, sorted by quality, and the best one the gripper can execute is executed
+(:func:`choose_grasp`): the first whose required opening (:func:`required_opening`: the gap the
+object needs around the TCP along the closing line, robot frame, from the depth) plus
+:data:`OPENING_MARGIN` fits the 2F-85's stroke (:func:`stroke`, measured in the physics) and whose pre-grasp, path, descent and lift
+IK and the planner accept. The trial records the rank taken and why each better one was refused
+(``too wide``, ``unreachable``, ``no depth``, ``empty``); when none is left the trial fails without moving:
+``no_fitting_grasp`` when every grasp with depth under it was too wide, ``unreachable`` when one
+fitted but could not be reached, ``missed`` when none had depth or anything between its jaws. Each grasp is taken as:
 
 1. the image grasp becomes a robot-frame grasp (:func:`graspkit.geometry.robot.image_to_robot_grasps`
    with the camera's intrinsics and pose): its centre and closing direction; the gripper comes
@@ -14,11 +21,12 @@ grasps and the top one is executed:
    between the jaws;
 2. motion: IK for the pre-grasp (:data:`APPROACH` above) and a collision-free path to it, a
    straight descent, closing, a straight lift of :data:`LIFT`, a 3 s hold, a planned transport
-   with the object attached, a descent into the bin, release and retreat; any target refused by
-   IK or the planner ends the trial as ``unreachable`` with the reason;
+   with the object attached, a descent into the bin, release and retreat; a grasp whose approach
+   IK or the planner refuses passes the choice to the next grasp; a refused transport ends the
+   trial as ``unreachable`` with the reason;
 3. verdict: the object is **held** when it is at least 10 cm above where it lay at both the start
    and the end of a 3 s hold (simulated time); the trial **succeeds** when it is held and then lies
-   in the bin. Failure causes: ``unreachable``, ``collided`` (before closing the gripper pushed
+   in the bin. Failure causes: ``no_fitting_grasp``, ``unreachable``, ``collided`` (before closing the gripper pushed
    the object more than :data:`PUSH_LIMIT` or pressed on the table), ``missed`` (it never rose
    :data:`MISSED_RISE`), ``slipped`` (it rose, but was not held for the 3 s), ``dropped in
    transport`` (held, but not in the bin after placing).
@@ -40,7 +48,8 @@ import numpy as np
 
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor, tip_profile
-from graspkit.cell.motion import Attachment, Planner, Unreachable, time_parameterise, top_down_rotation
+from graspkit.cell.motion import (POSITION_TOL, Attachment, Planner, Unreachable, time_parameterise,
+                                  top_down_rotation)
 from graspkit.cell.objects import object_spec
 from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENTRE, Cell, build_cell, place_object
 
@@ -55,7 +64,13 @@ MISSED_RISE = 0.02
 OBJECT_ABOVE = 0.005  # m: depth points higher than this above the table belong to the object
 PUSH_LIMIT = 0.02  # m the object may move while the gripper comes down, before closing
 TABLE_FORCE_LIMIT = 20.0  # N of a robot-table contact that counts as a collision
-CAUSES = ("unreachable", "collided", "missed", "slipped", "dropped in transport")
+TOP_K = 5  # grasps asked of the predictor (its extraction's default), best quality first
+#: m the open gap must exceed the required opening: the IK puts the TCP within POSITION_TOL (1 mm)
+#: of its target, so along the closing line one pad may come down 1 mm nearer its side of the
+#: object; both pads stay outside it only if the gap is the required opening plus twice that
+OPENING_MARGIN = 2 * POSITION_TOL
+PAD_HALF_WIDTH = 0.011  # m: the 2F-85 pad boxes' half-size across the closing line (Menagerie's 11 x 4 x 9.4 mm)
+CAUSES = ("no_fitting_grasp", "unreachable", "collided", "missed", "slipped", "dropped in transport")
 
 
 @dataclass
@@ -66,6 +81,8 @@ class Trial:
     cause: str | None
     held: bool
     grasp: dict = field(default_factory=dict)  # image grasp + robot grasp
+    rank: int | None = None  # the executed grasp's place in the predictor's list (0: its best)
+    refused: list = field(default_factory=list)  # the better grasps passed over: rank, required opening, why
     reason: str = ""  # the planner's reason for an unreachable target
     render_ms: float = 0.0  # the simulated camera's picture (software OpenGL; not perception)
     perception_ms: float = 0.0  # the grasp model on the picture and the grasp's conversion
@@ -99,7 +116,9 @@ class TabletopCell:
 
 def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     """The ``k``-th image grasp as a top-down robot grasp: centre ``(x, y)``, yaw, opening, and the
-    highest table-frame point seen between the jaws (``top``); ``None`` entries when unusable."""
+    highest table-frame point seen between the jaws (``top``), the object's width between the jaws
+    (``width``, for the height rule) and the opening it needs around the TCP (``required``, for the fit);
+    ``{}`` when unusable."""
     from graspkit.geometry.robot import image_to_robot_grasps
 
     g = prediction.grasps[k:k + 1]
@@ -131,10 +150,43 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     # the object's width along the closing line: the extent of what stands above the table there
     above = seen[seen[:, 2] > OBJECT_ABOVE]
     width = float(np.ptp(np.percentile(above[:, :2] @ rg.closing[0, :2], [2, 98]))) if len(above) else 0.0
+    # the jaws close level (top-down grasp): the closing line is the closing direction on the table
+    level = rg.closing[0, :2] / np.linalg.norm(rg.closing[0, :2])
+    # for the fit, heights 3 x 3 median-filtered: the stereo model leaves isolated pixels a few mm
+    # above the table far from the object (seen: 7-10 per picture), which the farthest-point reach
+    # would take for the object; a median keeps anything 2 px (2.6 mm at the table) or larger
+    from scipy.ndimage import median_filter
+
+    smooth = world.copy()
+    smooth[..., 2] = median_filter(np.nan_to_num(world[..., 2], nan=0.0), size=3)
+    smooth[~np.isfinite(world[..., 2])] = np.nan
     return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "yaw": float(rg.yaw[0]),
-            "opening": float(rg.opening[0]), "top": top, "width": width, "quality": float(g.quality[0]),
+            "opening": float(rg.opening[0]), "top": top, "width": width,
+            "required": required_opening(smooth, rg.position[0, :2], level), "quality": float(g.quality[0]),
             "image": {"x": float(g.x[0]), "y": float(g.y[0]), "angle": float(g.angle[0]),
                       "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
+
+
+def required_opening(world: np.ndarray, centre, closing) -> float:
+    """The gap the open jaws need around the TCP at ``centre`` (m): the jaws open symmetrically
+    about it along the unit ``closing`` direction (table plane), so twice the farthest reach, on
+    either side, of the points standing above the table in the strip the pads sweep
+    (:data:`PAD_HALF_WIDTH` either side of the closing line, :func:`stroke` either side of the
+    centre: farther than a pad can be, so an object too wide is never cut down to fit). For a grasp
+    centred on the object it is the object's width there; off centre, wider. The reach is the
+    farthest point itself: any point beyond a pad's line is under that pad (percentiles cut a round
+    object's ends: the 86 mm tuna can read 80 mm at the 1st / 99th). 0 when nothing stands there."""
+    closing = np.asarray(closing, float)[:2]
+    if not np.isclose(np.linalg.norm(closing), 1.0, atol=1e-6):
+        raise ValueError(f"required_opening: closing must be a unit vector, got {closing.tolist()}")
+    pts = np.asarray(world, float).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1) & (pts[:, 2] > OBJECT_ABOVE)]
+    rel = pts[:, :2] - np.asarray(centre, float)[:2]
+    along, across = rel @ closing, rel @ np.array([-closing[1], closing[0]])
+    along = along[(np.abs(across) <= PAD_HALF_WIDTH) & (np.abs(along) <= stroke())]
+    if not len(along):
+        return 0.0
+    return float(2 * max(-along.min(), along.max(), 0.0))
 
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
@@ -154,38 +206,42 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     picture = tc.rig.render(data, rng)
     result.render_ms = (time.perf_counter() - t0) * 1e3
     t0 = time.perf_counter()
-    prediction = predictor.predict((picture.rgb, picture.depth))
-    grasp = grasp_in_world(prediction, picture) if len(prediction.grasps) else {}
+    prediction = predictor.predict((picture.rgb, picture.depth), top_k=TOP_K)
     result.perception_ms = (time.perf_counter() - t0) * 1e3
+    planner = tc.planner
+    planner.snapshot(data)
+    timers = {"perception": 0.0, "planning": 0.0}
+
+    def convert(k: int) -> dict:
+        t = time.perf_counter()
+        try:
+            return grasp_in_world(prediction, picture, k)
+        finally:
+            timers["perception"] += (time.perf_counter() - t) * 1e3
+
+    def plan(g: dict):
+        t = time.perf_counter()
+        try:
+            return _plan_pick(planner, g)
+        finally:
+            timers["planning"] += (time.perf_counter() - t) * 1e3
+
+    rank, grasp, motion, refused = choose_grasp(len(prediction.grasps), convert, plan)
+    result.perception_ms += timers["perception"]
+    result.planning_ms = timers["planning"]
+    result.refused = refused
     if on_frame is not None:
-        on_frame("camera", picture.rgb, prediction.grasps[:1] if len(prediction.grasps) else None)
-    result.grasp = grasp
-    if not grasp:
-        result.cause, result.reason = "missed", "the model gave no grasp with depth under it"
+        shown = prediction.grasps[rank:rank + 1] if rank is not None else prediction.grasps[:1]
+        on_frame("camera", picture.rgb, shown if len(prediction.grasps) else None)
+    if rank is None:
+        result.cause, result.reason = no_grasp_verdict(refused)
         result.wall_s = time.perf_counter() - wall0
         return result
+    result.rank, result.grasp = rank, grasp
+    q_pre, R, to_pre, down, up = motion
 
     frames = (lambda d, label: on_frame(label, tc.rig.view(d, "overview"), None)) if on_frame else None
     ex = Executor(cell, data, on_frame=frames)
-    planner = tc.planner
-    planner.snapshot(data)
-    t0 = time.perf_counter()
-    try:
-        gaps, drops = tip_profile()
-        z = max(grasp["top"] - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(grasp["width"], gaps, drops)))
-        p_grasp = np.array([grasp["x"], grasp["y"], z])
-        q_pre, R = _pre_grasp(planner, p_grasp + [0, 0, APPROACH], grasp["yaw"])
-        to_pre = planner.plan(HOME, q_pre)
-        down = planner.line(q_pre, p_grasp, R, check=False)
-        _check_env(planner, down)
-        up = planner.line(down[-1], p_grasp + [0, 0, LIFT], R, check=False)
-        _check_env(planner, up)
-    except Unreachable as exc:
-        result.cause, result.reason = "unreachable", exc.reason
-        result.planning_ms = (time.perf_counter() - t0) * 1e3
-        result.wall_s = time.perf_counter() - wall0
-        return result
-    result.planning_ms = (time.perf_counter() - t0) * 1e3
 
     ex.follow(time_parameterise(to_pre))
     ex.follow(time_parameterise(down, line=True))
@@ -225,6 +281,92 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     result.execution_s = ex.time
     result.wall_s = time.perf_counter() - wall0
     return result
+
+
+def stroke() -> float:
+    """The 2F-85's open gap between the pads' inner faces (m), from :func:`tip_profile` (measured
+    in the physics: 85.4 mm, the datasheet's 85 mm)."""
+    gaps, _ = tip_profile()
+    return float(gaps.max())
+
+
+def fits(required: float) -> bool:
+    """Whether an opening of ``required`` m plus :data:`OPENING_MARGIN` fits the stroke."""
+    return required + OPENING_MARGIN <= stroke()
+
+
+def choose_grasp(n: int, convert: Callable[[int], dict], plan: Callable[[dict], object]):
+    """The best grasp of ``n`` (ranks ``0..n-1``, best quality first) the cell can execute.
+
+    ``convert(k)`` gives rank ``k``'s robot grasp (:func:`grasp_in_world`; ``{}`` when it has no depth
+    under it); ``plan(grasp)`` its motion, raising :class:`Unreachable` when IK or the planner refuse.
+    A grasp fits when its ``required`` opening (:func:`required_opening`, from the depth) plus
+    :data:`OPENING_MARGIN` is within the stroke. The model's predicted ``opening`` is not the test:
+    the jaws open fully before every grasp, and the model's rectangles are about 1.5 times as wide
+    as the object between them (in the last run before this rule, 28 of the 43 grasps whose
+    predicted opening exceeded the stroke lifted their object).
+    Returns ``(rank, grasp, motion, refused)``: ``rank`` ``None`` (and ``grasp``, ``motion`` ``None``)
+    when no grasp is left; ``refused`` lists, for each grasp passed over, ``rank``, ``quality``,
+    ``required`` (m, ``None`` without depth), ``why`` (``too wide``, ``unreachable``, ``no depth``,
+    ``empty``: nothing stands in the pads' strip),
+    ``reason`` and the ``grasp`` itself."""
+    if n < 0:
+        raise ValueError(f"choose_grasp: expected a number of grasps >= 0, got {n}")
+    refused = []
+    for k in range(n):
+        g = convert(k)
+        if not g:
+            refused.append({"rank": k, "quality": None, "required": None, "why": "no depth",
+                            "reason": "no depth under the grasp", "grasp": {}})
+            continue
+        if g["required"] <= 0.0:
+            refused.append({"rank": k, "quality": g["quality"], "required": 0.0, "why": "empty",
+                            "reason": "nothing stands between the jaws", "grasp": g})
+            continue
+        if not fits(g["required"]):
+            refused.append({"rank": k, "quality": g["quality"], "required": g["required"], "why": "too wide",
+                            "reason": f"needs {g['required'] * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
+                                      f"> the {stroke() * 1e3:.1f} mm stroke", "grasp": g})
+            continue
+        try:
+            motion = plan(g)
+        except Unreachable as exc:
+            refused.append({"rank": k, "quality": g["quality"], "required": g["required"], "why": "unreachable",
+                            "reason": exc.reason, "grasp": g})
+            continue
+        return k, g, motion, refused
+    return None, None, None, refused
+
+
+def no_grasp_verdict(refused: list[dict]) -> tuple[str, str]:
+    """The cause and reason of a trial whose every grasp was refused (see :func:`choose_grasp`)."""
+    whys = [r["why"] for r in refused]
+    if not refused:
+        return "missed", "the model gave no grasp"
+    if "unreachable" in whys:
+        first = next(r for r in refused if r["why"] == "unreachable")
+        return "unreachable", f"no fitting grasp could be reached (rank {first['rank']}: {first['reason']})"
+    if "too wide" in whys:
+        narrowest = min(r["required"] for r in refused if r["why"] == "too wide")
+        return "no_fitting_grasp", (f"all {whys.count('too wide')} grasps with depth need more than the stroke "
+                                    f"(narrowest {narrowest * 1e3:.1f} mm + {OPENING_MARGIN * 1e3:.0f} mm margin "
+                                    f"> {stroke() * 1e3:.1f} mm)")
+    return "missed", "the model gave no grasp on the object (no depth under it, or nothing between the jaws)"
+
+
+def _plan_pick(planner: Planner, grasp: dict):
+    """The approach to ``grasp``: pre-grasp IK, path from HOME, straight descent and lift, checked
+    against the table and bin; returns ``(q_pre, R, to_pre, down, up)`` or raises Unreachable."""
+    gaps, drops = tip_profile()
+    z = max(grasp["top"] - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(grasp["width"], gaps, drops)))
+    p_grasp = np.array([grasp["x"], grasp["y"], z])
+    q_pre, R = _pre_grasp(planner, p_grasp + [0, 0, APPROACH], grasp["yaw"])
+    to_pre = planner.plan(HOME, q_pre)
+    down = planner.line(q_pre, p_grasp, R, check=False)
+    _check_env(planner, down)
+    up = planner.line(down[-1], p_grasp + [0, 0, LIFT], R, check=False)
+    _check_env(planner, up)
+    return q_pre, R, to_pre, down, up
 
 
 def _pre_grasp(planner: Planner, p, yaw: float):
@@ -322,6 +464,9 @@ def summarise(trials: list[Trial], sim_time_s: float | None = None) -> dict:
         "success_rate": round(ok / n, 4) if n else 0.0,
         "held_rate": round(sum(t.held for t in trials) / n, 4) if n else 0.0,
         "failures": {c: sum(t.cause == c for t in trials) for c in CAUSES},
+        # the rank of the grasp executed (0: the model's best), and trials where none was executed
+        "ranks": {**{str(r): sum(t.rank == r for t in trials) for r in sorted({t.rank for t in trials if t.rank is not None})},
+                  "none": sum(t.rank is None for t in trials)},
         "per_object": per,
         "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
         "sim_time_s": round(sim, 2),
