@@ -436,6 +436,9 @@ def test_verify_takes_binary_scans_and_answers_as_for_text_scans(client, predict
     binary = _post(client, "/v1/verify", {"before": ("x", tmp_path / "a.npz"), "after": ("y", tmp_path / "b.npz")})
     assert text.status_code == binary.status_code == 200, binary.text
     assert binary.json() == text.json() == {"results": [predictors["verify"].predict((scans[0], scans[1])).to_dict()]}
+    crlf = {k: (f"{k}.scan", (tmp_path / f"{n}.scan").read_bytes().replace(b"\n", b"\r\n"))
+            for k, n in (("before", "a"), ("after", "b"))}  # Windows line ends read as the CLI reads them
+    assert _post(client, "/v1/verify", crlf).json() == text.json()
     bad = _post(client, "/v1/verify", {"before": ("a.npz", b"PK\x03\x04 nothing"), "after": ("b.npz", tmp_path / "b.npz")})
     assert bad.status_code == 422 and bad.json()["field"] == "before" and "binary scan" in bad.json()["error"]
 

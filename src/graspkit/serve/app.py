@@ -160,8 +160,6 @@ class Guard:
     async def __call__(self, scope, receive, send) -> None:
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
-        from starlette.responses import JSONResponse
-
         t0 = time.perf_counter()
         path = scope["path"]
         endpoint = path if path in self.PATHS else "other"
@@ -173,9 +171,7 @@ class Guard:
                 status["code"], status["started"] = message["status"], True
             await send(message)
 
-        def error(code: int, message: str, field_name: str | None = None):
-            return JSONResponse({"error": message, "field": field_name}, status_code=code)
-
+        error = _error_response
         s = self.settings
         length = headers.get("content-length", "")
         if s.token and path.startswith("/v1/") and headers.get("authorization", "") != f"Bearer {s.token}":
@@ -235,10 +231,7 @@ class UploadGuard:
 
 def _save_upload(folder: Path, name: str, data: bytes, filename: str | None) -> Path:
     """An upload as a file of the private request folder, keeping only a safe suffix of its name."""
-    suffix = Path(filename or "").suffix.lower()
-    if not suffix.replace(".", "").isalnum() or len(suffix) > 6:
-        suffix = ""
-    path = folder / f"{name}{suffix}"
+    path = folder / f"{name}{_suffix(filename) or ''}"
     path.write_bytes(data)
     return path
 
@@ -273,8 +266,7 @@ def create_app(settings: ServeSettings | None = None, predictors: dict[str, Any]
     app.add_middleware(UploadGuard, seconds=settings.upload_timeout_s, max_mb=settings.max_body_mb)
     app.state.settings, app.state.batchers, app.state.metrics = settings, batchers, metrics
 
-    def error(status: int, message: str, field_name: str | None = None, headers: dict | None = None):
-        return JSONResponse({"error": message, "field": field_name}, status_code=status, headers=headers)
+    error = _error_response
 
     app.add_middleware(Guard, settings=settings, metrics=metrics)  # outermost: sees every answer
 
@@ -524,21 +516,18 @@ def _runner(endpoint: str, predictor: Any) -> Callable[[list[Any]], list[Any]]:
         from graspkit.io.container_scans import iter_table_pairs, parse_scan_file, parse_scan_npz, parse_state_table
         from graspkit.io.textfile import decode_text
 
-        def text(name: str, data: bytes) -> str:
-            return decode_text(data, name).replace("\r\n", "\n")
-
         def scan(name: str, data: bytes, filename: str | None):
             # a binary scan (.npz: a zip) or a text scan file, told by the data's first bytes
             if data.startswith(b"PK\x03\x04") or _suffix(filename) == ".npz":
                 return parse_scan_npz(data, path=name)
-            return parse_scan_file(text(name, data), path=name)
+            return parse_scan_file(decode_text(data, name), path=name)  # newlines as the CLI reads them
 
         pairs: list[Any] = []  # per request: a list of (before, after) or an exception
         for work in batch:
             name = "table"
             try:
                 if "table" in work:
-                    got = list(iter_table_pairs(parse_state_table(text("table", work["table"][0]), path="table")))
+                    got = list(iter_table_pairs(parse_state_table(decode_text(work["table"][0], "table"), path="table")))
                     if not got:
                         raise ValueError("the table holds no consecutive pair of states")
                 else:
@@ -587,6 +576,13 @@ def _scene_runner() -> Callable[[list[Any]], list[Any]]:
     return _each(plan)
 
 
+def _error_response(status: int, message: str, field_name: str | None = None, headers: dict | None = None):
+    """Every error answer of the service: ``{"error", "field"}`` JSON (schemas.Error)."""
+    from starlette.responses import JSONResponse
+
+    return JSONResponse({"error": message, "field": field_name}, status_code=status, headers=headers)
+
+
 def _suffix(filename: str | None) -> str | None:
     """An upload's file-name suffix when it is a plain one (``.png``), else None (the data tells)."""
     suffix = Path(filename or "").suffix.lower()
@@ -617,6 +613,4 @@ def _named(exc: Exception, names: dict) -> Exception:
             text, field = text.replace(str(path), name), name
     if field is None and isinstance(exc, DataFormatError) and getattr(exc, "field", None):
         field = exc.field
-    err = ValueError(text)
-    err.field = field or next(iter(names.values()), None)  # type: ignore[attr-defined]
-    return err
+    return _field_error(ValueError(text), field or next(iter(names.values()), None))
