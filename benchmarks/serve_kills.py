@@ -39,12 +39,10 @@ def serve(port: int, workers: int) -> subprocess.Popen:
 def children(pid: int) -> list[int]:
     """The server's worker processes: live children of ``pid`` started by multiprocessing's spawn
     (Linux /proc; a resource tracker or other helper is not a worker)."""
+    from serve_load import child_pids  # this folder is on the path when a script here runs
+
     out = []
-    try:
-        kids = [int(c) for t in Path(f"/proc/{pid}/task").iterdir() for c in (t / "children").read_text().split()]
-    except (OSError, ValueError):
-        return []
-    for c in kids:
+    for c in child_pids(pid):
         try:
             if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes():
                 out.append(c)

@@ -98,12 +98,15 @@ def proc_cpu_s(pid: int) -> float | None:
         own = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
     except (OSError, ValueError, IndexError):
         return None
+    return own + sum(proc_cpu_s(c) or 0.0 for c in child_pids(pid))
+
+
+def child_pids(pid: int) -> list[int]:
+    """The live child processes of ``pid`` (Linux /proc; none elsewhere)."""
     try:
-        children = [int(c) for t in Path(f"/proc/{pid}/task").iterdir()
-                    for c in (t / "children").read_text().split()]
+        return [int(c) for t in Path(f"/proc/{pid}/task").iterdir() for c in (t / "children").read_text().split()]
     except (OSError, ValueError):
-        children = []
-    return own + sum(proc_cpu_s(c) or 0.0 for c in children)
+        return []
 
 
 def self_cpu_s() -> float:
