@@ -1,7 +1,7 @@
 """Material figures: the shipped classifier on held-out simulated images (target >= 98 %, per class)
 and its inference time (target < 5 ms per image); plus a colour-only baseline, to show that colour
 is no shortcut in the simulated images.
-Run: .venv/bin/python benchmarks/material_accuracy.py [--n 1000] [--seed 424242]
+Run: .venv/bin/python benchmarks/material_accuracy.py [--n 1000] [--seed 424242] [--style photo|studio] [--model M]
 """
 
 from __future__ import annotations
@@ -68,10 +68,11 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=424242, help="a seed the training set (seed 0) did not use")
     ap.add_argument("--model", default=None)
+    ap.add_argument("--style", default="photo", help="simulator style of the held-out images (photo | studio)")
     ap.add_argument("--timing-only", action="store_true", help="skip the accuracy figures (64 images for timing)")
     args = ap.parse_args()
     clf = MaterialClassifier.load(args.model, device="cpu")
-    samples = list(material_samples(64 if args.timing_only else args.n, args.seed, tuple(clf.classes)))
+    samples = list(material_samples(64 if args.timing_only else args.n, args.seed, tuple(clf.classes), style=args.style))
     images = np.stack([s.image for s in samples])
     labels = np.array([clf.classes.index(s.material) for s in samples])
     torch.set_num_threads(1)
@@ -80,7 +81,14 @@ def main() -> None:
     kinds: dict[str, list[int]] = {}
     for s, ok in zip(samples, p.argmax(1) == labels):
         kinds.setdefault(s.kind, []).append(int(ok))
-    out = {"machine": f"{os.cpu_count()}-core CPU", "load_average": os.getloadavg(), "n": len(samples), "seed": args.seed,
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with torch.no_grad(), FlopCounterMode(display=False) as flops:
+        clf.model(clf.transform.to_tensor(images[:1]))
+    out = {"machine": f"{os.cpu_count()}-core CPU", "load_average": os.getloadavg(), "n": len(samples), "seed": args.seed, "style": args.style,
+           "architecture": clf.config.architecture.name, "input_size": clf.transform.size,
+           "parameters": int(sum(p.numel() for p in clf.model.parameters())),
+           "mflops_per_image": round(flops.get_total_flops() / 1e6, 1),
            "accuracy": report["accuracy"], "per_class": report["per_class"], "confusion": report["confusion"],
            "worst_kinds": sorted(((k, round(float(np.mean(v)), 3), len(v)) for k, v in kinds.items()),
                                  key=lambda t: t[1])[:6],

@@ -33,7 +33,7 @@ def test_train_writes_a_bundle_with_its_split_metrics_and_command(trained):
     assert cfg["training"]["split_sizes"] == [12, 4, 4] and cfg["training"]["batch_size"] == 16
     assert cfg["training"]["lr"] == 0.01 and cfg["preprocessing"]["size"] == 150
     card = (root / "model" / "card.md").read_text()
-    assert "material simulate --n 20" in card and "material train" in card
+    assert "material simulate --style photo --n 20" in card and "material train" in card
     assert set(metrics["test_per_class"]) == {"carton", "plastic"}
 
 
@@ -99,3 +99,79 @@ def test_eval_on_onnxruntime_gives_the_same_report_and_export_writes_onnx(traine
                             "--json"])
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["onnx"] == str(tmp_path / "m.onnx") and (tmp_path / "m.onnx").stat().st_size > 1000
+
+
+def test_fine_tuning_starts_from_the_bundle_and_keeps_its_contract(trained, tmp_path):
+    """--init: with a vanishing learning rate the fine-tuned weights are the bundle's (they started
+    there, not from a new initialisation); architecture, preprocessing and classes are kept."""
+    import torch
+    from safetensors.torch import load_file
+
+    root, _ = trained
+    r = runner.invoke(app, ["material", "train", str(root / "data"), "--init", str(root / "model"), "--out",
+                            str(tmp_path / "tuned"), "--epochs", "1", "--lr", "1e-12", "--threads", "1", "--json"])
+    assert r.exit_code == 0, r.output
+    a, b = load_file(root / "model" / "model.safetensors"), load_file(tmp_path / "tuned" / "model.safetensors")
+    assert a.keys() == b.keys() and all(torch.allclose(a[k], b[k], atol=1e-6) for k in a)
+    cfg = json.loads((tmp_path / "tuned" / "config.json").read_text())
+    base = json.loads((root / "model" / "config.json").read_text())
+    assert cfg["architecture"] == base["architecture"] and cfg["preprocessing"] == base["preprocessing"]
+    assert cfg["training"]["init"] == str(root / "model") and "Fine-tuned from" in (tmp_path / "tuned" / "card.md").read_text()
+    for option, value, says in (("--arch", "resnet", "keeps its architecture"), ("--size", "96", "keeps its preprocessing"),
+                                ("--classes", "plastic,carton", "keeps its classes")):
+        r = runner.invoke(app, ["material", "train", str(root / "data"), "--init", str(root / "model"), "--out",
+                                str(tmp_path / "bad"), "--epochs", "1", option, value])
+        assert r.exit_code == 2 and says in " ".join(r.output.split()), r.output
+        assert not (tmp_path / "bad").exists()
+
+
+def test_resnet_variant_trains_and_describes_itself(trained, tmp_path):
+    root, _ = trained
+    r = runner.invoke(app, ["--seed", "1", "material", "train", str(root / "data"), "--arch", "resnet", "--size", "64",
+                            "--out", str(tmp_path / "res"), "--epochs", "1", "--threads", "1", "--json"])
+    assert r.exit_code == 0, r.output
+    cfg = json.loads((tmp_path / "res" / "config.json").read_text())
+    assert cfg["architecture"]["name"] == "material.resnet" and cfg["preprocessing"]["size"] == 64
+    assert cfg["architecture"]["hparams"]["input_size"] == 64 and "residual" in (tmp_path / "res" / "card.md").read_text()
+    clf = MaterialClassifier.load(tmp_path / "res")
+    assert clf.predict(material_samples(1, seed=9).__next__().image).material in ("carton", "plastic")
+
+
+def test_temperature_scaling_recovers_a_known_temperature():
+    """Labels drawn from softmax(z / 2.5): the fitted temperature is 2.5 (within sampling error)."""
+    from graspkit.material.train import calibrate_temperature
+
+    rng = np.random.default_rng(0)
+    z = rng.normal(0, 4, (20_000, 2))
+    p = np.exp(z / 2.5) / np.exp(z / 2.5).sum(1, keepdims=True)
+    y = (rng.random(len(z)) < p[:, 1]).astype(int)
+    assert calibrate_temperature(z, y) == pytest.approx(2.5, rel=0.06)
+    assert calibrate_temperature(z[:0], y[:0]) == 1.0
+
+
+def test_stored_temperature_and_unsure_threshold_shape_the_answers(trained, tmp_path):
+    """The bundle's temperature divides the logits; below its unsure_below the answer says unsure;
+    --unsure-below overrides it; a bad stored value is refused naming the field."""
+    import shutil
+
+    from graspkit.nn.bundle import update_bundle
+
+    root, _ = trained
+    cfg = json.loads((root / "model" / "config.json").read_text())
+    assert cfg["thresholds"]["unsure_below"] == 0.8 and cfg["inference"]["temperature"] > 0
+    images = [s.image for s in material_samples(6, seed=21)]
+    clf = MaterialClassifier.load(root / "model")
+    logits = clf.engine.run(clf.transform.to_array(images))["logits"]
+    expect = np.exp(logits / clf.temperature) / np.exp(logits / clf.temperature).sum(1, keepdims=True)
+    np.testing.assert_allclose(clf.probabilities(images), expect, rtol=1e-5)
+    res = clf.predict_many(images)
+    assert [r.unsure for r in res] == [r.confidence < 0.8 for r in res]
+    cv2.imwrite(str(tmp_path / "x.png"), cv2.cvtColor(images[0], cv2.COLOR_RGB2BGR))
+    r = runner.invoke(app, ["material", "predict", str(tmp_path / "x.png"), "--model", str(root / "model"),
+                            "--unsure-below", "1.0", "--json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["results"][0]["unsure"] is True
+    shutil.copytree(root / "model", tmp_path / "broken")
+    cfg["inference"]["temperature"] = -1.0
+    update_bundle(tmp_path / "broken", {"config.json": cfg})
+    r = runner.invoke(app, ["material", "predict", str(tmp_path / "x.png"), "--model", str(tmp_path / "broken")])
+    assert r.exit_code == 2 and "inference.temperature" in r.output

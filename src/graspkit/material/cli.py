@@ -26,6 +26,8 @@ def simulate(
     out: Path = typer.Option(..., "--out", help="Folder to write <class>/<class>_<i>.png and index.csv into."),
     n: int = typer.Option(3000, "--n", min=1, help="Number of images (classes alternate, so balanced)."),
     classes: str = typer.Option("carton,plastic", help="Comma-separated materials to draw (simulated: carton, plastic)."),
+    style: str = typer.Option("photo", help="photo: real waste on a platform (docs/material.md); studio: the first "
+                                            "simulator (one palette for both classes, dark walls)."),
     as_json: bool = common.json_option(),
 ) -> None:
     """Simulate images of picked objects in front of the classification camera."""
@@ -33,12 +35,16 @@ def simulate(
     from graspkit.runtime import track
     from graspkit.sim.material_images import write_material_dataset
 
+    from graspkit.sim.material_images import STYLES
+
+    if style not in STYLES:
+        common.fail(f"--style: expected one of {', '.join(STYLES)}, got {style!r}")
     common.check_out_dir(out)
     with user_errors(), progress():
         mats = tuple(_classes(classes) or ())
         path = write_material_dataset(out, n, settings().seed, mats,
-                                      progress=lambda it: track(it, "material images", total=n))
-    emit({"out": str(path), "n": n, "classes": list(mats), "seed": settings().seed}, as_json)
+                                      progress=lambda it: track(it, "material images", total=n), style=style)
+    emit({"out": str(path), "n": n, "classes": list(mats), "style": style, "seed": settings().seed}, as_json)
 
 
 @app.command()
@@ -51,6 +57,16 @@ def train(
     batch_size: int = typer.Option(16, "--batch-size", min=1, help="Batch size (paper: 16)."),
     lr: float = typer.Option(0.01, help="SGD learning rate (paper: 0.01)."),
     momentum: float = typer.Option(0.9, help="SGD momentum (paper: 0, with 250 epochs; 0.9 converges in ~10)."),
+    arch: Optional[str] = typer.Option(None, "--arch", help="lenet (paper 001's modified LeNet) or resnet (a small "
+                                                          "residual net, docs/material.md) [default: lenet, or --init's]."),
+    size: Optional[int] = typer.Option(None, "--size", min=16, help="Input side in px [default: 150 lenet, 128 resnet, "
+                                                                     "or --init's]."),
+    weight_decay: float = typer.Option(0.0, "--weight-decay", help="SGD weight decay (L2)."),
+    unsure_below: float = typer.Option(0.8, "--unsure-below", help="Stored in the bundle: below this calibrated "
+                                                                   "confidence predictions say 'unsure'."),
+    init: Optional[str] = typer.Option(None, "--init", help="Fine-tune this bundle (a folder or a shipped model's "
+                                                            "name, e.g. material-default): start from its weights, "
+                                                            "keep its architecture, preprocessing and classes."),
     threads: int = typer.Option(0, min=0, help="Torch CPU threads (0 = torch's default)."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Keep per-epoch checkpoints here (enables --resume)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint in --checkpoint-dir."),
@@ -58,7 +74,8 @@ def train(
     as_json: bool = common.json_option("Print the metrics as JSON."),
     data_alias: Optional[Path] = common.data_alias_option(),
 ) -> None:
-    """Train the modified LeNet (SGD, batch 16, 60/20/20 split, rotation + illumination augmentation)."""
+    """Train the modified LeNet or the small residual net (SGD, batch 16, 60/20/20 split, rotation + illumination
+    augmentation), or fine-tune a bundle (--init) on a few labelled pictures of your own camera."""
     import torch
 
     from graspkit.console import emit, make_table, progress, settings, user_errors
@@ -70,6 +87,10 @@ def train(
         common.fail(f"--classes: expected at least two comma-separated class folders, got {classes!r}")
     common.check_range(lr, "--lr", 0, open_low=True)
     common.check_range(momentum, "--momentum", 0, 1, open_high=True)
+    common.check_range(weight_decay, "--weight-decay", 0)
+    common.check_range(unsure_below, "--unsure-below", 0, 1)
+    if arch is not None and arch not in ("lenet", "resnet"):
+        common.fail(f"--arch: expected lenet or resnet, got {arch!r}")
     common.check_out_dir(out, replaced=True)
     common.check_resume(checkpoint_dir, resume)
     if threads:
@@ -79,10 +100,10 @@ def train(
     with user_errors(), progress():
         metrics = train_material(data, out, _classes(classes),
                                  TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, momentum=momentum,
-                                               seed=s.seed),
+                                               seed=s.seed, arch=arch or "lenet", arch_given=arch is not None,
+                                               input_size=size, weight_decay=weight_decay, unsure_below=unsure_below),
                                  device=resolve_device(common.device(device)), checkpoint_dir=checkpoint_dir,
-                                 resume=resume,
-                                 command=command)
+                                 resume=resume, command=command, init=init)
     emit(metrics, as_json, lambda: make_table(
         f"material model -> {out}", ["class", "test recall", "test precision", "images"],
         [[c, v["recall"], v["precision"], v["support"]] for c, v in metrics["test_per_class"].items()]
@@ -148,18 +169,24 @@ def predict(
     model: Optional[str] = common.model_option(),
     device: Optional[str] = common.device_option(),
     backend: str = common.backend_option("torch | onnx (exported at start-up; ~5x faster per image on a CPU)."),
+    unsure_below: Optional[float] = typer.Option(None, "--unsure-below", help="Answer 'unsure' below this calibrated "
+                                                 "confidence [default: the bundle's thresholds.unsure_below]."),
     as_json: bool = common.json_option("Print the results as JSON."),
 ) -> None:
-    """Material of each image, with its confidence."""
+    """Material of each image, with its calibrated confidence ('unsure' below the bundle's threshold)."""
     from graspkit.console import emit, make_table, user_errors
     from graspkit.material.data import read_rgb
     from graspkit.io.errors import DataFormatError
     from graspkit.material.predict import MaterialClassifier
     from graspkit.nn.contract import InputError
 
+    if unsure_below is not None:
+        common.check_range(unsure_below, "--unsure-below", 0, 1)
     with user_errors():
         pictures = [read_rgb(p) for p in images]
         clf = MaterialClassifier.load(model, device=common.device(device), backend=common.backend(backend))
+        if unsure_below is not None:
+            clf.unsure_below = unsure_below
         for path, picture in zip(images, pictures):  # every picture checked before any answer
             try:
                 clf.check_input(picture)
@@ -167,7 +194,8 @@ def predict(
                 raise DataFormatError(exc.reason, path=path) from None
         results = [{"file": str(p), **r} for p, r in zip(images, clf.classify(pictures))]
     emit({"results": results}, as_json, lambda: make_table(
-        "material", ["file", "material", "confidence"], [[r["file"], r["material"], r["confidence"]] for r in results]))
+        "material", ["file", "material", "confidence"],
+        [[r["file"], f"unsure ({r['material']}?)" if r["unsure"] else r["material"], r["confidence"]] for r in results]))
 
 
 common.add_export_command(app, "graspkit.material.predict:MaterialClassifier", "a material classifier")

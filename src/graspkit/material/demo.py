@@ -24,7 +24,8 @@ def run_demo(section, ctx) -> str:
     except FileNotFoundError as exc:
         section.text(f"No material model is shipped in this build: {exc}")
         return "no default material model"
-    samples = list(material_samples(N_IMAGES, seed, tuple(c for c in clf.classes if c in ("carton", "plastic"))))
+    samples = list(material_samples(N_IMAGES, seed, tuple(c for c in clf.classes if c in ("carton", "plastic")),
+                                    style="photo"))
     results = clf.classify([s.image for s in samples])
     truth = np.array([clf.classes.index(s.material) for s in samples])
     pred = np.array([clf.classes.index(r["material"]) for r in results])

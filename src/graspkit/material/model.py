@@ -65,3 +65,65 @@ class MaterialLeNet(nn.Module):
 def build_lenet(num_classes: int = 2, channels: list[int] | tuple[int, ...] = (32, 32, 64), dense: int = 64,
                 dropout: float = 0.5, input_size: int = 150) -> MaterialLeNet:
     return MaterialLeNet(num_classes, tuple(channels), dense, dropout, input_size)
+
+
+class _Block(nn.Module):
+    """A basic residual block (two 3x3 convolutions with BatchNorm; a 1x1 projection when the shape changes)."""
+
+    def __init__(self, c_in: int, c_out: int, stride: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(c_out)
+        self.conv2 = nn.Conv2d(c_out, c_out, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(c_out)
+        self.skip = (nn.Sequential(nn.Conv2d(c_in, c_out, 1, stride, bias=False), nn.BatchNorm2d(c_out))
+                     if stride != 1 or c_in != c_out else nn.Identity())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = torch.relu(self.bn1(self.conv1(x)))
+        return torch.relu(self.bn2(self.conv2(y)) + self.skip(x))
+
+
+class MaterialResNet(nn.Module):
+    """A small residual network beside the paper's LeNet (issue 20): a stride-2 stem, one residual
+    block per stage (each halving the resolution), global average pooling, dropout, one output per
+    class. Global pooling makes it judge texture and material over the whole picture rather than
+    where things lie, and it has a quarter of the LeNet's parameters (docs/material.md)."""
+
+    def __init__(self, num_classes: int = 2, widths: tuple[int, ...] = (24, 32, 64, 128), dropout: float = 0.2,
+                 input_size: int = 128) -> None:
+        super().__init__()
+        if num_classes < 2:
+            raise ValueError(f"num_classes must be >= 2, got {num_classes}")
+        if len(widths) < 2:
+            raise ValueError(f"widths: expected a stem width and at least one stage, got {list(widths)}")
+        if input_size < 2 ** len(widths):
+            raise ValueError(f"input_size {input_size} is too small for {len(widths)} stride-2 stages")
+        self.stem = nn.Sequential(nn.Conv2d(3, widths[0], 3, 2, 1, bias=False), nn.BatchNorm2d(widths[0]),
+                                  nn.ReLU(inplace=True))
+        self.stages = nn.Sequential(*[_Block(a, b, 2) for a, b in zip(widths[:-1], widths[1:])])
+        self.head = nn.Sequential(nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Dropout(dropout),
+                                  nn.Linear(widths[-1], num_classes))
+        self.input_size = input_size
+        for m in self.modules():
+            if isinstance(m, nn.Conv2d):
+                nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(N, 3, S, S)`` -> logits ``(N, num_classes)``."""
+        if not torch.jit.is_tracing() and (x.ndim != 4 or tuple(x.shape[1:]) != (3, self.input_size, self.input_size)):
+            raise ValueError(f"expected input (N, 3, {self.input_size}, {self.input_size}), got {tuple(x.shape)}")
+        return self.head(self.stages(self.stem(x)))
+
+
+@register_architecture("material.resnet", example=({"num_classes": 2, "widths": [4, 8, 8], "input_size": 32}, (3, 32, 32)))
+def build_resnet(num_classes: int = 2, widths: list[int] | tuple[int, ...] = (24, 32, 64, 128), dropout: float = 0.2,
+                 input_size: int = 128) -> MaterialResNet:
+    return MaterialResNet(num_classes, tuple(widths), dropout, input_size)
+
+
+#: the architectures ``graspkit material train --arch`` offers, with their default hyper-parameters
+ARCHITECTURES = {
+    "lenet": ("material.lenet", {"channels": [32, 32, 64], "dense": 64, "dropout": 0.5}),
+    "resnet": ("material.resnet", {"widths": [24, 32, 64, 128], "dropout": 0.2}),
+}

@@ -21,11 +21,15 @@ class MaterialResult:
     """The material of one image."""
 
     material: str                      # the most probable class
-    confidence: float                  # its probability, in [0, 1]
+    confidence: float                  # its probability, in [0, 1] (calibrated by the bundle's temperature)
     probabilities: dict[str, float]    # every class's probability (softmax), summing to 1
+    #: True when ``confidence`` is below the bundle's ``thresholds.unsure_below`` (send the object to
+    #: manual sorting rather than to ``material``'s bin); None when the bundle stores no such threshold
+    unsure: bool | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"material": self.material, "confidence": self.confidence, "probabilities": dict(self.probabilities)}
+        return {"material": self.material, "confidence": self.confidence, "probabilities": dict(self.probabilities),
+                "unsure": self.unsure}
 
 
 class MaterialClassifier(Predictor):
@@ -40,8 +44,11 @@ class MaterialClassifier(Predictor):
     output_names = ("logits",)
     batch_size = 64
 
-    def __init__(self, engine: Engine, transform: MaterialTransform, classes: list[str]) -> None:
+    def __init__(self, engine: Engine, transform: MaterialTransform, classes: list[str], temperature: float = 1.0,
+                 unsure_below: float | None = None) -> None:
         self.engine, self.transform, self.classes = engine, transform, classes
+        self.temperature = temperature
+        self.unsure_below = unsure_below
 
     @classmethod
     def input_shape_of(cls, config: BundleConfig) -> tuple[int, ...]:
@@ -63,9 +70,19 @@ class MaterialClassifier(Predictor):
     def from_engine(cls, engine: Engine) -> "MaterialClassifier":
         from graspkit.io.errors import DataFormatError
 
-        if len(engine.config.classes) < 2:
-            raise DataFormatError("the bundle names fewer than two classes", path=engine.config.where, field="classes")
-        return cls(engine, MaterialTransform.from_config(engine.config.preprocessing), list(engine.config.classes))
+        from graspkit.nn.contract import check_number
+
+        config = engine.config
+        if len(config.classes) < 2:
+            raise DataFormatError("the bundle names fewer than two classes", path=config.where, field="classes")
+        temperature = (config.inference or {}).get("temperature", 1.0)  # bundles before calibration: plain softmax
+        try:
+            check_number("inference.temperature", temperature, 0.0, open_low=True)
+        except ValueError as exc:
+            raise DataFormatError(str(exc).split(": ", 1)[-1], path=config.where, field="inference.temperature") from None
+        unsure = config.threshold("unsure_below", 0.0, 1.0) if "unsure_below" in config.thresholds else None
+        return cls(engine, MaterialTransform.from_config(config.preprocessing), list(config.classes),
+                   float(temperature), unsure)
 
     @property
     def model(self):
@@ -89,7 +106,7 @@ class MaterialClassifier(Predictor):
         """``(N, C)`` class probabilities for uint8 RGB images of any size (each checked first)."""
         for i, im in enumerate(images):
             self.check_input(im, f"images[{i}]" if len(images) > 1 else "image")
-        logits = self.engine.run(self.transform.to_array(images), self.batch_size)["logits"]
+        logits = self.engine.run(self.transform.to_array(images), self.batch_size)["logits"] / self.temperature
         e = np.exp(logits - logits.max(axis=1, keepdims=True))
         return e / e.sum(axis=1, keepdims=True)
 
@@ -99,7 +116,8 @@ class MaterialClassifier(Predictor):
 
     def predict_many(self, images: np.ndarray | list[np.ndarray]) -> list[MaterialResult]:
         p = self.probabilities(images)
-        return [MaterialResult(self.classes[int(k)], float(row[k]), {c: float(v) for c, v in zip(self.classes, row)})
+        return [MaterialResult(self.classes[int(k)], float(row[k]), {c: float(v) for c, v in zip(self.classes, row)},
+                               None if self.unsure_below is None else bool(row[k] < self.unsure_below))
                 for row, k in zip(p, p.argmax(axis=1))]
 
     def classify(self, images: np.ndarray | list[np.ndarray]) -> list[dict[str, Any]]:

@@ -18,7 +18,7 @@ def run_demo(section, ctx) -> str:
     from graspkit.scene.pipeline import plan_picks
     from graspkit.scene.simulate import scene_config_for, sim_config_for
     from graspkit.sim.bin_scene import simulate_bin_scene
-    from graspkit.sim.material_images import render_material_image
+    from graspkit.sim.material_photos import render_photo
 
     seed = int(ctx.rng("scene").integers(0, 2**31 - 1))
     base = SceneConfig()
@@ -37,7 +37,7 @@ def run_demo(section, ctx) -> str:
     images, rows = [], []
     for o in plan.objects:
         t = by_id.get(truth_of_cluster.get(o.cluster, -1))
-        img = render_material_image(t.material, np.random.default_rng(t.image_seed)).image if t else None
+        img = render_photo(t.material, np.random.default_rng(t.image_seed)).image if t else None
         images.append(img)
         rows.append([o.rank, t.kind if t else "(no match)", o.choice.tool, t.tool if t else "",
                      ", ".join(f"{v:.3f}" for v in o.choice.position), t.material if t else ""])

@@ -390,23 +390,37 @@ def render_material_image(material: str, rng: np.random.Generator, size: int = I
     return MaterialSample(image=out, material=material, kind=kind)
 
 
+STYLES = ("studio", "photo")  #: ``studio``: this module's first simulator; ``photo``: :mod:`.material_photos`
+
+
+def _renderer(style: str) -> Callable[[str, np.random.Generator, int], MaterialSample]:
+    if style == "studio":
+        return render_material_image
+    if style == "photo":
+        from graspkit.sim.material_photos import render_photo
+
+        return render_photo
+    raise ValueError(f"style: expected one of {', '.join(STYLES)}, got {style!r}")
+
+
 def material_samples(n: int, seed: int, materials: tuple[str, ...] = MATERIALS,
-                     size: int = IMAGE_SIZE) -> Iterator[MaterialSample]:
-    """``n`` images, classes in turn (balanced); image ``i`` depends only on ``(seed, i)``."""
+                     size: int = IMAGE_SIZE, style: str = "studio") -> Iterator[MaterialSample]:
+    """``n`` images, classes in turn (balanced); image ``i`` depends only on ``(seed, i)`` (and the style)."""
+    render = _renderer(style)
     for i in range(n):
-        yield render_material_image(materials[i % len(materials)], np.random.default_rng([seed, i]), size)
+        yield render(materials[i % len(materials)], np.random.default_rng([seed, i]), size)
 
 
 def write_material_dataset(out_dir: str | Path, n: int, seed: int, materials: tuple[str, ...] = MATERIALS,
-                           progress: Callable[[Iterator], Iterator] | None = None) -> Path:
+                           progress: Callable[[Iterator], Iterator] | None = None, style: str = "studio") -> Path:
     """Write ``n`` images as ``out_dir/<material>/<material>_<i>.png`` plus ``index.csv`` (file, class,
-    kind) and ``dataset.json`` (simulator, n, seed).
+    kind) and ``dataset.json`` (simulator, style, n, seed).
 
     The folder-per-class layout is what :func:`graspkit.material.data.load_image_folder` reads.
     """
     out = Path(out_dir)
     rows = []
-    samples = material_samples(n, seed, materials)
+    samples = material_samples(n, seed, materials, style=style)
     for i, s in enumerate(progress(samples) if progress else samples):
         rel = Path(s.material) / f"{s.material}_{i:05d}.png"
         with atomic_path(out / rel) as tmp:
@@ -415,11 +429,11 @@ def write_material_dataset(out_dir: str | Path, n: int, seed: int, materials: tu
         rows.append([rel.as_posix(), s.material, s.kind])
     lines = ["file,class,kind"] + [",".join(r) for r in rows]
     write_text(out / "index.csv", "\n".join(lines) + "\n")
-    write_json(out / "dataset.json", {"simulator": "graspkit.sim.material_images", "n": n, "seed": seed,
+    write_json(out / "dataset.json", {"simulator": "graspkit.sim.material_images", "style": style, "n": n, "seed": seed,
                                       "classes": list(materials), "size": IMAGE_SIZE})
     log.info("wrote %d material images to %s", n, out)
     return out
 
 
-__all__ = ["IMAGE_SIZE", "MATERIALS", "MaterialSample", "RENDERERS", "material_samples", "render_material_image",
+__all__ = ["IMAGE_SIZE", "MATERIALS", "MaterialSample", "RENDERERS", "STYLES", "material_samples", "render_material_image",
            "write_material_dataset"]

@@ -1,0 +1,126 @@
+"""A finished material model on the visible real photos, read once (issue 20): accuracy with a 95 %
+bootstrap interval, per-class recall, calibration (ECE, reliability diagram) and what the bundle's
+"unsure" threshold does (coverage and accuracy of the sure answers).
+
+The photos (``../shared/realdata/trashnet``: ``cardboard/`` = carton, ``plastic/``) are a test, never
+a selection signal: run this once per finished candidate and record every read in
+benchmarks/RESULTS.md, the candidates that lost too. Nothing here trains or chooses.
+
+Run: .venv/bin/python benchmarks/material_real.py --model NAME|DIR [--label TEXT] [--png RELIABILITY.png] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "trashnet"
+FOLDERS = {"carton": "cardboard", "plastic": "plastic"}
+
+
+def real_set(root: Path, classes: list[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    from graspkit.material.data import read_checked
+
+    images, labels, files = [], [], []
+    for cls, folder in FOLDERS.items():
+        for p in sorted((root / folder).glob("*.jpg")):
+            images.append(read_checked(p))
+            labels.append(classes.index(cls))
+            files.append(f"{folder}/{p.name}")
+    return np.stack(images), np.array(labels), files
+
+
+def bootstrap_accuracy(correct: np.ndarray, n: int = 2000, seed: int = 0) -> list[float]:
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(correct), (n, len(correct)))
+    acc = correct[idx].mean(axis=1)
+    return [float(np.percentile(acc, 2.5)), float(np.percentile(acc, 97.5))]
+
+
+def calibration(confidence: np.ndarray, correct: np.ndarray, bins: int = 10) -> dict:
+    """Expected calibration error over equal-width confidence bins (Guo et al. 2017) and the bins."""
+    edges = np.linspace(0.5, 1.0, bins + 1)  # two classes: the top confidence is >= 0.5
+    which = np.clip(np.digitize(confidence, edges[1:-1]), 0, bins - 1)
+    rows, ece = [], 0.0
+    for b in range(bins):
+        m = which == b
+        if m.any():
+            gap = abs(confidence[m].mean() - correct[m].mean())
+            ece += m.mean() * gap
+            rows.append({"bin": [float(edges[b]), float(edges[b + 1])], "n": int(m.sum()),
+                         "confidence": float(confidence[m].mean()), "accuracy": float(correct[m].mean())})
+    return {"ece": float(ece), "bins": rows}
+
+
+def reliability_figure(cal: dict, title: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    ax.plot([0.5, 1], [0.5, 1], "k--", lw=1, label="calibrated")
+    conf = [r["confidence"] for r in cal["bins"]]
+    acc = [r["accuracy"] for r in cal["bins"]]
+    ax.scatter(conf, acc, s=[12 * r["n"] for r in cal["bins"]], alpha=0.6, label="bins (area = photos)")
+    ax.plot(conf, acc, "-", alpha=0.6)
+    ax.set_xlim(0.45, 1.02)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("confidence")
+    ax.set_ylabel("accuracy")
+    ax.set_title(f"{title}\nECE {cal['ece']:.3f}", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+
+
+def main() -> None:
+    from graspkit.material.predict import MaterialClassifier
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--model", default=None, help="bundle folder or shipped name (default: material-default)")
+    ap.add_argument("--label", default="", help="the candidate's name in the output")
+    ap.add_argument("--real", type=Path, default=REAL)
+    ap.add_argument("--png", type=Path, help="reliability diagram")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    clf = MaterialClassifier.load(args.model, device="cpu")
+    images, labels, files = real_set(args.real, clf.classes)
+    p = clf.probabilities(images)
+    pred = p.argmax(1)
+    correct = (pred == labels).astype(float)
+    conf = p.max(1)
+    per_class = {c: float(correct[labels == k].mean()) for k, c in enumerate(clf.classes)}
+    cal = calibration(conf, correct)
+    out = {"model": args.model or "material-default", "label": args.label, "n": int(len(labels)),
+           "accuracy": float(correct.mean()), "interval_95": bootstrap_accuracy(correct), "recall": per_class,
+           "majority_baseline": float(max(np.mean(labels == k) for k in range(len(clf.classes)))),
+           "temperature": clf.temperature, "ece": cal["ece"], "reliability": cal["bins"]}
+    if clf.unsure_below is not None:
+        sure = conf >= clf.unsure_below
+        out["unsure_below"] = clf.unsure_below
+        out["sure_share"] = float(sure.mean())
+        out["sure_accuracy"] = float(correct[sure].mean()) if sure.any() else None
+    out["coverage_curve"] = [{"unsure_below": t, "sure_share": float((conf >= t).mean()),
+                              "sure_accuracy": float(correct[conf >= t].mean()) if (conf >= t).any() else None}
+                             for t in (0.5, 0.6, 0.7, 0.8, 0.9, 0.95)]
+    out["errors"] = [{"file": f, "true": clf.classes[t], "p": float(c)} for f, t, c, ok in zip(files, labels, conf, correct) if not ok]
+    if args.png:
+        reliability_figure(cal, f"{out['label'] or out['model']} on {out['n']} real photos", args.png)
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return
+    lo, hi = out["interval_95"]
+    print(f"{out['label'] or out['model']}: accuracy {out['accuracy']:.3f} [{lo:.3f}, {hi:.3f}] on {out['n']} real photos "
+          f"(carton {per_class.get('carton', float('nan')):.3f}, plastic {per_class.get('plastic', float('nan')):.3f}); "
+          f"ECE {out['ece']:.3f} (T {clf.temperature:.3f})")
+    if "sure_share" in out:
+        print(f"unsure below {out['unsure_below']}: {out['sure_share']:.2f} answered, accuracy of those {out['sure_accuracy']}")
+
+
+if __name__ == "__main__":
+    main()
