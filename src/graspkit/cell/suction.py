@@ -1,0 +1,188 @@
+"""A vacuum suction tool that holds only while its cup seals (issue 16, paper 001's suction).
+
+The tool (:func:`suction_tool_spec`) is a changer plate, a tube and a cup on a spring-loaded
+slide (a level compensator, :data:`COMPLIANCE_STROKE` of travel, so that the cup can be pressed
+onto a surface whose height the camera knows to a few millimetres without pushing the object into
+the table). The cup's lip is a ring of :data:`LIP_SEGMENTS` small spheres: MuJoCo's contacts
+between those spheres and an object are what the seal is judged from.
+
+**Seal** (:meth:`SuctionCup.seal`): a lip segment seals on an object when MuJoCo reports a contact
+between them closer than :data:`CONTACT_TOL` (the lip geoms' margin; such contacts carry no
+force until they touch, MuJoCo's ``gap``) whose normal lies within :data:`NORMAL_TOL_DEG` of the
+cup's axis. The seal fraction is the share of the ring's segments that seal on one and the same
+object (a cup over two objects, or over an edge or a gap, seals on neither).
+
+**Leak rule** (:func:`holding_force`): a fully sealed ring holds the full vacuum; a ring with
+gaps leaks, and the vacuum generator holds a pressure that falls linearly with the leaking share
+of the ring, to nothing at :data:`SEAL_MIN` (a modelling assumption, not a measured flow curve:
+a real generator's vacuum against leak depends on its suction flow).
+
+**Force limit**: vacuum :data:`VACUUM_PA` (60 kPa below ambient, a typical single-stage ejector)
+times the area inside the lip, a :data:`CUP_DIAMETER` of 30 mm: 60 kPa x 7.07 cm² = 42.4 N, so a
+fully sealed cup carries at most 4.3 kg against gravity.
+
+**How the force is applied**: each physics step, before ``mj_step``, the holding force is put
+on the sealed object through ``data.xfrc_applied`` (along the cup's axis, towards the cup, acting
+at the lip's centre; the equal and opposite force on the cup's body), and taken away as soon as
+the seal is lost. MuJoCo's ``adhesion`` actuator was not used: it spreads its force over
+whichever contacts the body has, so a half-sealed ring would hold through its gap; here the seal
+is judged first and the force follows from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+CUP_DIAMETER = 0.030  # m, diameter of the lip ring
+CUP_AREA = np.pi * (CUP_DIAMETER / 2) ** 2  # m^2 inside the lip: 7.07e-4
+VACUUM_PA = 60e3  # Pa below ambient
+FORCE_LIMIT = VACUUM_PA * CUP_AREA  # N: 42.4
+LIP_SEGMENTS = 12
+LIP_RADIUS = 0.002  # m, radius of each lip sphere
+CONTACT_TOL = 0.001  # m: a lip segment nearer than this to a surface counts as resting on it
+NORMAL_TOL_DEG = 20.0  # the contact normal within this angle of the cup's axis
+SEAL_MIN = 0.75  # seal fraction at and below which the leak leaves no vacuum
+COMPLIANCE_STROKE = 0.015  # m the spring-loaded cup can be pushed in
+COMPLIANCE_STIFFNESS = 300.0  # N/m
+COMPLIANCE_PRELOAD = 3.0  # N with the cup fully out
+PLATE = 0.008  # m, changer plate thickness (the tool side of the changer)
+TUBE = 0.09  # m from the plate to the cup's housing
+HOUSING = 0.015  # m, the cup's housing
+
+
+def holding_force(seal_fraction: float) -> float:
+    """The force (N) the cup holds with ``seal_fraction`` of its lip sealed (leak rule above)."""
+    s = float(seal_fraction)
+    if s >= 1.0 - 1e-9:
+        return FORCE_LIMIT
+    return FORCE_LIMIT * float(np.clip((s - SEAL_MIN) / (1.0 - SEAL_MIN), 0.0, 1.0))
+
+
+def suction_tool_spec(mass: float = 0.4):
+    """The suction tool as an MjSpec whose first body ``tool`` has its frame on the changer face
+    (z along the tool, away from the flange); sites ``mount`` (the face) and ``tcp`` (the lip's
+    centre, the cup fully out)."""
+    import mujoco
+
+    from graspkit.cell.world import _apply_contact
+
+    spec = mujoco.MjSpec()
+    _apply_contact(spec)
+    cyl = mujoco.mjtGeom.mjGEOM_CYLINDER
+    tool = spec.worldbody.add_body(name="tool")
+    tool.add_site(name="mount")
+    tool.add_geom(name="plate", type=cyl, size=[0.032, PLATE / 2, 0], pos=[0, 0, PLATE / 2], mass=0.6 * mass,
+                  rgba=[0.25, 0.25, 0.28, 1])
+    tool.add_geom(name="tube", type=cyl, size=[0.01, TUBE / 2, 0], pos=[0, 0, PLATE + TUBE / 2], mass=0.2 * mass,
+                  rgba=[0.7, 0.7, 0.72, 1])
+    cup = tool.add_body(name="cup", pos=[0, 0, PLATE + TUBE])
+    rest = COMPLIANCE_PRELOAD / COMPLIANCE_STIFFNESS  # the spring's rest lies beyond the fully-out stop
+    cup.add_joint(name="compliance", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
+                  range=[-COMPLIANCE_STROKE, 0.0], stiffness=COMPLIANCE_STIFFNESS, springref=rest, damping=20.0,
+                  armature=0.01)
+    r = CUP_DIAMETER / 2
+    cup.add_geom(name="housing", type=cyl, size=[r + 0.002, HOUSING / 2, 0], pos=[0, 0, HOUSING / 2],
+                 mass=0.2 * mass, rgba=[0.15, 0.15, 0.15, 1], contype=0, conaffinity=0)
+    z = HOUSING + LIP_RADIUS
+    for i in range(LIP_SEGMENTS):
+        a = 2 * np.pi * i / LIP_SEGMENTS
+        cup.add_geom(name=f"lip{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LIP_RADIUS, 0, 0],
+                     pos=[r * np.cos(a), r * np.sin(a), z], mass=0.001, rgba=[0.1, 0.1, 0.1, 1],
+                     margin=CONTACT_TOL, gap=CONTACT_TOL, friction=[0.9, 0.01, 0.0001], condim=4)
+    cup.add_site(name="tcp", pos=[0, 0, z + LIP_RADIUS])
+    return spec
+
+
+@dataclass
+class Seal:
+    """The lip's state: which object (body id, -1 none) it seals on, the share of the ring sealed,
+    the force held (N) and, per segment, whether it rests on that object."""
+
+    body: int
+    fraction: float
+    force: float
+    segments: np.ndarray
+
+    @property
+    def sealed(self) -> bool:
+        return self.force > 0.0
+
+
+class SuctionCup:
+    """The suction tool of a compiled model (names under ``prefix``): judges the seal from the
+    contacts and applies the holding force each step while the vacuum is on.
+
+    ``objects``: body ids it may hold (the seal is judged only against these)."""
+
+    def __init__(self, model, prefix: str, objects) -> None:
+        import mujoco
+
+        def gid(name):
+            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, prefix + name)
+
+        self.model = model
+        self.lips = np.array([gid(f"lip{i}") for i in range(LIP_SEGMENTS)])
+        if (self.lips < 0).any():
+            raise ValueError(f"no suction tool under the prefix {prefix!r} in this model")
+        self.lip_index = np.full(model.ngeom, -1)
+        self.lip_index[self.lips] = np.arange(LIP_SEGMENTS)
+        self.cup_body = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + "cup"))
+        self.tcp_site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, prefix + "tcp"))
+        self.objects = set(int(b) for b in objects)
+        self.vacuum = False
+        self.last = Seal(-1, 0.0, 0.0, np.zeros(LIP_SEGMENTS, bool))
+        self._pushed: int = -1  # body carrying the force put on last step
+        self.cos_tol = float(np.cos(np.deg2rad(NORMAL_TOL_DEG)))
+
+    def axis(self, data) -> np.ndarray:
+        """The cup's axis (unit, pointing out of the cup, towards what it sucks on)."""
+        return data.site_xmat[self.tcp_site].reshape(3, 3)[:, 2].copy()
+
+    def seal(self, data) -> Seal:
+        """The seal from the current contacts (see the module's rule)."""
+        m = self.model
+        axis = self.axis(data)
+        per: dict[int, np.ndarray] = {}
+        n = data.ncon
+        if n:
+            g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
+            for i in np.flatnonzero((self.lip_index[g1] >= 0) | (self.lip_index[g2] >= 0)):
+                c = data.contact[int(i)]
+                lip, other = (c.geom1, c.geom2) if self.lip_index[c.geom1] >= 0 else (c.geom2, c.geom1)
+                body = int(m.geom_bodyid[other])
+                if body not in self.objects or c.dist > CONTACT_TOL:
+                    continue
+                if abs(float(np.asarray(c.frame[:3]) @ axis)) < self.cos_tol:
+                    continue  # touching, but across the lip (an edge, a steep side): no seal there
+                per.setdefault(body, np.zeros(LIP_SEGMENTS, bool))[self.lip_index[lip]] = True
+        if not per:
+            return Seal(-1, 0.0, 0.0, np.zeros(LIP_SEGMENTS, bool))
+        body, seg = max(per.items(), key=lambda kv: (int(kv[1].sum()), -kv[0]))
+        frac = float(seg.mean())
+        return Seal(body, frac, holding_force(frac), seg)
+
+    def update(self, data) -> Seal:
+        """Judge the seal and put the holding force on (vacuum on and sealed) or off; call before
+        each ``mj_step``."""
+        if self._pushed >= 0:
+            data.xfrc_applied[self._pushed] = 0.0
+            data.xfrc_applied[self.cup_body] = 0.0
+            self._pushed = -1
+        s = self.seal(data) if self.vacuum else Seal(-1, 0.0, 0.0, np.zeros(LIP_SEGMENTS, bool))
+        self.last = s
+        if s.sealed:
+            axis = self.axis(data)
+            p = data.site_xpos[self.tcp_site]
+            f = -axis * s.force  # on the object: into the cup
+            data.xfrc_applied[s.body, :3] = f
+            data.xfrc_applied[s.body, 3:] = np.cross(p - data.xipos[s.body], f)
+            data.xfrc_applied[self.cup_body, :3] = -f
+            data.xfrc_applied[self.cup_body, 3:] = np.cross(p - data.xipos[self.cup_body], -f)
+            self._pushed = s.body
+        return s
+
+    def release(self, data) -> None:
+        self.vacuum = False
+        self.update(data)

@@ -1,0 +1,109 @@
+"""The suction tool on analytic cases: a cup on a vertical slide (position servo) comes down on a
+flat carton lying on a table, the vacuum goes on, the slide lifts 8 cm. A fully sealed cup carries
+a carton whose weight is below the force limit (vacuum x cup area) and drops one above it; a cup
+tilted against the face, half over the carton's edge, or over a gap between two cartons does not
+seal and lifts nothing; the leak rule's numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import graspkit.cell  # noqa: F401
+
+mujoco = pytest.importorskip("mujoco")
+
+from graspkit.cell import suction, world  # noqa: E402
+
+G = 9.81
+HALF = (0.04, 0.05, 0.03)  # the carton's half extents
+
+
+def _rig(mass: float, tilt_deg: float = 0.0, gap: float | None = None, offset=(0.0, 0.0)):
+    """A table plane, one carton (or two, ``gap`` apart) of ``mass`` kg each, and the suction tool
+    hanging straight down (turned ``tilt_deg`` about y) from a carriage on a vertical slide."""
+    spec = mujoco.MjSpec()
+    world._apply_contact(spec)
+    w = spec.worldbody
+    w.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.1])
+    centres = [(0.0, 0.0)] if gap is None else [(-(gap / 2 + HALF[0]), 0.0), (gap / 2 + HALF[0], 0.0)]
+    for i, (cx, cy) in enumerate(centres):
+        b = w.add_body(name=f"box{i}", pos=[cx, cy, HALF[2]])
+        b.add_freejoint()
+        b.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(HALF), mass=mass, friction=list(world.OBJECT_FRICTION),
+                   condim=4)
+    top = 2 * HALF[2]
+    length = suction.PLATE + suction.TUBE + suction.HOUSING + 2 * suction.LIP_RADIUS
+    car = w.add_body(name="carriage", pos=[offset[0], offset[1], top + length + 0.02], gravcomp=1.0)
+    car.add_joint(name="z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+    car.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.02, 0.02, 0.02], pos=[0, 0, 0.02], mass=1.0, contype=0,
+                 conaffinity=0)
+    q = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(q, [0, 1, 0], np.pi + np.deg2rad(tilt_deg))
+    car.add_site(name="mount", quat=list(q)).attach_body(suction.suction_tool_spec().worldbody.first_body(), "s_", "")
+    for b in spec.bodies:
+        if b.name.startswith("s_"):
+            b.gravcomp = 1.0  # the controller carries the tool's own weight, as the cell's changer does
+    spec.add_actuator(name="lift", target="z", trntype=mujoco.mjtTrn.mjTRN_JOINT, gainprm=[20000] + [0] * 9,
+                      biasprm=[0, -20000, -800] + [0] * 7, biastype=mujoco.mjtBias.mjBIAS_AFFINE)
+    m = spec.compile()
+    boxes = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"box{i}") for i in range(len(centres))]
+    return m, mujoco.MjData(m), suction.SuctionCup(m, "s_", boxes), boxes, top
+
+
+def _pick(mass: float, **kw) -> tuple[suction.Seal, float]:
+    """Down onto the carton 6 mm into the cup's spring, vacuum on for 0.3 s, up 8 cm, hold 1 s:
+    the seal before lifting and how far the (first) carton rose."""
+    m, d, cup, boxes, top = _rig(mass, **kw)
+
+    def move(n: int, z0: float | None = None, z1: float | None = None) -> None:
+        for k in range(n):
+            if z0 is not None:
+                s = (k + 1) / n
+                d.ctrl[0] = z0 + (z1 - z0) * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+            cup.update(d)
+            mujoco.mj_step(m, d)
+
+    move(100)
+    down = -(d.site_xpos[cup.tcp_site][2] - top) - 0.006
+    move(400, 0.0, down)
+    cup.vacuum = True
+    move(150)
+    seal = cup.last
+    rest = float(d.xpos[boxes[0]][2])
+    move(500, down, down + 0.08)
+    move(500)
+    return seal, float(d.xpos[boxes[0]][2]) - rest
+
+
+def test_the_force_limit_is_vacuum_times_cup_area():
+    assert suction.CUP_AREA == pytest.approx(np.pi * 0.015 ** 2)
+    assert suction.FORCE_LIMIT == pytest.approx(60e3 * 7.0686e-4, rel=1e-4)  # 42.4 N
+    assert suction.holding_force(1.0) == suction.FORCE_LIMIT
+    assert suction.holding_force(suction.SEAL_MIN) == 0.0 and suction.holding_force(0.2) == 0.0
+    half_way = (1 + suction.SEAL_MIN) / 2
+    assert suction.holding_force(half_way) == pytest.approx(suction.FORCE_LIMIT / 2)
+
+
+@pytest.mark.parametrize("ratio,lifts", [(1.25, True), (0.8, False)])
+def test_a_sealed_cup_lifts_a_carton_below_the_force_limit_and_drops_one_above(ratio, lifts):
+    mass = suction.FORCE_LIMIT / (ratio * G)  # force limit / weight = ratio
+    seal, rise = _pick(mass)
+    assert seal.fraction == 1.0 and seal.force == pytest.approx(suction.FORCE_LIMIT)  # flat face: full ring
+    if lifts:
+        assert rise > 0.05  # carried (8 cm up, less the spring's give under the load)
+    else:
+        assert rise < 0.003  # torn off the cup at once: it stays on the table
+
+
+def test_a_light_carton_is_carried_the_whole_way():
+    seal, rise = _pick(0.3)
+    assert seal.sealed and rise == pytest.approx(0.08 - 0.006, abs=0.004)
+
+
+@pytest.mark.parametrize("case", [dict(tilt_deg=25.0), dict(offset=(HALF[0], 0.0)), dict(gap=0.012)],
+                         ids=["tilted", "over-the-edge", "over-a-gap"])
+def test_a_cup_that_cannot_seal_lifts_nothing(case):
+    seal, rise = _pick(0.3, **case)
+    assert not seal.sealed and seal.fraction <= suction.SEAL_MIN
+    assert rise < 0.003
