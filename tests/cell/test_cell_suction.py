@@ -1,8 +1,8 @@
 """The suction tool on analytic cases: a cup on a vertical slide (position servo) comes down on a
 flat carton lying on a table, the vacuum goes on, the slide lifts 8 cm. A fully sealed cup carries
 a carton whose weight is below the force limit (vacuum x cup area) and drops one above it; a cup
-tilted against the face, half over the carton's edge, or over a gap between two cartons does not
-seal and lifts nothing; the leak rule's numbers."""
+tilted beyond its lip's swivel, half over the carton's edge, or over a gap between two cartons does not
+seal and lifts nothing (a tilt within the lip's swivel does seal); the leak rule's numbers."""
 
 from __future__ import annotations
 
@@ -101,7 +101,12 @@ def test_a_light_carton_is_carried_the_whole_way():
     assert seal.sealed and rise == pytest.approx(0.08 - 0.006, abs=0.004)
 
 
-@pytest.mark.parametrize("case", [dict(tilt_deg=25.0), dict(offset=(HALF[0], 0.0)), dict(gap=0.012)],
+def test_the_swivel_lip_seals_on_a_face_tilted_within_its_range():
+    seal, rise = _pick(0.3, tilt_deg=suction.SWIVEL_DEG - 5)
+    assert seal.fraction == 1.0 and rise > 0.06
+
+
+@pytest.mark.parametrize("case", [dict(tilt_deg=suction.SWIVEL_DEG + 10), dict(offset=(HALF[0], 0.0)), dict(gap=0.012)],
                          ids=["tilted", "over-the-edge", "over-a-gap"])
 def test_a_cup_that_cannot_seal_lifts_nothing(case):
     seal, rise = _pick(0.3, **case)

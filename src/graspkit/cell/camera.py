@@ -77,6 +77,19 @@ class CameraRig:
         noisy = perfect if rng is None else stereo_noise(perfect, perfect > 0, rng)
         return RGBD(rgb=rgb, depth=noisy, perfect_depth=perfect, camera=self.intrinsics, T_world_camera=self.pose(data))
 
+    def segmentation(self, data) -> np.ndarray:
+        """``(H, W)`` id of the geom seen at each pixel of this camera (-1: none): the truth the
+        scenarios score perception against (never given to perception)."""
+        import mujoco
+
+        r = self._renderer
+        r.disable_depth_rendering()
+        r.enable_segmentation_rendering()
+        r.update_scene(data, camera=self.camera)
+        seg = r.render().copy()
+        r.disable_segmentation_rendering()
+        return np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+
     def view(self, data, camera: int | str) -> np.ndarray:
         """An RGB picture from any camera of the model (key frames of a report)."""
         r = self._renderer

@@ -40,6 +40,8 @@ class Executor:
     monitor: Monitor = field(default_factory=Monitor)
     target: np.ndarray | None = None  # the arm's commanded joints at rest
     planning_ms: float = 0.0  # planning done between motions (kept for the trial's timing)
+    #: called with the data before every physics step (the suction cup's seal and force)
+    before_step: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         m = self.cell.model
@@ -71,6 +73,8 @@ class Executor:
         d = self.data
         d.ctrl[self.cell.arm_ctrl] = q if qdot is None else q + self._lead * qdot
         d.ctrl[self.cell.grip_ctrl] = self.grip
+        for f in self.before_step:
+            f(d)
         mujoco.mj_step(self.cell.model, d)
         self.monitor.steps += 1
         if d.ncon:
@@ -91,14 +95,20 @@ class Executor:
             else:
                 self.monitor.object_hit_force = max(self.monitor.object_hit_force, abs(f[0]))
 
-    def follow(self, trajectory: Trajectory, settle: float = 0.15) -> None:
-        """Track ``trajectory`` from the current time, then hold its end for ``settle`` seconds."""
+    def follow(self, trajectory: Trajectory, settle: float = 0.15, until: Callable | None = None) -> bool:
+        """Track ``trajectory`` from the current time, then hold its end for ``settle`` seconds.
+        ``until(data)``: a guarded move, stopped (and held where it is commanded) as soon as it is
+        true; returns whether it stopped so."""
         dt = self.cell.model.opt.timestep
         n = int(np.ceil((trajectory.duration + settle) / dt))
         for k in range(n):
             q, q_next = trajectory.sample((k + 1) * dt), trajectory.sample((k + 2) * dt)
             self._step(q, (q_next - q) / dt)
+            if until is not None and until(self.data):
+                self.target = q
+                return True
         self.target = trajectory.end
+        return False
 
     def hold(self, seconds: float) -> None:
         """Keep the arm where it is commanded for ``seconds``."""

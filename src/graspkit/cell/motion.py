@@ -58,20 +58,33 @@ def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-@lru_cache(maxsize=1)
-def _robot_model():
-    return robot_spec().compile()
+@lru_cache(maxsize=4)
+def _robot_model(tool: str | None = None):
+    if tool is None:
+        return robot_spec().compile()
+    from graspkit.cell.toolchanger import tool_robot_spec
+
+    return tool_robot_spec(tool).compile()
 
 
 class Kinematics:
-    """Forward and inverse kinematics of the UR5e + 2F-85 TCP (the robot model alone)."""
+    """Forward and inverse kinematics of a TCP site of the robot model alone: by default the
+    UR5e + 2F-85 of the tabletop (its ``pinch`` site); with ``tool``, the UR5e with that changer
+    tool locked on (:mod:`graspkit.cell.toolchanger`) and ``site`` (default: the tool's TCP)."""
 
-    def __init__(self) -> None:
+    def __init__(self, tool: str | None = None, site: str | None = None) -> None:
         import mujoco
 
-        self.model = _robot_model()
+        self.model = _robot_model(tool)
         self.data = mujoco.MjData(self.model)
-        self.site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, TCP_SITE)
+        if site is None:
+            from graspkit.cell.toolchanger import TCP_SITES
+
+            site = TCP_SITE if tool is None else TCP_SITES[tool]
+        self.site_name = site
+        self.site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, site)
+        if self.site < 0:
+            raise ValueError(f"no site {site!r} in the robot model of tool {tool!r}")
         jids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINTS]
         self.qadr = np.array([self.model.jnt_qposadr[j] for j in jids])
         self.lower = self.model.jnt_range[jids, 0].copy()
@@ -81,7 +94,7 @@ class Kinematics:
         """TCP position (m) and rotation matrix of arm joints ``q`` (MuJoCo's kinematics)."""
         import mujoco
 
-        self.data.qpos[:] = 0.0
+        self.data.qpos[:] = self.model.qpos0
         self.data.qpos[self.qadr] = q
         mujoco.mj_kinematics(self.model, self.data)
         return self.data.site_xpos[self.site].copy(), self.data.site_xmat[self.site].reshape(3, 3).copy()
@@ -98,7 +111,7 @@ class Kinematics:
             raise Unreachable(f"out of reach: the target is {dist:.3f} m from the shoulder, the arm reaches {REACH} m")
         seeds = [HOME] if not seeds else seeds
         config = mink.Configuration(self.model)
-        task = mink.FrameTask(TCP_SITE, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1e-3)
+        task = mink.FrameTask(self.site_name, "site", position_cost=1.0, orientation_cost=1.0, lm_damping=1e-3)
         task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(R), p))
         posture = mink.PostureTask(self.model, cost=1e-2)  # stay near the seed: no wild wrist turns
         limits = [mink.ConfigurationLimit(self.model),
@@ -106,7 +119,7 @@ class Kinematics:
         best: tuple[float, float] = (np.inf, np.inf)
         found = []
         for seed in seeds:
-            q = np.zeros(self.model.nq)
+            q = self.model.qpos0.copy()
             q[self.qadr] = seed
             config.update(q)
             posture.set_target(q)
@@ -136,15 +149,17 @@ class Kinematics:
 
 @dataclass
 class Attachment:
-    """A held object: its pose in the TCP frame (4x4), so it moves with the gripper in checks."""
+    """A held object: its pose in the TCP frame (4x4), so it moves with the gripper in checks;
+    ``qpos_adr``: its free joint's qpos address (``None``: the cell's object)."""
 
     T_tcp_object: np.ndarray
+    qpos_adr: int | None = None
 
 
 class Planner:
     """Collision checks in the full cell and joint-space paths between configurations."""
 
-    def __init__(self, cell: Cell) -> None:
+    def __init__(self, cell: Cell, kinematics: Kinematics | None = None) -> None:
         import mujoco
 
         self.cell = cell
@@ -156,9 +171,13 @@ class Planner:
         self.obj = np.zeros(cell.model.ngeom, bool)
         if len(cell.object_geoms):
             self.obj[cell.object_geoms] = True
-        self.kin = Kinematics()
+        self.kin = kinematics or Kinematics()
         self.lower, self.upper = self.kin.lower, self.kin.upper
         self.checks = 0
+        #: bodies that always move with the flange (a tool locked on it; poses in the frame of the
+        #: site ``carry_site``), placed before each check and before a held object
+        self.carried: list[Attachment] = []
+        self.carry_site: int = -1
 
     def snapshot(self, data) -> None:
         """Take the world's state (gripper opening, object pose) from a simulation's data."""
@@ -172,16 +191,19 @@ class Planner:
         m, d, c = self.model, self.data, self.cell
         d.qpos[c.arm_qpos] = q
         mujoco.mj_kinematics(m, d)
-        if attached is not None:
+        for site, moved in ((self.carry_site, self.carried), (c.tcp_site, [attached] if attached is not None else [])):
+            if not moved:
+                continue
             T = np.eye(4)
-            T[:3, :3] = d.site_xmat[c.tcp_site].reshape(3, 3)
-            T[:3, 3] = d.site_xpos[c.tcp_site]
-            To = T @ attached.T_tcp_object
-            a = c.object_qpos
-            d.qpos[a:a + 3] = To[:3, 3]
-            quat = np.zeros(4)
-            mujoco.mju_mat2Quat(quat, To[:3, :3].ravel())
-            d.qpos[a + 3:a + 7] = quat
+            T[:3, :3] = d.site_xmat[site].reshape(3, 3)
+            T[:3, 3] = d.site_xpos[site]
+            for body in moved:
+                To = T @ body.T_tcp_object
+                a = c.object_qpos if body.qpos_adr is None else body.qpos_adr
+                d.qpos[a:a + 3] = To[:3, 3]
+                quat = np.zeros(4)
+                mujoco.mju_mat2Quat(quat, To[:3, :3].ravel())
+                d.qpos[a + 3:a + 7] = quat
             mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         self.checks += 1

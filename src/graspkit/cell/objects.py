@@ -48,6 +48,25 @@ DEFAULT_TABLETOP: tuple[str, ...] = (
 
 PROCEDURAL_KINDS = ("carton", "bottle")
 
+#: the material of the objects the bin scenario sorts (paper 001's two classes): the procedural
+#: kinds, and YCB objects whose real counterpart is a cardboard box or a plastic bottle
+MATERIAL: dict[str, str] = {
+    "carton": "carton", "bottle": "plastic",
+    "003_cracker_box": "carton", "004_sugar_box": "carton", "008_pudding_box": "carton", "009_gelatin_box": "carton",
+    "006_mustard_bottle": "plastic", "021_bleach_cleanser": "plastic",
+}
+#: what the bin scenario draws its pile from (names may repeat in a pile)
+DEFAULT_BIN: tuple[str, ...] = ("carton", "bottle", "004_sugar_box", "008_pudding_box", "009_gelatin_box",
+                                "006_mustard_bottle")
+#: colours (RGB in [0, 1]) the objects of each material are drawn in when ``material_look`` asks for
+#: them: cardboard's browns and greys; opaque plastic's white, blue, green, red, yellow (the renderer
+#: draws neither print nor transparency). Chosen from how these materials look, not from the material
+#: model's training images.
+LOOK = {
+    "carton": ((0.62, 0.47, 0.30), (0.72, 0.58, 0.40), (0.55, 0.42, 0.28), (0.80, 0.78, 0.72), (0.48, 0.36, 0.24)),
+    "plastic": ((0.92, 0.92, 0.95), (0.20, 0.45, 0.85), (0.25, 0.65, 0.35), (0.85, 0.20, 0.20), (0.95, 0.80, 0.15)),
+}
+
 
 @dataclass(frozen=True)
 class Primitive:
@@ -70,9 +89,11 @@ class ObjectSpec:
     parts: tuple[Primitive, ...] = ()
     z_min: float = 0.0  # lowest point in the body frame: the body sits at table + (-z_min)
     source: str = "ycb"
+    material: str | None = None  # "carton" / "plastic" (MATERIAL), None when neither
+    shiny: bool = False  # specular (plastic) or matte
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "mass_kg": round(self.mass, 4), "source": self.source}
+        return {"name": self.name, "mass_kg": round(self.mass, 4), "source": self.source, "material": self.material}
 
 
 def ycb_dir() -> Path:
@@ -94,8 +115,22 @@ def _stl_z_min(path: Path) -> float:
     return float(m.mesh_vert[:, 2].min() + m.geom_pos[0, 2])
 
 
-def object_spec(name: str, rng: np.random.Generator) -> ObjectSpec:
-    """The object called ``name``: a YCB name (``025_mug``) or ``carton`` / ``bottle`` (sized by ``rng``)."""
+def object_spec(name: str, rng: np.random.Generator, material_look: bool = False) -> ObjectSpec:
+    """The object called ``name``: a YCB name (``025_mug``) or ``carton`` / ``bottle`` (sized by
+    ``rng``); ``material_look``: coloured as its material looks (:data:`LOOK`), else a random colour."""
+    import dataclasses
+
+    spec = _object_spec(name, rng)
+    material = MATERIAL.get(name)
+    spec = dataclasses.replace(spec, material=material)
+    if material_look and material is not None:
+        base = np.array(LOOK[material][int(rng.integers(len(LOOK[material])))])
+        rgb = np.clip(base + rng.normal(0, 0.03, 3), 0, 1)
+        spec = dataclasses.replace(spec, rgba=tuple(float(c) for c in rgb) + (1.0,), shiny=material == "plastic")
+    return spec
+
+
+def _object_spec(name: str, rng: np.random.Generator) -> ObjectSpec:
     colour = tuple(float(c) for c in rng.uniform(0.2, 0.9, 3)) + (1.0,)
     if name == "carton":
         a, b, c = rng.uniform(0.025, 0.04), rng.uniform(0.04, 0.08), rng.uniform(0.03, 0.06)  # half extents

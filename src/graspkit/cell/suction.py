@@ -3,13 +3,15 @@
 The tool (:func:`suction_tool_spec`) is a changer plate, a tube and a cup on a spring-loaded
 slide (a level compensator, :data:`COMPLIANCE_STROKE` of travel, so that the cup can be pressed
 onto a surface whose height the camera knows to a few millimetres without pushing the object into
-the table). The cup's lip is a ring of :data:`LIP_SEGMENTS` small spheres: MuJoCo's contacts
-between those spheres and an object are what the seal is judged from.
+the table). The cup's lip swivels on a ball joint about its ring's centre, up to
+:data:`SWIVEL_DEG` (as a bellows or swivel cup lies down on a face that is not square to the
+tool); it is a ring of :data:`LIP_SEGMENTS` small rigid spheres: MuJoCo's contacts between those
+spheres and an object are what the seal is judged from.
 
 **Seal** (:meth:`SuctionCup.seal`): a lip segment seals on an object when MuJoCo reports a contact
 between them closer than :data:`CONTACT_TOL` (the lip geoms' margin; such contacts carry no
 force until they touch, MuJoCo's ``gap``) whose normal lies within :data:`NORMAL_TOL_DEG` of the
-cup's axis. The seal fraction is the share of the ring's segments that seal on one and the same
+lip's axis. The seal fraction is the share of the ring's segments that seal on one and the same
 object (a cup over two objects, or over an edge or a gap, seals on neither).
 
 **Leak rule** (:func:`holding_force`): a fully sealed ring holds the full vacuum; a ring with
@@ -42,11 +44,13 @@ FORCE_LIMIT = VACUUM_PA * CUP_AREA  # N: 42.4
 LIP_SEGMENTS = 12
 LIP_RADIUS = 0.002  # m, radius of each lip sphere
 CONTACT_TOL = 0.001  # m: a lip segment nearer than this to a surface counts as resting on it
-NORMAL_TOL_DEG = 20.0  # the contact normal within this angle of the cup's axis
+NORMAL_TOL_DEG = 10.0  # the contact normal within this angle of the lip's axis
 SEAL_MIN = 0.75  # seal fraction at and below which the leak leaves no vacuum
 COMPLIANCE_STROKE = 0.015  # m the spring-loaded cup can be pushed in
 COMPLIANCE_STIFFNESS = 300.0  # N/m
 COMPLIANCE_PRELOAD = 3.0  # N with the cup fully out
+SWIVEL_DEG = 15.0  # the lip turns to lie on a face up to this far from square to the tool
+SWIVEL_STIFFNESS = 0.05  # N m / rad back to square
 PLATE = 0.008  # m, changer plate thickness (the tool side of the changer)
 TUBE = 0.09  # m from the plate to the cup's housing
 HOUSING = 0.015  # m, the cup's housing
@@ -83,15 +87,21 @@ def suction_tool_spec(mass: float = 0.4):
                   range=[-COMPLIANCE_STROKE, 0.0], stiffness=COMPLIANCE_STIFFNESS, springref=rest, damping=20.0,
                   armature=0.01)
     r = CUP_DIAMETER / 2
-    cup.add_geom(name="housing", type=cyl, size=[r + 0.002, HOUSING / 2, 0], pos=[0, 0, HOUSING / 2],
-                 mass=0.2 * mass, rgba=[0.15, 0.15, 0.15, 1], contype=0, conaffinity=0)
+    cup.add_geom(name="housing", type=cyl, size=[0.012, HOUSING / 2, 0], pos=[0, 0, HOUSING / 2],
+                 mass=0.15 * mass, rgba=[0.15, 0.15, 0.15, 1], contype=0, conaffinity=0)
+    # the lip swivels about the centre of its ring (a swivel / bellows cup), up to SWIVEL_DEG
     z = HOUSING + LIP_RADIUS
+    lip = cup.add_body(name="lip", pos=[0, 0, z])
+    lip.add_joint(name="swivel", type=mujoco.mjtJoint.mjJNT_BALL, range=[0, SWIVEL_DEG], stiffness=SWIVEL_STIFFNESS,
+                  damping=0.02, armature=1e-4)
+    lip.add_geom(name="bellows", type=cyl, size=[r + 0.001, 0.003, 0], pos=[0, 0, -0.003], mass=0.05 * mass,
+                 rgba=[0.1, 0.1, 0.1, 1], contype=0, conaffinity=0)
     for i in range(LIP_SEGMENTS):
         a = 2 * np.pi * i / LIP_SEGMENTS
-        cup.add_geom(name=f"lip{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LIP_RADIUS, 0, 0],
-                     pos=[r * np.cos(a), r * np.sin(a), z], mass=0.001, rgba=[0.1, 0.1, 0.1, 1],
+        lip.add_geom(name=f"lip{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LIP_RADIUS, 0, 0],
+                     pos=[r * np.cos(a), r * np.sin(a), 0], mass=0.001, rgba=[0.1, 0.1, 0.1, 1],
                      margin=CONTACT_TOL, gap=CONTACT_TOL, friction=[0.9, 0.01, 0.0001], condim=4)
-    cup.add_site(name="tcp", pos=[0, 0, z + LIP_RADIUS])
+    lip.add_site(name="tcp", pos=[0, 0, LIP_RADIUS])
     return spec
 
 
@@ -128,13 +138,19 @@ class SuctionCup:
             raise ValueError(f"no suction tool under the prefix {prefix!r} in this model")
         self.lip_index = np.full(model.ngeom, -1)
         self.lip_index[self.lips] = np.arange(LIP_SEGMENTS)
-        self.cup_body = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + "cup"))
+        self.cup_body = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + "lip"))
         self.tcp_site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, prefix + "tcp"))
+        jnt = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + "compliance")
+        self._slide = int(model.jnt_qposadr[jnt])
         self.objects = set(int(b) for b in objects)
         self.vacuum = False
         self.last = Seal(-1, 0.0, 0.0, np.zeros(LIP_SEGMENTS, bool))
         self._pushed: int = -1  # body carrying the force put on last step
         self.cos_tol = float(np.cos(np.deg2rad(NORMAL_TOL_DEG)))
+
+    def compression(self, data) -> float:
+        """How far (m) the cup is pushed into its spring: the level compensator's sensor."""
+        return float(-data.qpos[self._slide])
 
     def axis(self, data) -> np.ndarray:
         """The cup's axis (unit, pointing out of the cup, towards what it sucks on)."""

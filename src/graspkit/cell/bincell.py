@@ -1,0 +1,126 @@
+"""The recycling cell of paper 001 in MuJoCo: a pile of objects on the table, two bins (carton,
+plastic), the tool rack (:mod:`.toolchanger`) with the 2F-85 and the suction tool, the overhead
+RGB-D camera and a classification camera in front of which the arm holds each picked object (paper
+001 shows it to a webcam).
+
+World frame as the tabletop cell (:mod:`.world`): table top ``z = 0``, the robot's base at the
+origin, the pile around :data:`~graspkit.cell.world.PICK_CENTRE`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from graspkit.cell.objects import ObjectSpec
+from graspkit.cell.world import ARM_JOINTS, _has_ancestor, add_bin, add_object, add_scenery, arm_spec, data_at_home
+
+#: the bin of each material, either side of the pick area
+BINS = {"carton": (0.47, 0.25), "plastic": (-0.47, 0.25)}
+MATERIALS = tuple(BINS)
+BIN_INNER = 0.13  # m, half side of each bin's floor (the tabletop's bin)
+BIN_WALL = 0.16  # m: deeper than the tabletop's, so that a bottle standing in it stays below the rim
+#: where the n-th object sent to a bin is let go, around its centre (so they do not stack)
+PLACE_SPOTS = ((-0.06, -0.06), (0.06, 0.06), (-0.06, 0.06), (0.06, -0.06), (0.0, 0.0))
+#: where the TCP holds a picked object for the classification camera (tool pointing down)
+SHOW_TCP = np.array([0.40, -0.22, 0.42])
+SHOW_CAMERA_DISTANCE = 0.32  # m from the held object, looking along +y
+SHOW_DROP = 0.06  # m below the TCP where a held object's middle is expected (the camera's aim)
+CLASSIFY_SIZE = 160  # px side of the classification picture (the material network takes 150)
+CAMERA_HEIGHT = 0.62  # m: higher than the tabletop's 0.45, so the whole pile is in view (+-0.29 m at the table)
+
+
+@dataclass
+class BinCell:
+    """A compiled bin cell and the ids the scenario uses (the attribute names of
+    :class:`graspkit.cell.world.Cell` that :class:`~graspkit.cell.execute.Executor` and
+    :class:`~graspkit.cell.motion.Planner` read, for all objects together)."""
+
+    model: object
+    arm_qpos: np.ndarray
+    arm_dof: np.ndarray
+    arm_ctrl: np.ndarray
+    grip_ctrl: int
+    tcp_site: int  # the TCP of the tool on the flange (changes with the tool)
+    camera: int
+    classify_camera: int
+    objects: list[ObjectSpec]
+    object_bodies: np.ndarray
+    object_qpos: np.ndarray  # free joint qpos address of each object
+    object_geoms: np.ndarray  # every object's geoms
+    geoms_of: list[np.ndarray]  # per object
+    arm_geoms: np.ndarray  # the arm's colliding geoms (no tool)
+    robot_geoms: np.ndarray  # arm and both tools (the executor's monitor)
+    pad_geoms: np.ndarray
+    table_geom: int
+    bin_geoms: np.ndarray
+    bin_walls: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def new_data(self):
+        return data_at_home(self)
+
+
+def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
+    """Compile the bin cell with ``objects`` (each a free body ``obj{i}``, parked in a row off the
+    table until :func:`drop_pile` places them)."""
+    import mujoco
+
+    from graspkit.cell.toolchanger import PREFIX, add_rack
+
+    spec = arm_spec()
+    for body in spec.bodies:
+        body.gravcomp = 1.0
+    add_scenery(spec, image_size, camera_height=CAMERA_HEIGHT)
+    walls = {m: add_bin(spec.worldbody, c, prefix=f"bin_{m}_wall", rgba=rgba, inner=BIN_INNER, wall=BIN_WALL)
+             for (m, c), rgba in zip(BINS.items(), [(0.55, 0.4, 0.2, 1), (0.2, 0.35, 0.6, 1)])}
+    add_rack(spec)
+    look = SHOW_TCP - [0, SHOW_CAMERA_DISTANCE, SHOW_DROP]
+    spec.worldbody.add_camera(name="classify", pos=list(look), xyaxes=[1, 0, 0, 0, 0, 1], fovy=45)
+    for i, obj in enumerate(objects):
+        add_object(spec, obj, name=f"obj{i}", pos=[2.0 + 0.3 * i, 2.0, 0.2])
+    model = spec.compile()
+
+    def gid(name):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+
+    jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINTS]
+    acts = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+            for n in ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")]
+    base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "base")
+    collide = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    arm_bodies = {b for b in range(model.nbody) if _has_ancestor(model, b, base)}
+    tool_bodies = {b for b in range(model.nbody) if any(model.body(b).name.startswith(p) for p in PREFIX.values())}
+    bodies = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"obj{i}") for i in range(len(objects))], int)
+    geoms_of = [np.flatnonzero(model.geom_bodyid == b) for b in bodies]
+    g = PREFIX["gripper"] + "g_"
+    return BinCell(
+        model=model, arm_qpos=np.array([model.jnt_qposadr[j] for j in jids]),
+        arm_dof=np.array([model.jnt_dofadr[j] for j in jids]), arm_ctrl=np.array(acts),
+        grip_ctrl=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, g + "fingers_actuator"),
+        tcp_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "attachment_site"),
+        camera=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "rgbd"),
+        classify_camera=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "classify"),
+        objects=list(objects), object_bodies=bodies,
+        object_qpos=np.array([model.jnt_qposadr[model.body_jntadr[b]] for b in bodies], int),
+        object_geoms=np.concatenate(geoms_of) if geoms_of else np.zeros(0, int), geoms_of=geoms_of,
+        arm_geoms=np.array([k for k in range(model.ngeom) if model.geom_bodyid[k] in arm_bodies and collide[k]]),
+        robot_geoms=np.array([k for k in range(model.ngeom)
+                              if model.geom_bodyid[k] in arm_bodies | tool_bodies and collide[k]]),
+        pad_geoms=np.array([gid(g + n) for n in ("right_pad1", "right_pad2", "left_pad1", "left_pad2")]),
+        table_geom=gid("table"),
+        bin_geoms=np.array([gid(n) for names in walls.values() for n in names]),
+        bin_walls={m: np.array([gid(n) for n in names]) for m, names in walls.items()})
+
+
+def in_bin(cell: BinCell, data, k: int) -> str | None:
+    """The material whose bin object ``k`` lies in, or ``None``: its centre inside the walls and its
+    lowest point below their top (an object lying on the rim, or on others above it, is not in)."""
+    from graspkit.cell.binpick import object_points
+
+    p = data.xpos[cell.object_bodies[k]]
+    low = float(object_points(cell, data, k)[:, 2].min())
+    for material, c in BINS.items():
+        if np.all(np.abs(p[:2] - np.asarray(c)) < BIN_INNER) and low < BIN_WALL:
+            return material
+    return None

@@ -1,0 +1,677 @@
+"""Scenario ``bin``: paper 001's recycling cell in physics.
+
+A pile of mixed objects (procedural cartons and bottles, YCB boxes and bottles; :data:`DEFAULT_BIN`)
+is dropped on the table. Each cycle:
+
+1. the overhead camera takes an RGB-D picture (the stereo sensor model of the tabletop);
+2. the **scene** job (:func:`graspkit.scene.pipeline.plan_picks`, its public pipeline: support
+   plane, clusters, per object a RANSAC plane, PCA dimensions and paper 001's tool choice) plans
+   one pick per object, highest first; the cell takes the first whose tool is not ``none``;
+3. the **tool changer** (:mod:`.toolchanger`) puts the tool on the flange back on the rack and
+   fetches the chosen one, when they differ;
+4. the pick: the 2F-85 from straight above, closing across the object's PCA width (the tabletop's
+   height rule), or the suction cup along the patch's normal, pressed :data:`SUCTION_PRESS` into its
+   spring, vacuum on; a straight lift;
+5. the held object is shown to the classification camera (paper 001's webcam) and the **material**
+   job (``graspkit.load("material-default")``, its predictor) names carton or plastic;
+6. it is placed in the bin of that material; the arm returns home.
+
+A run ends when the scene job sees no object on the table, after :data:`MAX_FAILURES` failed picks
+in a row, when every object left that has a tool already failed at its goal with that tool (a
+missed pick's goal is passed over within :data:`RETRY_RADIUS`), or after
+``2 x objects + MAX_FAILURES`` attempts.
+
+What the cell knows comes from perception only; the truth (which object the target was, its
+material, what rose, where it landed) comes from the simulation and is used only to score:
+
+- **object**: the object most of the target cluster's pixels show (MuJoCo's segmentation render);
+- **right tool**: paper 001's rule (section 4.2) applied to the object's *true* geometry: its
+  footprint's PCA width (of its geometry's vertices, projected on the table) plus the scene
+  config's clearance within the gripper's opening, and at least its minimum height, means the
+  gripper; otherwise the suction cup. The same thresholds as the scene job's, so a wrong tool is a
+  perception error, not a different rule. It says nothing of whether the tool then holds;
+- **success**: the object lies in the bin it was sent to; **right bin**: in the bin of its true
+  material. Failure causes: ``no_tool`` (the scene job found no tool for any object),
+  ``unreachable`` (IK or the planner refused; the reason is kept), ``missed`` (nothing rose),
+  ``dropped`` (it rose, but lies in no bin after the place). When another object rose than the
+  target (a cluster of two touching objects), the cell carries on with what it holds, as a real
+  cell would: the pick records it as ``other_object`` and scores that object.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from graspkit.cell.bincell import BIN_WALL, BINS, CLASSIFY_SIZE, PLACE_SPOTS, SHOW_TCP, BinCell, build_bin_cell, in_bin
+from graspkit.cell.camera import CameraRig
+from graspkit.cell.execute import CLOSED, OPEN, Executor
+from graspkit.cell.motion import Attachment, Kinematics, Planner, Unreachable, time_parameterise, top_down_rotation
+from graspkit.cell.objects import DEFAULT_BIN, object_spec
+from graspkit.cell.world import HOME, PICK_CENTRE
+
+PILE_SPREAD = (0.13, 0.10)  # m, half sides of the area the pile is dropped on (the scene workspace: +-0.26 x 0.22)
+N_OBJECTS = 6
+MAX_FAILURES = 3
+APPROACH = 0.10  # m above the pick point along the approach
+SUCTION_PRESS = 0.006  # m the cup is pushed into its 15 mm spring: the guarded descent stops there
+SEARCH = 0.025  # m the guarded descent may go beyond the patch's plane looking for contact
+SEARCH_FLOOR = 0.008  # m above the table the search stops at the lowest
+VACUUM_S = 0.3  # s the vacuum is given before lifting
+LIFT = 0.12
+HELD_RISE = 0.06  # m an object must have risen after the lift to count as held
+CAUSES = ("no_tool", "unreachable", "missed", "dropped")
+#: why a run ended: the scene job saw nothing left; MAX_FAILURES failed picks in a row; every
+#: object left with a tool had failed at its goal before; the attempt limit
+STOPS = ("clear", "failures", "given_up", "attempts")
+RETRY_RADIUS = 0.03  # m: a goal this near one that failed with the same tool is passed over
+
+
+@dataclass
+class Pick:
+    run: int
+    attempt: int
+    object: str | None = None  # the target's true object (None: the cluster showed none)
+    material: str | None = None  # its true material
+    tool: str = "none"  # chosen by the scene job
+    right_tool: str | None = None  # paper 001's rule on the true geometry
+    tool_reason: str = ""
+    grasp: dict = field(default_factory=dict)
+    predicted: str | None = None  # the material job's answer
+    confidence: float | None = None
+    destination: str | None = None  # the bin it was sent to
+    landed: str | None = None  # the bin it lies in afterwards
+    success: bool = False
+    right_bin: bool | None = None
+    cause: str | None = None
+    reason: str = ""
+    lifted: list = field(default_factory=list)  # objects that rose with the pick
+    other_object: str | None = None  # what was held instead of the target (then ``object``, ``material``)
+    refused: list = field(default_factory=list)  # objects of the scene's plan passed over: rank, tool, reason
+    tool_change: bool = False
+    render_ms: float = 0.0
+    perception_ms: float = 0.0  # the scene job (cloud, segmentation, planes, PCA, tool choice)
+    classify_ms: float = 0.0  # the material network on the classification picture
+    planning_ms: float = 0.0
+    change_s: float = 0.0  # simulated seconds of the tool change
+    execution_s: float = 0.0  # simulated seconds of the whole cycle
+    wall_s: float = 0.0
+
+    @property
+    def tool_ok(self) -> bool | None:
+        return None if self.right_tool is None or self.tool == "none" else self.tool == self.right_tool
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["tool_ok"] = self.tool_ok
+        for k in ("render_ms", "perception_ms", "classify_ms", "planning_ms"):
+            d[k] = round(d[k], 2)
+        for k in ("change_s", "execution_s", "wall_s"):
+            d[k] = round(d[k], 3)
+        if d["confidence"] is not None:
+            d["confidence"] = round(d["confidence"], 4)
+        return d
+
+
+@dataclass
+class Run:
+    run: int
+    objects: list[dict]  # name, material, where it ended (bin or None), attempts on it
+    picks: list[Pick]
+    sim_s: float
+    wall_s: float
+    stop: str  # one of STOPS
+
+
+# --- truth ----------------------------------------------------------------------------------------
+
+def object_points(cell: BinCell, data, k: int) -> np.ndarray:
+    """Points of object ``k``'s collision geometry in the world: box corners, cylinder rims, mesh vertices."""
+    import mujoco
+
+    m = cell.model
+    pts = []
+    for g in cell.geoms_of[k]:
+        size, R, p = m.geom_size[g], data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * size
+        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+            ring = np.stack([size[0] * np.cos(a), size[0] * np.sin(a)], 1)
+            local = np.vstack([np.c_[ring, np.full(24, z)] for z in (-size[1], size[1])])
+        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            mid = m.geom_dataid[g]
+            local = m.mesh_vert[m.mesh_vertadr[mid]:m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
+        else:
+            local = np.zeros((1, 3))
+        pts.append(local @ R.T + p)
+    return np.vstack(pts)
+
+
+def true_dimensions(points: np.ndarray) -> tuple[float, float, float]:
+    """Length, width (PCA of the footprint, full extents) and height above the table of ``points``."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov(xy.T))
+    proj = xy @ vecs[:, ::-1]
+    ext = proj.max(axis=0) - proj.min(axis=0)
+    return float(ext[0]), float(ext[1]), float(points[:, 2].max())
+
+
+def paper_tool(dimensions, cfg) -> str:
+    """Paper 001's tool for an object of true ``dimensions`` (length, width, height) under the scene
+    job's thresholds ``cfg`` (:class:`graspkit.scene.config.ToolConfig`)."""
+    _, width, height = dimensions
+    return "gripper" if width + cfg.gripper_clearance <= cfg.gripper_opening and height >= cfg.gripper_min_height else "suction"
+
+
+def target_object(cell: BinCell, segmentation: np.ndarray, labels: np.ndarray, cluster: int) -> int | None:
+    """The object most of the cluster's pixels show (``labels``: the scene job's per-pixel labels)."""
+    ids = segmentation.reshape(-1)[labels == cluster]
+    ids = ids[ids >= 0]
+    owner = np.full(cell.model.ngeom, -1)
+    for k, geoms in enumerate(cell.geoms_of):
+        owner[geoms] = k
+    ks = owner[ids]
+    ks = ks[ks >= 0]
+    if not len(ks):
+        return None
+    return int(np.bincount(ks).argmax())
+
+
+# --- the cell ---------------------------------------------------------------------------------------
+
+class BinRun:
+    """One run's cell: the model with its objects, the cameras, the planner, the tool changer."""
+
+    def __init__(self, names: list[str], seed: int, run: int, image_size: int = 320) -> None:
+        from graspkit.cell.suction import SuctionCup
+        from graspkit.cell.toolchanger import PREFIX, TOOLS, ToolChanger, set_planner_tool
+
+        rng = np.random.default_rng([seed, run, 9999])
+        self.names = names
+        self.cell = build_bin_cell([object_spec(n, rng, material_look=True) for n in names], image_size=image_size)
+        self.rig = CameraRig(self.cell.model, self.cell.camera, size=image_size)
+        self.classify_rig = CameraRig(self.cell.model, self.cell.classify_camera, size=CLASSIFY_SIZE)
+        self.changer = ToolChanger(self.cell.model)
+        self.kin: dict = {t: Kinematics(t) for t in TOOLS}
+        self.kin.update({("mount", t): Kinematics(t, PREFIX[t] + "mount") for t in TOOLS})
+        self.kin[None] = self.kin[("mount", "gripper")]  # the bare flange
+        self.planner = Planner(self.cell, self.kin[None])
+        self.cup = SuctionCup(self.cell.model, PREFIX["suction"], self.cell.object_bodies)
+        self._set_tool = set_planner_tool
+
+    def set_tool(self, tool: str | None) -> None:
+        self._set_tool(self.planner, self.changer, tool, self.cell.arm_geoms, self.kin)
+
+    def close(self) -> None:
+        self.rig.close()
+        self.classify_rig.close()
+
+
+def drop_pile(br: BinRun, data, rng: np.random.Generator) -> None:
+    """Drop the objects one by one on the pick area (random place and yaw, a bottle on its side half
+    the time), each from just above what is already there, and let the pile settle."""
+    import mujoco
+
+    cell, m = br.cell, br.cell.model
+    for k, obj in enumerate(cell.objects):
+        x, y = PICK_CENTRE + rng.uniform(-1, 1, 2) * PILE_SPREAD
+        yaw = rng.uniform(0, 2 * np.pi)
+        q = np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
+        if obj.name in ("bottle", "006_mustard_bottle", "021_bleach_cleanser") and rng.uniform() < 0.5:
+            side = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0])  # on its side
+            qq = np.zeros(4)
+            mujoco.mju_mulQuat(qq, q, side)
+            q = qq
+        a = cell.object_qpos[k]
+        data.qpos[a:a + 3] = [x, y, 0.0]
+        data.qpos[a + 3:a + 7] = q
+        mujoco.mj_forward(m, data)
+        low = min(float(object_points(cell, data, k)[:, 2].min()), 0.0)
+        top = max([float(object_points(cell, data, j)[:, 2].max()) for j in range(k)] + [0.0])
+        data.qpos[a + 2] = top - low + 0.01
+        data.qvel[:] = 0.0
+        mujoco.mj_forward(m, data)
+        for _ in range(int(0.4 / m.opt.timestep)):
+            mujoco.mj_step(m, data)
+    for _ in range(int(0.6 / m.opt.timestep)):
+        mujoco.mj_step(m, data)
+
+
+def scene_config():
+    """The scene job's configuration for this cell: the workspace is the table's pick area; the tools
+    are this cell's (the 2F-85's measured stroke, the 30 mm cup)."""
+    from graspkit.cell.suction import CUP_DIAMETER
+    from graspkit.cell.tabletop import stroke
+    from graspkit.scene.config import SceneConfig, ToolConfig, Workspace
+
+    ws = Workspace(x=(PICK_CENTRE[0] - 0.26, PICK_CENTRE[0] + 0.26), y=(PICK_CENTRE[1] - 0.22, PICK_CENTRE[1] + 0.22),
+                   z=(-0.05, 0.35), max_range=1.0)
+    return SceneConfig(workspace=ws, tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER))
+
+
+def suction_goal(target) -> tuple[np.ndarray, np.ndarray]:
+    """Where the cup goes on a planned object, and the approach's normal (up): the scene job's goal
+    (the patch's centroid in x and y at its highest point's height, paper 001) moved along the normal
+    onto the patch's plane, so that a tilted patch is met where its centroid is."""
+    p, n = np.asarray(target.choice.position, float), np.asarray(target.geometry.normal, float)
+    plane = np.asarray(target.geometry.plane, float)
+    scale = float(np.linalg.norm(plane[:3]))
+    if scale > 0:
+        p = p - (plane[:3] @ p + plane[3]) / scale * (plane[:3] / scale)
+    return p, n / np.linalg.norm(n)
+
+
+def suction_rotation(normal: np.ndarray) -> np.ndarray:
+    """The cup's orientation for a patch with ``normal`` (up): its axis along ``-normal``, turned from
+    the top-down pose by the smallest rotation."""
+    R0 = top_down_rotation(0.0)
+    a, b = R0[:, 2], -np.asarray(normal, float) / np.linalg.norm(normal)
+    v, c = np.cross(a, b), float(a @ b)
+    if np.linalg.norm(v) < 1e-9:
+        return R0
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return (np.eye(3) + vx + vx @ vx / (1 + c)) @ R0
+
+
+def plan_approach(br: BinRun, target):
+    """The pick of one planned object with its tool, without moving: ``(q_pre, R, down, up)`` (the
+    pre-grasp configuration, the TCP orientation, the straight descent and lift), or
+    :class:`Unreachable`. Checked with that tool on the flange, whichever is on it now."""
+    from graspkit.cell.tabletop import _ABOVE_PICK, _check_env, _plan_pick
+
+    planner, g, tool = br.planner, target.geometry, target.choice.tool
+    active = br.changer.active
+    br.set_tool(tool)
+    try:
+        if tool == "gripper":
+            axis = g.axes[1]
+            grasp = {"x": float(target.choice.position[0]), "y": float(target.choice.position[1]),
+                     "yaw": float(np.arctan2(axis[1], axis[0])), "top": float(g.top[2]), "width": float(g.dimensions[1])}
+            q_pre, R, _, down, up = _plan_pick(planner, grasp, start=None)
+        else:
+            p, n = suction_goal(target)
+            R = suction_rotation(n)
+            q_pre = planner.kin.inverse(p + n * APPROACH, R, seeds=[HOME, _ABOVE_PICK])
+            search = float(np.clip(p[2] - SEARCH_FLOOR, 0.0, SEARCH))
+            down = planner.line(q_pre, p - n * search, R, check=False)
+            _check_env(planner, down)
+            up = None  # from where the guarded descent stops
+        hit = planner.collisions(q_pre)
+        if hit:
+            raise Unreachable(f"the pre-grasp collides ({hit[0][0]} with {hit[0][1]})")
+        return q_pre, R, down, up
+    finally:
+        br.set_tool(active)
+
+
+def reach(planner: Planner, p, yaw: float, seeds, attached=None) -> np.ndarray:
+    """Arm joints with the TCP at ``p`` pointing down, turned ``yaw`` about the vertical or, when that
+    collides or has no IK, a quarter or half turn more (what the TCP holds hangs below it, so any
+    turn will do), free of collisions with ``attached`` carried; :class:`Unreachable` otherwise."""
+    last = None
+    for a in (yaw, yaw + np.pi, yaw + np.pi / 2, yaw - np.pi / 2):
+        try:
+            q = planner.kin.inverse(p, top_down_rotation(a), seeds=seeds)
+        except Unreachable as exc:
+            last = exc
+            continue
+        hit = planner.collisions(q, attached)
+        if not hit:
+            return q
+        last = Unreachable(f"the goal configuration collides ({hit[0][0]} with {hit[0][1]})")
+    raise last
+
+
+def _go(ex: Executor, planner: Planner, q_goal, attached=None) -> None:
+    planner.snapshot(ex.data)
+    path = planner.plan(ex.target, q_goal, attached=attached)
+    ex.follow(time_parameterise(path))
+
+
+def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, attempt: int,
+              rng: np.random.Generator, on_frame: Callable | None = None, previous: list | None = None,
+              failed: list | None = None) -> Pick | None:
+    """One cycle (see the module); ``None`` when the scene job sees no object (the table is clear).
+    ``previous``: the run's picks so far (where in its bin an object is let go); ``failed``: the
+    goals and tools of the run's missed picks (passed over; appended to)."""
+    previous = previous or []
+    failed = [] if failed is None else failed
+    import mujoco
+
+    from graspkit.cell.tabletop import _check_env
+    from graspkit.cell.toolchanger import change_tool
+    from graspkit.io.pointcloud import cloud_from_depth
+    from graspkit.scene.pipeline import plan_picks
+
+    cell, planner, changer, cup = br.cell, br.planner, br.changer, br.cup
+    wall0, sim0 = time.perf_counter(), data.time
+    pick = Pick(run=run, attempt=attempt)
+    t0 = time.perf_counter()
+    picture = br.rig.render(data, rng)
+    pick.render_ms = (time.perf_counter() - t0) * 1e3
+    truth_seg = br.rig.segmentation(data)
+    t0 = time.perf_counter()
+    plan = plan_picks(cloud_from_depth(picture.depth, picture.camera), scene_cfg, picture.T_world_camera)
+    pick.perception_ms = (time.perf_counter() - t0) * 1e3
+    if not plan.objects:
+        return None
+
+    def done(cause: str | None, reason: str = "") -> Pick:
+        pick.cause, pick.reason = cause, reason
+        pick.execution_s, pick.wall_s = data.time - sim0, time.perf_counter() - wall0
+        return pick
+
+    def describe(target) -> int | None:
+        k = target_object(cell, truth_seg, plan.segmentation.labels, target.cluster)
+        if k is not None:
+            pick.object, pick.material = cell.objects[k].name, cell.objects[k].material
+            pick.right_tool = paper_tool(true_dimensions(object_points(cell, data, k)), scene_cfg.tool)
+        g = target.geometry
+        pick.tool, pick.tool_reason = target.choice.tool, target.choice.reason
+        pick.grasp = {"position": np.round(target.choice.position, 4).tolist(),
+                      "normal": np.round(g.normal, 4).tolist(), "dimensions": np.round(g.dimensions, 4).tolist()}
+        return k
+
+    # the scene job's order (highest first): the first object with a tool whose approach IK and the
+    # straight moves accept; the ones passed over are kept with why
+    candidates = [o for o in plan.objects if o.choice.tool != "none"]
+    for o in list(candidates):
+        if any(t == o.choice.tool and np.linalg.norm(np.asarray(o.choice.position) - p) < RETRY_RADIUS
+               for p, t in failed):
+            candidates.remove(o)
+            pick.refused.append({"rank": o.rank, "tool": o.choice.tool, "reason": "failed there before"})
+    if not candidates and any(o.choice.tool != "none" for o in plan.objects):
+        describe(next(o for o in plan.objects if o.choice.tool != "none"))
+        return done("given_up", "every object with a tool failed there before")
+    if not candidates:
+        describe(plan.objects[0])
+        return done("no_tool", f"no tool for any of the {len(plan.objects)} objects seen ({plan.objects[0].choice.reason})")
+    t0 = time.perf_counter()
+    chosen, motion = None, None
+    for target in candidates:
+        try:
+            motion = plan_approach(br, target)
+        except Unreachable as exc:
+            pick.refused.append({"rank": target.rank, "tool": target.choice.tool, "reason": exc.reason})
+            continue
+        chosen = target
+        break
+    planning = (time.perf_counter() - t0) * 1e3
+    k = describe(chosen or candidates[0])
+    if on_frame is not None:
+        on_frame("camera", _mark(picture.rgb, plan.segmentation.labels, (chosen or candidates[0]).cluster), pick)
+    if chosen is None:
+        pick.planning_ms = planning
+        return done("unreachable", f"no approach for any of the {len(candidates)} objects with a tool "
+                                   f"(rank {pick.refused[0]['rank']}: {pick.refused[0]['reason']})")
+    rest = np.array([data.xpos[b][2] for b in cell.object_bodies])
+    tool = pick.tool
+    q_pre, R, down, up = motion
+    if tool == "gripper":
+        pick.grasp["yaw"] = round(float(np.arctan2(R[1, 1], R[0, 1])), 4)
+    # the tool
+    if changer.active != tool:
+        s0 = data.time
+        try:
+            planning += change_tool(ex, planner, changer, tool, cell.arm_geoms, br.kin, _check_env) * 1e3
+        except Unreachable as exc:
+            pick.planning_ms = planning
+            return done("unreachable", "tool change: " + exc.reason)
+        pick.tool_change, pick.change_s = True, data.time - s0
+    t0 = time.perf_counter()
+    try:
+        planner.snapshot(data)
+        to_pre = planner.plan(ex.target, q_pre)
+    except Unreachable as exc:
+        pick.planning_ms = planning + (time.perf_counter() - t0) * 1e3
+        return done("unreachable", "to the pre-grasp: " + exc.reason)
+    planning += (time.perf_counter() - t0) * 1e3
+    ex.follow(time_parameterise(to_pre))
+    if tool == "gripper":
+        ex.follow(time_parameterise(down, line=True))
+        ex.set_gripper(CLOSED, 0.8)
+    else:
+        touched = ex.follow(time_parameterise(down, line=True), until=lambda d: cup.compression(d) >= SUCTION_PRESS)
+        pick.grasp["pressed_mm"] = round(cup.compression(data) * 1e3, 1)
+        cup.vacuum = True
+        ex.hold(VACUUM_S)
+        pick.grasp["seal"] = round(cup.last.fraction, 3)
+        pick.grasp["touched"] = bool(touched)
+        t0 = time.perf_counter()
+        try:
+            p_now, _ = planner.kin.forward(ex.target)
+            up = planner.line(ex.target, p_now + [0, 0, LIFT], R, check=False)
+        except Unreachable as exc:
+            planning += (time.perf_counter() - t0) * 1e3
+            cup.vacuum = False
+            ex.hold(0.3)
+            pick.planning_ms = planning
+            return done("unreachable", "the lift: " + exc.reason)
+        planning += (time.perf_counter() - t0) * 1e3
+    ex.frame("grasp")
+    ex.follow(time_parameterise(up, line=True))
+    risen = [j for j in range(len(cell.objects)) if data.xpos[cell.object_bodies[j]][2] - rest[j] >= HELD_RISE]
+    pick.lifted = [cell.objects[j].name for j in risen]
+    tcp_now = data.site_xpos[cell.tcp_site]
+    # what is held: the target when it rose, else what rose nearest the TCP (the cell cannot tell,
+    # and carries on with whatever it holds)
+    held = k if k is not None and k in risen else (
+        min(risen, key=lambda j: float(np.linalg.norm(data.xpos[cell.object_bodies[j]] - tcp_now))) if risen else None)
+    if held is not None and held != k:
+        pick.other_object = cell.objects[held].name
+        pick.object, pick.material = cell.objects[held].name, cell.objects[held].material
+
+    def release() -> None:
+        ex.grip = OPEN
+        cup.vacuum = False
+        ex.hold(0.5)
+
+    def home() -> None:
+        try:
+            _go(ex, planner, HOME)
+        except Unreachable:
+            ex.follow(time_parameterise([ex.target, HOME]))
+
+    def abort(cause: str, reason: str, since: float | None = None) -> Pick:
+        """Let go, go home, and end the pick (``since``: planning under way since then)."""
+        release()
+        home()
+        pick.planning_ms = planning + (0.0 if since is None else (time.perf_counter() - since) * 1e3)
+        return done(cause, reason)
+
+    if held is None:
+        failed.append((np.asarray(chosen.choice.position, float), tool))
+        return abort("missed", f"seal {pick.grasp['seal']:.2f}" if tool == "suction" else "")
+    # show the held object to the classification camera, classify, place in its bin
+    t0 = time.perf_counter()
+    attached = _attachment(cell, data, held)
+    planner.obj = np.zeros(cell.model.ngeom, bool)
+    planner.obj[cell.geoms_of[held]] = True
+    yaw = float(np.arctan2(R[1, 1], R[0, 1]))
+    try:
+        planner.snapshot(data)
+        q_show = reach(planner, SHOW_TCP, yaw, [ex.target, HOME], attached)
+        to_show = planner.plan(ex.target, q_show, attached=attached)
+    except Unreachable as exc:
+        return abort("unreachable", "to the camera: " + exc.reason, t0)
+    planning += (time.perf_counter() - t0) * 1e3
+    ex.follow(time_parameterise(to_show))
+    ex.hold(0.3)
+    shown = br.classify_rig.view(data, cell.classify_camera)
+    t0 = time.perf_counter()
+    result = material.predict(shown)
+    pick.classify_ms = (time.perf_counter() - t0) * 1e3
+    pick.predicted, pick.confidence = result.material, float(result.confidence)
+    if on_frame is not None:
+        on_frame("classify", shown, pick)
+    pick.destination = result.material if result.material in BINS else None
+    if pick.destination is None:
+        return abort("dropped", f"the material job said {result.material!r}, which has no bin")
+    t0 = time.perf_counter()
+    sent = sum(q.destination == pick.destination for q in previous)
+    dx, dy = PLACE_SPOTS[sent % len(PLACE_SPOTS)]
+    cx, cy = BINS[pick.destination][0] + dx, BINS[pick.destination][1] + dy
+    hang = float(data.site_xpos[cell.tcp_site][2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
+    above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
+    try:
+        attached = _attachment(cell, data, held)
+        planner.snapshot(data)
+        q_above = reach(planner, above, yaw, [ex.target, HOME], attached)
+        to_bin = planner.plan(ex.target, q_above, attached=attached)
+        _, R_above = planner.kin.forward(q_above)
+        lower = planner.line(q_above, above - [0, 0, 0.06], R_above, check=False)
+    except Unreachable as exc:
+        return abort("unreachable", "to the bin: " + exc.reason, t0)
+    planning += (time.perf_counter() - t0) * 1e3
+    ex.follow(time_parameterise(to_bin))
+    ex.follow(time_parameterise(lower, line=True))
+    release()
+    ex.follow(time_parameterise(list(reversed(lower)), line=True))
+    home()
+    pick.planning_ms = planning
+    ex.frame("placed")
+    pick.landed = in_bin(cell, data, held)
+    pick.success = pick.landed is not None and pick.landed == pick.destination
+    pick.right_bin = None if pick.landed is None else pick.landed == pick.material
+    if not pick.success:
+        return done("dropped", "lies in no bin" if pick.landed is None else f"fell into the {pick.landed} bin")
+    mujoco.mj_forward(cell.model, data)
+    return done(None)
+
+
+def _attachment(cell: BinCell, data, k: int) -> Attachment:
+    T_tcp, T_obj = np.eye(4), np.eye(4)
+    T_tcp[:3, :3], T_tcp[:3, 3] = data.site_xmat[cell.tcp_site].reshape(3, 3), data.site_xpos[cell.tcp_site]
+    T_obj[:3, :3], T_obj[:3, 3] = data.xmat[cell.object_bodies[k]].reshape(3, 3), data.xpos[cell.object_bodies[k]]
+    return Attachment(np.linalg.inv(T_tcp) @ T_obj, qpos_adr=int(cell.object_qpos[k]))
+
+
+def _mark(rgb: np.ndarray, labels: np.ndarray, cluster: int) -> np.ndarray:
+    """The camera picture with the target cluster's pixels tinted red."""
+    img = rgb.copy()
+    sel = (labels == cluster).reshape(img.shape[:2])
+    img[sel] = (0.5 * img[sel] + 0.5 * np.array([230, 30, 30])).astype(np.uint8)
+    return img
+
+
+def pile_names(rng: np.random.Generator, n: int, pool: tuple[str, ...] = DEFAULT_BIN) -> list[str]:
+    return [pool[int(i)] for i in rng.integers(len(pool), size=n)]
+
+
+def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_objects: int = N_OBJECTS,
+            image_size: int = 320, on_frame: Callable | None = None, max_failures: int = MAX_FAILURES) -> Run:
+    """One run: a pile of ``names`` (default: ``n_objects`` drawn from :data:`DEFAULT_BIN` by the
+    seed) cleared by the cycle above. Run ``run`` with seed ``seed`` depends only on ``(seed, run)``,
+    the names and the order of OMPL's plans."""
+    wall0 = time.perf_counter()
+    rng = np.random.default_rng([seed, run])
+    names = list(names) if names else pile_names(rng, n_objects)
+    br = BinRun(names, seed, run, image_size=image_size)
+    try:
+        cell = br.cell
+        data = cell.new_data()
+        br.changer.reset(data)
+        br.set_tool(None)
+        drop_pile(br, data, rng)
+        data.time = 0.0
+        ex = Executor(cell, data, on_frame=None)
+        ex.before_step.append(br.cup.update)
+        ex.target = HOME.copy()
+        cfg = scene_config()
+        picks: list[Pick] = []
+        failed: list = []
+        failures, stop = 0, "attempts"
+        for attempt in range(2 * len(names) + max_failures):
+            frames = None
+            if on_frame is not None:
+                def frames(d, label, attempt=attempt):
+                    on_frame(attempt, label, br.rig.view(d, "overview"), None)
+                ex.on_frame = frames
+            p = pick_once(br, data, ex, cfg, material, run, attempt, rng,
+                          on_frame=None if on_frame is None else (lambda label, img, pk, a=attempt: on_frame(a, label, img, pk)),
+                          previous=picks, failed=failed)
+            if p is None:
+                stop = "clear"
+                break
+            if p.cause == "given_up":  # nothing left it has not failed on: not an attempt
+                stop = "given_up"
+                break
+            picks.append(p)
+            failures = 0 if p.success else failures + 1
+            if failures >= max_failures:
+                stop = "failures"
+                break
+        objects = []
+        for k, obj in enumerate(cell.objects):
+            objects.append({"name": obj.name, "material": obj.material, "bin": in_bin(cell, data, k),
+                            "attempts": sum(p.object == obj.name for p in picks)})
+        # attempts on an object are counted by name; several objects of one name share theirs
+        return Run(run=run, objects=objects, picks=picks, sim_s=float(data.time), wall_s=time.perf_counter() - wall0,
+                   stop=stop)
+    finally:
+        br.close()
+
+
+def summarise(runs: list[Run]) -> dict:
+    """Clearance, attempts per object, right tool and right bin, picks per hour (simulated time),
+    perception latency, failures by cause."""
+    picks = [p for r in runs for p in r.picks]
+    objects = [o for r in runs for o in r.objects]
+    n_obj = len(objects)
+    placed = [o for o in objects if o["bin"] is not None]
+    judged = [p for p in picks if p.tool_ok is not None]
+    classified = [p for p in picks if p.predicted is not None and p.material is not None]
+    sim = sum(r.sim_s for r in runs)
+    ok = sum(p.success for p in picks)
+
+    def stats(values):
+        v = np.array(values, float)
+        return {"median": round(float(np.median(v)), 1), "max": round(float(v.max()), 1)} if len(v) else {"median": 0.0, "max": 0.0}
+
+    return {
+        "scenario": "bin",
+        "trials": len(runs),
+        "objects": n_obj,
+        "picks": len(picks),
+        "successes": int(ok),
+        "success_rate": round(ok / len(picks), 4) if picks else 0.0,
+        "clearance": round(len(placed) / n_obj, 4) if n_obj else 0.0,
+        "attempts_per_object": round(len(picks) / n_obj, 3) if n_obj else 0.0,
+        "right_tool_rate": round(sum(p.tool_ok for p in judged) / len(judged), 4) if judged else None,
+        "right_bin_rate": round(sum(o["bin"] == o["material"] for o in placed) / len(placed), 4) if placed else None,
+        "material_accuracy": round(sum(p.predicted == p.material for p in classified) / len(classified), 4)
+        if classified else None,
+        "tools": {t: sum(p.tool == t for p in picks) for t in ("gripper", "suction", "none")},
+        "tool_changes": sum(p.tool_change for p in picks),
+        "failures": {c: sum(p.cause == c for p in picks) for c in CAUSES},
+        "stops": {s: sum(r.stop == s for r in runs) for s in STOPS},
+        "per_object": _per_object(runs),
+        "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
+        "sim_time_s": round(sim, 2),
+        "perception_ms": stats([p.perception_ms for p in picks]),
+        "classify_ms": stats([p.classify_ms for p in picks if p.predicted is not None]),
+        "render_ms": stats([p.render_ms for p in picks]),
+        "planning_ms": stats([p.planning_ms for p in picks if p.planning_ms > 0]),
+    }
+
+
+def _per_object(runs: list[Run]) -> dict:
+    per: dict[str, dict] = {}
+    for r in runs:
+        for o in r.objects:
+            e = per.setdefault(o["name"], {"objects": 0, "in_a_bin": 0, "right_bin": 0, "picks": 0, "successes": 0})
+            e["objects"] += 1
+            e["in_a_bin"] += int(o["bin"] is not None)
+            e["right_bin"] += int(o["bin"] is not None and o["bin"] == o["material"])
+        for p in r.picks:
+            if p.object is not None:
+                e = per.setdefault(p.object, {"objects": 0, "in_a_bin": 0, "right_bin": 0, "picks": 0, "successes": 0})
+                e["picks"] += 1
+                e["successes"] += int(p.success)
+    for e in per.values():
+        e["success_rate"] = round(e["in_a_bin"] / e["objects"], 4) if e["objects"] else 0.0
+    return per
