@@ -20,13 +20,15 @@ def cell() -> None:
 
 @app.command()
 def run(
-    scenario: str = typer.Option("tabletop", "--scenario", help="tabletop (paper 004's protocol); bin, container "
-                                 "and conveyor are not built yet."),
-    trials: int = typer.Option(5, "--trials", help="Trials per object (tabletop)."),
+    scenario: str = typer.Option("tabletop", "--scenario", help="tabletop (paper 004's protocol) or bin (paper "
+                                 "001's recycling cell); container and conveyor are not built yet."),
+    trials: int = typer.Option(5, "--trials", help="Trials per object (tabletop) or runs (bin)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the run (default: graspkit --seed)."),
     objects: Optional[list[str]] = typer.Option(None, "--objects", help="Objects, comma-separated or repeated: YCB "
                                                 "names (e.g. 005_tomato_soup_can) or carton / bottle; default: "
-                                                "22 YCB objects."),
+                                                "22 YCB objects (tabletop); for bin, the pile of every run."),
+    pile: int = typer.Option(6, "--pile", help="bin: objects per pile when --objects is not given (drawn by the "
+                             "seed from cartons, bottles and YCB boxes and bottles)."),
     out: Path = typer.Option(..., "--out", help="Folder for trials.jsonl, summary.json and the HTML report."),
     model: Optional[str] = common.model_option(),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
@@ -37,8 +39,9 @@ def run(
     common.check_out_dir(out)
     common.check_range(trials, "--trials", low=1)
     common.check_range(image_size, "--image-size", low=64, high=1024)
+    common.check_range(pile, "--pile", low=1, high=12)
     with common.user_errors():
-        from graspkit.cell.run import check_scenario
+        from graspkit.cell.run import check_bin_objects, check_scenario
 
         check_scenario(scenario)
         names = [n.strip() for o in (objects or []) for n in o.split(",") if n.strip()] or None
@@ -47,15 +50,36 @@ def run(
         from graspkit.cell.objects import check_object_names
 
         if names:
-            check_object_names(names)
+            (check_bin_objects if scenario == "bin" else check_object_names)(names)
+        if scenario == "bin" and model is not None:
+            raise ValueError("--model: the bin scenario uses no grasp model (the scene job plans its picks)")
     from graspkit.runtime import track
 
+    run_seed = common.settings().seed if seed is None else seed
     with common.user_errors(), common.progress():
-        from graspkit.cell.run import run_tabletop
+        if scenario == "bin":
+            from graspkit.cell.run import run_bin_scenario
 
-        summary = run_tabletop(out, trials, common.settings().seed if seed is None else seed, names, model=model,
-                               device=common.device(device), image_size=image_size,
-                               progress=lambda it, what, n: track(it, what, total=n), command=common.command_line())
+            summary = run_bin_scenario(out, trials, run_seed, names, pile=pile, device=common.device(device),
+                                       image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
+                                       command=common.command_line())
+        else:
+            from graspkit.cell.run import run_tabletop
+
+            summary = run_tabletop(out, trials, run_seed, names, model=model, device=common.device(device),
+                                   image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
+                                   command=common.command_line())
+    if scenario == "bin":
+        from graspkit.cell.run import percent as _pct
+
+        common.emit(summary, as_json, lambda: common.make_table(
+            f"cell bin: clearance {summary['clearance']:.1%} of {summary['objects']} objects, "
+            f"{summary['attempts_per_object']} attempts per object, right tool "
+            f"{_pct(summary['right_tool_rate'])}, right bin {_pct(summary['right_bin_rate'])} -> {summary['report']}",
+            ["object", "objects", "in a bin", "right bin", "picks"],
+            [[n, e["objects"], e["in_a_bin"], e["right_bin"], e["picks"]] for n, e in summary["per_object"].items()]
+            + [["failures", ", ".join(f"{c}: {k}" for c, k in summary["failures"].items() if k) or "none", "", "", ""]]))
+        return
     common.emit(summary, as_json, lambda: common.make_table(
         f"cell {scenario}: {summary['successes']}/{summary['trials']} picks ({summary['success_rate']:.1%}) -> "
         f"{summary['report']}", ["object", "trials", "held", "successes", "success rate"],

@@ -1,8 +1,13 @@
 """A scenario run: trials, their JSON lines, the summary and the HTML report, written atomically.
 
-``OUT/trials.jsonl`` (one trial per line, rewritten after each object, so a stopped run keeps what
-it finished), ``OUT/summary.json`` and ``OUT/index.html`` with key frames of each object's first
-trial (the camera's picture with the executed grasp, the grasp, the hold, the place).
+``tabletop``: ``OUT/trials.jsonl`` (one trial per line, rewritten after each object, so a stopped
+run keeps what it finished), ``OUT/summary.json`` and ``OUT/index.html`` with key frames of each
+object's first trial (the camera's picture with the executed grasp, the grasp, the hold, the place).
+
+``bin``: ``OUT/picks.jsonl`` (one pick per line, rewritten after each run), ``OUT/runs.jsonl``
+(each run's objects and where they ended), ``OUT/summary.json`` and ``OUT/index.html`` with key
+frames of the first run's picks (the camera with the target, the tool change, the grasp, the
+classification picture, the place).
 """
 
 from __future__ import annotations
@@ -16,8 +21,8 @@ import numpy as np
 from graspkit.cell.objects import DEFAULT_TABLETOP, check_object_names
 from graspkit.io.atomic import write_json, write_text
 
-SCENARIOS = ("tabletop",)
-NOT_YET = ("bin", "container", "conveyor")
+SCENARIOS = ("tabletop", "bin")
+NOT_YET = ("container", "conveyor")
 
 
 def check_scenario(name: str) -> str:
@@ -96,18 +101,27 @@ def _write_trials(out: Path, results) -> None:
     write_text(out / "trials.jsonl", "".join(json.dumps(r.to_dict()) + "\n" for r in results))
 
 
-def _report(out: Path, summary: dict, results, frames) -> Path:
+def _summary_section(title: str, out: Path, summary: dict, text: str, unit: str):
+    """A report with its summary section: ``text``, the failures by cause (counted in ``unit``)
+    and the command."""
     from graspkit.report.html import Report
 
-    rep = Report("graspkit cell: tabletop (paper 004's protocol in physics)", out)
+    rep = Report(title, out)
     s = rep.section("Summary")
-    s.text(f"{summary['trials']} trials ({summary['trials_per_object']} per object, seed {summary['seed']}): "
-           f"{summary['successes']} successes ({summary['success_rate']:.1%}); held 10 cm for 3 s in "
-           f"{summary['held_rate']:.1%}. Picks per hour (simulated time): {summary['picks_per_hour_sim']}. "
-           f"Perception median {summary['perception_ms']['median']} ms; simulation ran "
-           f"{summary['real_time_factor']}x real time.")
-    s.table(["cause", "trials"], [[c, n] for c, n in summary["failures"].items()])
+    s.text(text)
+    s.table(["cause", unit], [[c, n] for c, n in summary["failures"].items()])
     s.code(summary.get("command", ""))
+    return rep, s
+
+
+def _report(out: Path, summary: dict, results, frames) -> Path:
+    rep, _ = _summary_section(
+        "graspkit cell: tabletop (paper 004's protocol in physics)", out, summary,
+        f"{summary['trials']} trials ({summary['trials_per_object']} per object, seed {summary['seed']}): "
+        f"{summary['successes']} successes ({summary['success_rate']:.1%}); held 10 cm for 3 s in "
+        f"{summary['held_rate']:.1%}. Picks per hour (simulated time): {summary['picks_per_hour_sim']}. "
+        f"Perception median {summary['perception_ms']['median']} ms; simulation ran "
+        f"{summary['real_time_factor']}x real time.", "trials")
     o = rep.section("Per object")
     o.table(["object", "trials", "held", "successes", "success rate"],
             [[n, e["trials"], e["held"], e["successes"], e["success_rate"]] for n, e in summary["per_object"].items()])
@@ -123,4 +137,99 @@ def _report(out: Path, summary: dict, results, frames) -> Path:
               ("-" if r.rank is None else str(r.rank)) + "".join(f" {x['rank']}: {x['why']}" for x in r.refused),
               round(r.perception_ms, 1), round(r.planning_ms, 1),
               round(r.execution_s, 2)] for r in results])
+    return rep.write()
+
+
+def check_bin_objects(names: list[str]) -> list[str]:
+    """A bin pile's names: each a known object with a material (``ValueError`` naming ``--objects``)."""
+    from graspkit.cell.objects import MATERIAL
+
+    check_object_names(names)
+    bad = [n for n in names if n not in MATERIAL]
+    if bad:
+        raise ValueError(f"--objects: {', '.join(bad)} is neither carton nor plastic; the bin scenario sorts "
+                         f"{', '.join(sorted(MATERIAL))}")
+    return names
+
+
+def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str] | None = None,
+                     pile: int = 6, device: str = "auto", image_size: int = 320, progress=None,
+                     command: str = "") -> dict:
+    """``trials`` runs of the bin scenario (:mod:`graspkit.cell.binpick`), each a pile of ``objects``
+    (default: ``pile`` objects drawn by the seed); outputs in ``out``; returns the summary."""
+    from graspkit.cell.binpick import run_bin, summarise
+    from graspkit.models.registry import load
+
+    if trials < 1:
+        raise ValueError(f"--trials: expected at least 1 run, got {trials}")
+    if objects:
+        check_bin_objects(list(objects))
+    elif not 1 <= pile <= 12:
+        raise ValueError(f"--pile: expected 1-12 objects, got {pile}")
+    out = Path(out)
+    material = load("material-default", device=device, threads=1)
+    runs, frames = [], []
+    wall0 = time.perf_counter()
+    it = progress(range(trials), "bin runs", trials) if progress else range(trials)
+    for run in it:
+        def on_frame(attempt, label, image, pick, keep=run == 0):
+            if keep:
+                frames.append((attempt, label, image, pick))
+
+        runs.append(run_bin(seed, run, material, names=objects, n_objects=pile, image_size=image_size,
+                            on_frame=on_frame))
+        _write_bin(out, runs)
+    wall = time.perf_counter() - wall0
+    summary = summarise(runs)
+    summary.update({"seed": seed, "runs": trials, "pile": len(objects) if objects else pile,
+                    "objects_given": list(objects) if objects else None, "wall_s": round(wall, 1),
+                    "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
+                    "material_model": "material-default", "out": str(out), "command": command})
+    write_json(out / "summary.json", summary)
+    summary["report"] = str(_bin_report(out, summary, runs, frames))
+    return summary
+
+
+def _write_bin(out: Path, runs) -> None:
+    write_text(out / "picks.jsonl", "".join(json.dumps(p.to_dict()) + "\n" for r in runs for p in r.picks))
+    write_text(out / "runs.jsonl", "".join(json.dumps({"run": r.run, "objects": r.objects, "stop": r.stop,
+                                                      "picks": len(r.picks), "sim_s": round(r.sim_s, 2),
+                                                      "wall_s": round(r.wall_s, 2)}) + "\n" for r in runs))
+
+
+def percent(x) -> str:
+    return "n/a" if x is None else f"{x:.1%}"
+
+
+def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
+    rep, s = _summary_section(
+        "graspkit cell: bin (paper 001's recycling cell in physics)", out, summary,
+        f"{summary['runs']} runs of {summary['pile']} objects (seed {summary['seed']}): clearance "
+        f"{percent(summary['clearance'])} of {summary['objects']} objects in a bin, "
+        f"{summary['attempts_per_object']} attempts per object, right tool {percent(summary['right_tool_rate'])} "
+        f"(paper 001's rule on the true geometry), right bin {percent(summary['right_bin_rate'])} of the objects "
+        f"in a bin, material job correct on {percent(summary['material_accuracy'])} of the classified picks. "
+        f"{summary['picks_per_hour_sim']} picks per hour (simulated time); scene job median "
+        f"{summary['perception_ms']['median']} ms, material job median {summary['classify_ms']['median']} ms; "
+        f"{summary['tool_changes']} tool changes; simulation ran {summary['real_time_factor']}x real time.", "picks")
+    s.table(["run ended", "runs"], [[c, n] for c, n in summary["stops"].items()])
+    o = rep.section("Per object")
+    o.table(["object", "objects", "in a bin", "right bin", "picks", "successes"],
+            [[n, e["objects"], e["in_a_bin"], e["right_bin"], e["picks"], e["successes"]]
+             for n, e in summary["per_object"].items()])
+    k = rep.section("Key frames (run 0)")
+    for i, (attempt, label, image, pick) in enumerate(frames):
+        what = ""
+        if pick is not None:
+            what = f" - {pick.object or '?'} ({pick.material or '?'}), {pick.tool}"
+            if label == "classify":
+                what += f", material job: {pick.predicted} ({pick.confidence:.2f})"
+        k.image(f"{i:03d}-{attempt}-{label}", image, caption=f"pick {attempt}, {label}{what}")
+    t = rep.section("Picks")
+    t.table(["run", "pick", "object", "material", "tool (right)", "predicted", "bin", "success", "cause",
+             "scene ms", "classify ms", "cycle s (sim)"],
+            [[p.run, p.attempt, p.object or "?", p.material or "?", f"{p.tool} ({p.right_tool or '?'})",
+              p.predicted or "", p.landed or "", p.success, (p.cause or "") + (f": {p.reason}" if p.reason else ""),
+              round(p.perception_ms, 1), round(p.classify_ms, 1), round(p.execution_s, 1)]
+             for r in runs for p in r.picks])
     return rep.write()

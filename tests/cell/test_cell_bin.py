@@ -1,0 +1,138 @@
+"""Scenario bin: the truth the picks are scored with (true dimensions, paper 001's tool rule,
+the target object behind a cluster, "in a bin"), the suction goal on a tilted patch, the pile's
+repeatability, one two-object pile sorted end to end through the CLI (the pudding box, wider than
+the 2F-85's stroke, by suction; a bottle by the gripper; a tool change between), and the CLI's
+refusals."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import graspkit.cell  # noqa: F401
+
+mujoco = pytest.importorskip("mujoco")
+
+from faultcheck import refused  # noqa: E402
+from graspkit.cell import binpick  # noqa: E402
+from graspkit.cell.bincell import BIN_WALL, BINS, build_bin_cell, in_bin  # noqa: E402
+from graspkit.cell.objects import object_spec  # noqa: E402
+from graspkit.cli.main import app  # noqa: E402
+from graspkit.scene.config import ToolConfig  # noqa: E402
+
+runner = CliRunner()
+
+
+def _box_points(half, yaw, z0=0.0):
+    c, s = np.cos(yaw), np.sin(yaw)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (0, 2)]) * half
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    return corners @ R.T + [0.1, 0.5, z0]
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.6, 2.0])
+def test_true_dimensions_of_a_turned_box(yaw):
+    length, width, height = binpick.true_dimensions(_box_points((0.05, 0.03, 0.02), yaw, z0=0.01))
+    assert length == pytest.approx(0.10, abs=1e-6) and width == pytest.approx(0.06, abs=1e-6)
+    assert height == pytest.approx(0.05, abs=1e-9)  # its top above the table
+
+
+def test_paper_001s_tool_rule_on_the_true_geometry():
+    cfg = ToolConfig(gripper_opening=0.085, gripper_clearance=0.01, gripper_min_height=0.015)
+    assert binpick.paper_tool((0.2, 0.074, 0.05), cfg) == "gripper"  # 74 + 10 mm <= 85 mm
+    assert binpick.paper_tool((0.2, 0.076, 0.05), cfg) == "suction"  # 76 + 10 mm > 85 mm
+    assert binpick.paper_tool((0.2, 0.05, 0.01), cfg) == "suction"  # too low for the fingers
+
+
+def test_the_target_is_the_object_most_of_the_clusters_pixels_show():
+    cell = SimpleNamespace(model=SimpleNamespace(ngeom=6), geoms_of=[np.array([1, 2]), np.array([4])])
+    seg = np.array([[1, 2, 4], [4, -1, 0]])
+    labels = np.array([0, 0, 0, 1, 1, -1])  # cluster 0: geoms 1, 2 (object 0) and 4 (object 1)
+    assert binpick.target_object(cell, seg, labels, 0) == 0
+    assert binpick.target_object(cell, seg, labels, 1) == 1  # geom 4 and nothing
+    assert binpick.target_object(cell, seg, labels, 2) is None
+
+
+def test_the_suction_goal_moves_onto_a_tilted_patch():
+    a = np.deg2rad(30)
+    n = np.array([np.sin(a), 0.0, np.cos(a)])  # a face tilted 30 deg through (0, 0.5, 0.05)
+    plane = np.r_[n, -n @ [0.0, 0.5, 0.05]]
+    # the scene job's goal: the centroid's x, y with the patch's highest point's height, 2 cm above
+    target = SimpleNamespace(choice=SimpleNamespace(position=np.array([0.0, 0.5, 0.07])),
+                             geometry=SimpleNamespace(normal=n, plane=plane))
+    p, normal = binpick.suction_goal(target)
+    assert abs(plane[:3] @ p + plane[3]) < 1e-12  # on the plane
+    assert np.allclose(normal, n)
+    R = binpick.suction_rotation(n)
+    assert np.allclose(R[:, 2], -n) and np.allclose(R.T @ R, np.eye(3))  # the cup faces the patch
+
+
+def test_in_a_bin_means_inside_its_walls_and_below_their_top():
+    cell = build_bin_cell([object_spec("carton", np.random.default_rng(0))], image_size=64)
+    d = cell.new_data()
+    q = cell.object_qpos[0]
+    cx, cy = BINS["plastic"]
+    for z, expected in ((0.01, "plastic"), (BIN_WALL + 0.02, None)):
+        d.qpos[q:q + 3] = [cx, cy, z]
+        mujoco.mj_forward(cell.model, d)
+        assert in_bin(cell, d, 0) == expected
+    d.qpos[q:q + 3] = [0.0, 0.5, 0.01]  # on the table
+    mujoco.mj_forward(cell.model, d)
+    assert in_bin(cell, d, 0) is None
+
+
+def test_the_pile_and_the_scene_plan_repeat_with_the_seed():
+    def pile(seed):
+        br = binpick.BinRun(["carton", "bottle", "009_gelatin_box"], seed=seed, run=0, image_size=96)
+        try:
+            d = br.cell.new_data()
+            binpick.drop_pile(br, d, np.random.default_rng([seed, 0]))
+            return d.qpos[br.cell.object_qpos[0]:].copy()
+        finally:
+            br.close()
+
+    a, b, c = pile(4), pile(4), pile(5)
+    assert np.array_equal(a, b) and not np.allclose(a, c)
+
+
+@pytest.mark.slow
+def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
+    out = tmp_path / "bin"
+    r = runner.invoke(app, ["cell", "run", "--scenario", "bin", "--trials", "1", "--seed", "0",
+                            "--objects", "008_pudding_box,bottle", "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    for key in ("scenario", "trials", "success_rate", "per_object", "clearance", "attempts_per_object",
+                "right_tool_rate", "right_bin_rate", "picks_per_hour_sim", "perception_ms", "classify_ms"):
+        assert key in s
+    assert s["scenario"] == "bin" and s["trials"] == 1 and s["objects"] == 2
+    picks = {p["object"]: p for p in map(json.loads, (out / "picks.jsonl").read_text().splitlines())}
+    box, bottle = picks["008_pudding_box"], picks["bottle"]
+    # the pudding box lies flat, 89 mm wide: too wide for the stroke, so suction; the bottle fits the jaws
+    assert box["tool"] == box["right_tool"] == "suction" and box["grasp"]["seal"] == 1.0
+    assert bottle["tool"] == bottle["right_tool"] == "gripper"
+    assert box["material"] == "carton" and bottle["material"] == "plastic"
+    for p in picks.values():  # each lies in the bin the material job named; right bin = named its true material
+        assert p["success"] and p["landed"] == p["destination"] == p["predicted"], p
+        assert p["right_bin"] == (p["predicted"] == p["material"])
+        assert p["perception_ms"] > 0 and p["classify_ms"] > 0 and p["execution_s"] > 5
+    assert s["clearance"] == 1.0 and s["attempts_per_object"] == 1.0 and s["tool_changes"] == 2
+    assert s["stops"]["clear"] == 1
+    assert s["right_bin_rate"] == pytest.approx(sum(p["right_bin"] for p in picks.values()) / 2)
+    html = (out / "index.html").read_text()
+    assert "Key frames" in html and list((out / "images").glob("*classify.png"))
+
+
+@pytest.mark.parametrize("args,names", [
+    (["--objects", "025_mug"], ["--objects", "025_mug", "neither carton nor plastic"]),
+    (["--pile", "0"], ["--pile"]),
+    (["--model", "grasp-default"], ["--model", "bin"]),
+])
+def test_cli_bin_refuses_bad_input_naming_the_option(tmp_path, args, names):
+    r = runner.invoke(app, ["cell", "run", "--scenario", "bin", "--out", str(tmp_path / "o"), *args])
+    refused(r, *names)
+    assert not (tmp_path / "o" / "summary.json").exists()
