@@ -1,5 +1,7 @@
 """Cell figures: tabletop success (paper 004's protocol), physics speed against real time, and the
-grasp model's time per pick, on this CPU.
+grasp model's time per pick, on this CPU; or, with ``--scenario bin``, paper 001's recycling cell.
+
+``--scenario tabletop`` (default):
 
 1. ``--objects`` x ``--trials`` tabletop trials through :func:`graspkit.cell.run.run_tabletop`
    (the command's own code path): success and held rates, failures by cause, picks per hour
@@ -8,7 +10,15 @@ grasp model's time per pick, on this CPU.
    heaviest part of a cycle), simulated seconds per wall second, no rendering;
 3. perception alone: the model on one picture, ``--runs`` times after a warm-up (median ms).
 
+``--scenario bin``: ``--trials`` runs of a ``--pile``-object pile through
+:func:`graspkit.cell.run.run_bin_scenario` (the command's code path): clearance, attempts per
+object, right tool, right bin, material-job accuracy, failures by cause, picks per hour (simulated
+time), the scene job's and the material job's ms, simulation speed; against issue 16's targets
+(clearance >= 95 % within 1.5 attempts per object; right tool and right bin >= 95 %; perception
+< 100 ms per pick).
+
 Run: .venv/bin/python benchmarks/cell_bench.py --trials 5 [--objects a,b,...] [--out DIR]
+     .venv/bin/python benchmarks/cell_bench.py --scenario bin --trials 3 --pile 6 [--seed S]
 """
 
 from __future__ import annotations
@@ -79,8 +89,29 @@ def perception_ms(runs: int) -> dict:
             "render_ms_median": round(statistics.median(render), 1)}
 
 
+def bin_figures(trials: int, pile: int, seed: int, out: str) -> dict:
+    from graspkit.cell.run import run_bin_scenario
+
+    s = run_bin_scenario(out, trials, seed, pile=pile, device="cpu")
+    keys = ("trials", "objects", "picks", "clearance", "attempts_per_object", "right_tool_rate", "right_bin_rate",
+            "material_accuracy", "tools", "tool_changes", "failures", "stops", "picks_per_hour_sim", "perception_ms",
+            "classify_ms", "render_ms", "planning_ms", "sim_time_s", "wall_s", "real_time_factor")
+    figures = {k: s[k] for k in keys}
+    figures["targets"] = {
+        "clearance >= 0.95": s["clearance"] >= 0.95,
+        "attempts_per_object <= 1.5": s["attempts_per_object"] <= 1.5,
+        "right_tool_rate >= 0.95": (s["right_tool_rate"] or 0) >= 0.95,
+        "right_bin_rate >= 0.95": (s["right_bin_rate"] or 0) >= 0.95,
+        "perception median < 100 ms": s["perception_ms"]["median"] < 100,
+        "simulation >= real time": s["real_time_factor"] >= 1.0,
+    }
+    return {"bin": figures, "per_object": s["per_object"], "out": out}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", choices=("tabletop", "bin"), default="tabletop")
+    ap.add_argument("--pile", type=int, default=6, help="bin: objects per pile")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--objects", default="", help="comma-separated (default: the 22 of DEFAULT_TABLETOP)")
     ap.add_argument("--seed", type=int, default=0)
@@ -90,6 +121,9 @@ def main() -> None:
     from graspkit.cell.run import run_tabletop
 
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
+    if args.scenario == "bin":
+        print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out), indent=2))
+        return
     objects = [o for o in args.objects.split(",") if o] or None
     s = run_tabletop(out, args.trials, args.seed, objects, device="cpu")
     result = {"tabletop": {k: s[k] for k in ("trials", "successes", "success_rate", "held_rate", "failures",

@@ -1,8 +1,8 @@
 """Scenario bin: the truth the picks are scored with (true dimensions, paper 001's tool rule,
 the target object behind a cluster, "in a bin"), the suction goal on a tilted patch, the pile's
 repeatability, one two-object pile sorted end to end through the CLI (the pudding box, wider than
-the 2F-85's stroke, by suction; a bottle by the gripper; a tool change between), and the CLI's
-refusals."""
+the 2F-85's stroke, by suction; a bottle by the gripper; a tool change between; its key frames as
+an MP4), and the CLI's refusals."""
 
 from __future__ import annotations
 
@@ -103,7 +103,7 @@ def test_the_pile_and_the_scene_plan_repeat_with_the_seed():
 def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
     out = tmp_path / "bin"
     r = runner.invoke(app, ["cell", "run", "--scenario", "bin", "--trials", "1", "--seed", "0",
-                            "--objects", "008_pudding_box,bottle", "--out", str(out), "--json"])
+                            "--objects", "008_pudding_box,bottle", "--out", str(out), "--json", "--video"])
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)
     for key in ("scenario", "trials", "success_rate", "per_object", "clearance", "attempts_per_object",
@@ -124,7 +124,15 @@ def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
     assert s["stops"]["clear"] == 1
     assert s["right_bin_rate"] == pytest.approx(sum(p["right_bin"] for p in picks.values()) / 2)
     html = (out / "index.html").read_text()
+    frames = sorted((out / "images").glob("key-frames*.png"))
     assert "Key frames" in html and list((out / "images").glob("*classify.png"))
+    import cv2
+
+    cap = cv2.VideoCapture(str(out / "video.mp4"))  # the key frames, one video frame each
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    assert s["video"] == str(out / "video.mp4") and n == len(frames) > 0
 
 
 @pytest.mark.parametrize("args,names", [

@@ -90,6 +90,7 @@ class Pick:
     reason: str = ""
     lifted: list = field(default_factory=list)  # objects that rose with the pick
     other_object: str | None = None  # what was held instead of the target (then ``object``, ``material``)
+    final: list = field(default_factory=list)  # where the held object lies at the end (m, world), truth
     refused: list = field(default_factory=list)  # objects of the scene's plan passed over: rank, tool, reason
     tool_change: bool = False
     render_ms: float = 0.0
@@ -241,16 +242,25 @@ def drop_pile(br: BinRun, data, rng: np.random.Generator) -> None:
         mujoco.mj_step(m, data)
 
 
+#: the scene job's clustering tolerance here (its default: 25 mm). Chosen on the piles of seed 0,
+#: runs 0-7 (48 objects), counting the clusters and the distinct objects they show: 25 mm gave 24
+#: clusters showing 24 objects (touching objects merged), 12 mm 41 showing 37, 8 mm 84 showing 43
+#: (objects cut in pieces). Figures are reported on other seeds.
+CLUSTER_TOLERANCE = 0.012
+
+
 def scene_config():
     """The scene job's configuration for this cell: the workspace is the table's pick area; the tools
-    are this cell's (the 2F-85's measured stroke, the 30 mm cup)."""
+    are this cell's (the 2F-85's measured stroke, the 30 mm cup); clusters split at
+    :data:`CLUSTER_TOLERANCE`."""
     from graspkit.cell.suction import CUP_DIAMETER
     from graspkit.cell.tabletop import stroke
-    from graspkit.scene.config import SceneConfig, ToolConfig, Workspace
+    from graspkit.scene.config import ClusterConfig, SceneConfig, ToolConfig, Workspace
 
     ws = Workspace(x=(PICK_CENTRE[0] - 0.26, PICK_CENTRE[0] + 0.26), y=(PICK_CENTRE[1] - 0.22, PICK_CENTRE[1] + 0.22),
                    z=(-0.05, 0.35), max_range=1.0)
-    return SceneConfig(workspace=ws, tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER))
+    return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE),
+                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER))
 
 
 def suction_goal(target) -> tuple[np.ndarray, np.ndarray]:
@@ -406,8 +416,9 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         on_frame("camera", _mark(picture.rgb, plan.segmentation.labels, (chosen or candidates[0]).cluster), pick)
     if chosen is None:
         pick.planning_ms = planning
-        return done("unreachable", f"no approach for any of the {len(candidates)} objects with a tool "
-                                   f"(rank {pick.refused[0]['rank']}: {pick.refused[0]['reason']})")
+        first = next(r for r in pick.refused if r["reason"] != "failed there before")
+        return done("unreachable", f"no approach for any of the {len(candidates)} objects with a tool not "
+                                   f"failed before (rank {first['rank']}: {first['reason']})")
     rest = np.array([data.xpos[b][2] for b in cell.object_bodies])
     tool = pick.tool
     q_pre, R, down, up = motion
@@ -535,6 +546,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     pick.planning_ms = planning
     ex.frame("placed")
     pick.landed = in_bin(cell, data, held)
+    pick.final = np.round(data.xpos[cell.object_bodies[held]], 3).tolist()
     pick.success = pick.landed is not None and pick.landed == pick.destination
     pick.right_bin = None if pick.landed is None else pick.landed == pick.material
     if not pick.success:

@@ -32,6 +32,8 @@ def run(
     out: Path = typer.Option(..., "--out", help="Folder for trials.jsonl, summary.json and the HTML report."),
     model: Optional[str] = common.model_option(),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
+    video: bool = typer.Option(False, "--video", help="Also write OUT/video.mp4: the report's key frames, "
+                               "half a second each."),
     device: Optional[str] = common.device_option(),
     as_json: bool = common.json_option("Print the summary as JSON."),
 ) -> None:
@@ -62,13 +64,13 @@ def run(
 
             summary = run_bin_scenario(out, trials, run_seed, names, pile=pile, device=common.device(device),
                                        image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
-                                       command=common.command_line())
+                                       command=common.command_line(), video=video)
         else:
             from graspkit.cell.run import run_tabletop
 
             summary = run_tabletop(out, trials, run_seed, names, model=model, device=common.device(device),
                                    image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
-                                   command=common.command_line())
+                                   command=common.command_line(), video=video)
     if scenario == "bin":
         from graspkit.cell.run import percent as _pct
 

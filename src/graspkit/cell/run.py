@@ -50,9 +50,10 @@ def _draw_grasp(rgb: np.ndarray, grasps) -> np.ndarray:
 
 def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | None = None,
                  model: str | None = None, device: str = "auto", image_size: int = 320,
-                 progress=None, command: str = "") -> dict:
+                 progress=None, command: str = "", video: bool = False) -> dict:
     """Run ``trials`` picks of each object (default: :data:`DEFAULT_TABLETOP`), write the outputs in
-    ``out`` and return the summary. ``progress(iterable, description, total)`` wraps the trial loop."""
+    ``out`` and return the summary. ``progress(iterable, description, total)`` wraps the trial loop;
+    ``video``: also ``out/video.mp4``, the key frames of each object's first trial."""
     from graspkit.cell.tabletop import TabletopCell, run_trial, summarise
     from graspkit.models.registry import load
 
@@ -92,9 +93,47 @@ def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | N
                     "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
                     "model": model or "grasp-default", "out": str(out), "command": command})
     _write_trials(out, results)
+    if video:
+        shots = [(f"{name} {label}", image) for name, (imgs, _) in frames.items() for label, image in imgs]
+        summary["video"] = str(write_video(out / "video.mp4", [i for _, i in shots], [c for c, _ in shots]))
     write_json(out / "summary.json", summary)
     summary["report"] = str(_report(out, summary, results, frames))
     return summary
+
+
+VIDEO_SIDE = 320  # px: every key frame is letterboxed to this square
+VIDEO_FPS = 2.0  # frames per second: each key frame shows for half a second
+
+
+def write_video(path: Path, images: list[np.ndarray], captions: list[str] | None = None) -> Path:
+    """An MP4 (OpenCV's ``mp4v`` writer) of ``images`` (RGB uint8, any size: letterboxed to
+    :data:`VIDEO_SIDE`), each captioned, written atomically; ``ValueError`` when OpenCV cannot
+    write MP4 here."""
+    import cv2
+
+    from graspkit.io.atomic import atomic_path
+
+    path = Path(path)
+    with atomic_path(path, suffix=".mp4") as tmp:
+        w = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), VIDEO_FPS, (VIDEO_SIDE, VIDEO_SIDE))
+        if not w.isOpened():
+            raise ValueError(f"--video: this OpenCV cannot write MP4 ({path})")
+        try:
+            for i, img in enumerate(images):
+                h, wd = img.shape[:2]
+                k = VIDEO_SIDE / max(h, wd)
+                small = cv2.resize(img, (max(1, int(wd * k)), max(1, int(h * k))), interpolation=cv2.INTER_AREA)
+                frame = np.zeros((VIDEO_SIDE, VIDEO_SIDE, 3), np.uint8)
+                y0, x0 = (VIDEO_SIDE - small.shape[0]) // 2, (VIDEO_SIDE - small.shape[1]) // 2
+                frame[y0:y0 + small.shape[0], x0:x0 + small.shape[1]] = small[..., :3]
+                frame = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
+                if captions:
+                    cv2.putText(frame, captions[i][:48], (6, VIDEO_SIDE - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                                (255, 255, 255), 1, cv2.LINE_AA)
+                w.write(frame)
+        finally:
+            w.release()
+    return path
 
 
 def _write_trials(out: Path, results) -> None:
@@ -111,6 +150,8 @@ def _summary_section(title: str, out: Path, summary: dict, text: str, unit: str)
     s.text(text)
     s.table(["cause", unit], [[c, n] for c, n in summary["failures"].items()])
     s.code(summary.get("command", ""))
+    if summary.get("video"):
+        s.text("Video of these key frames: video.mp4 (beside this page).")
     return rep, s
 
 
@@ -154,9 +195,10 @@ def check_bin_objects(names: list[str]) -> list[str]:
 
 def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str] | None = None,
                      pile: int = 6, device: str = "auto", image_size: int = 320, progress=None,
-                     command: str = "") -> dict:
+                     command: str = "", video: bool = False) -> dict:
     """``trials`` runs of the bin scenario (:mod:`graspkit.cell.binpick`), each a pile of ``objects``
-    (default: ``pile`` objects drawn by the seed); outputs in ``out``; returns the summary."""
+    (default: ``pile`` objects drawn by the seed); outputs in ``out``; returns the summary.
+    ``video``: also ``out/video.mp4``, the key frames of run 0."""
     from graspkit.cell.binpick import run_bin, summarise
     from graspkit.models.registry import load
 
@@ -185,6 +227,10 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
                     "objects_given": list(objects) if objects else None, "wall_s": round(wall, 1),
                     "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
                     "material_model": "material-default", "out": str(out), "command": command})
+    if video:
+        summary["video"] = str(write_video(out / "video.mp4", [f[2] for f in frames],
+                                           [f"pick {a} {label}" + (f" {p.object or ''}" if p else "")
+                                            for a, label, _, p in frames]))
     write_json(out / "summary.json", summary)
     summary["report"] = str(_bin_report(out, summary, runs, frames))
     return summary
