@@ -85,7 +85,15 @@ def test_in_a_bin_means_inside_its_walls_and_below_their_top():
     assert in_bin(cell, d, 0) is None
 
 
-def test_the_pile_and_the_scene_plan_repeat_with_the_seed():
+def test_a_drawn_pile_is_half_carton_half_plastic_on_average():
+    from graspkit.cell.objects import MATERIAL
+
+    names = binpick.pile_names(np.random.default_rng(0), 2000)
+    share = np.mean([MATERIAL[n] == "carton" for n in names])
+    assert abs(share - 0.5) < 0.04 and set(names) == set(binpick.DEFAULT_BIN)
+
+
+def test_the_pile_repeats_with_the_seed():
     def pile(seed):
         br = binpick.BinRun(["carton", "bottle", "009_gelatin_box"], seed=seed, run=0, image_size=96)
         try:

@@ -28,6 +28,7 @@ SHOW_TCP = np.array([0.40, -0.22, 0.42])
 SHOW_CAMERA_DISTANCE = 0.32  # m from the held object, looking along +y
 SHOW_DROP = 0.06  # m below the TCP where a held object's middle is expected (the camera's aim)
 CLASSIFY_SIZE = 160  # px side of the classification picture (the material network takes 150)
+FLOOR_DEPTH = 0.75  # m below the table top
 CAMERA_HEIGHT = 0.62  # m: higher than the tabletop's 0.45, so the whole pile is in view (+-0.29 m at the table)
 
 
@@ -75,6 +76,10 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
     walls = {m: add_bin(spec.worldbody, c, prefix=f"bin_{m}_wall", rgba=rgba, inner=BIN_INNER, wall=BIN_WALL)
              for (m, c), rgba in zip(BINS.items(), [(0.55, 0.4, 0.2, 1), (0.2, 0.35, 0.6, 1)])}
     add_rack(spec)
+    # the floor, 75 cm below the table top: an object that falls off the table lies there (off the table,
+    # not in a bin) instead of falling for ever
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -FLOOR_DEPTH],
+                            rgba=[0.3, 0.3, 0.32, 1])
     look = SHOW_TCP - [0, SHOW_CAMERA_DISTANCE, SHOW_DROP]
     spec.worldbody.add_camera(name="classify", pos=list(look), xyaxes=[1, 0, 0, 0, 0, 1], fovy=45)
     for i, obj in enumerate(objects):
@@ -113,11 +118,32 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
         bin_walls={m: np.array([gid(n) for n in names]) for m, names in walls.items()})
 
 
+def object_points(cell: BinCell, data, k: int) -> np.ndarray:
+    """Points of object ``k``'s collision geometry in the world: box corners, cylinder rims, mesh vertices."""
+    import mujoco
+
+    m = cell.model
+    pts = []
+    for g in cell.geoms_of[k]:
+        size, R, p = m.geom_size[g], data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * size
+        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+            ring = np.stack([size[0] * np.cos(a), size[0] * np.sin(a)], 1)
+            local = np.vstack([np.c_[ring, np.full(24, z)] for z in (-size[1], size[1])])
+        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            mid = m.geom_dataid[g]
+            local = m.mesh_vert[m.mesh_vertadr[mid]:m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
+        else:
+            local = np.zeros((1, 3))
+        pts.append(local @ R.T + p)
+    return np.vstack(pts)
+
+
 def in_bin(cell: BinCell, data, k: int) -> str | None:
     """The material whose bin object ``k`` lies in, or ``None``: its centre inside the walls and its
     lowest point below their top (an object lying on the rim, or on others above it, is not in)."""
-    from graspkit.cell.binpick import object_points
-
     p = data.xpos[cell.object_bodies[k]]
     low = float(object_points(cell, data, k)[:, 2].min())
     for material, c in BINS.items():

@@ -5,13 +5,16 @@ is dropped on the table. Each cycle:
 
 1. the overhead camera takes an RGB-D picture (the stereo sensor model of the tabletop);
 2. the **scene** job (:func:`graspkit.scene.pipeline.plan_picks`, its public pipeline: support
-   plane, clusters, per object a RANSAC plane, PCA dimensions and paper 001's tool choice) plans
-   one pick per object, highest first; the cell takes the first whose tool is not ``none``;
+   plane, clusters at :data:`CLUSTER_TOLERANCE`, per object a RANSAC plane, PCA dimensions and
+   paper 001's tool choice) plans one pick per object, highest first; the cell takes the first
+   whose tool is not ``none``, whose approach IK and straight moves accept, and where that tool has
+   not already missed (:func:`plan_approach`);
 3. the **tool changer** (:mod:`.toolchanger`) puts the tool on the flange back on the rack and
    fetches the chosen one, when they differ;
 4. the pick: the 2F-85 from straight above, closing across the object's PCA width (the tabletop's
-   height rule), or the suction cup along the patch's normal, pressed :data:`SUCTION_PRESS` into its
-   spring, vacuum on; a straight lift;
+   height rule), or the suction cup along the patch's normal onto its plane (:func:`suction_goal`),
+   a descent guarded by the cup's spring (stopped at :data:`SUCTION_PRESS`), vacuum on; a straight
+   lift;
 5. the held object is shown to the classification camera (paper 001's webcam) and the **material**
    job (``graspkit.load("material-default")``, its predictor) names carton or plastic;
 6. it is placed in the bin of that material; the arm returns home.
@@ -46,7 +49,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from graspkit.cell.bincell import BIN_WALL, BINS, CLASSIFY_SIZE, PLACE_SPOTS, SHOW_TCP, BinCell, build_bin_cell, in_bin
+from graspkit.cell.bincell import (BIN_WALL, BINS, CLASSIFY_SIZE, PLACE_SPOTS, SHOW_TCP, BinCell, build_bin_cell, in_bin,
+                                   object_points)
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor
 from graspkit.cell.motion import Attachment, Kinematics, Planner, Unreachable, time_parameterise, top_down_rotation
@@ -129,29 +133,6 @@ class Run:
 
 # --- truth ----------------------------------------------------------------------------------------
 
-def object_points(cell: BinCell, data, k: int) -> np.ndarray:
-    """Points of object ``k``'s collision geometry in the world: box corners, cylinder rims, mesh vertices."""
-    import mujoco
-
-    m = cell.model
-    pts = []
-    for g in cell.geoms_of[k]:
-        size, R, p = m.geom_size[g], data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
-        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-            local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * size
-        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER:
-            a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
-            ring = np.stack([size[0] * np.cos(a), size[0] * np.sin(a)], 1)
-            local = np.vstack([np.c_[ring, np.full(24, z)] for z in (-size[1], size[1])])
-        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            mid = m.geom_dataid[g]
-            local = m.mesh_vert[m.mesh_vertadr[mid]:m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
-        else:
-            local = np.zeros((1, 3))
-        pts.append(local @ R.T + p)
-    return np.vstack(pts)
-
-
 def true_dimensions(points: np.ndarray) -> tuple[float, float, float]:
     """Length, width (PCA of the footprint, full extents) and height above the table of ``points``."""
     xy = points[:, :2] - points[:, :2].mean(axis=0)
@@ -189,7 +170,7 @@ class BinRun:
 
     def __init__(self, names: list[str], seed: int, run: int, image_size: int = 320) -> None:
         from graspkit.cell.suction import SuctionCup
-        from graspkit.cell.toolchanger import PREFIX, TOOLS, ToolChanger, set_planner_tool
+        from graspkit.cell.toolchanger import PREFIX, TOOLS, ToolChanger
 
         rng = np.random.default_rng([seed, run, 9999])
         self.names = names
@@ -202,10 +183,12 @@ class BinRun:
         self.kin[None] = self.kin[("mount", "gripper")]  # the bare flange
         self.planner = Planner(self.cell, self.kin[None])
         self.cup = SuctionCup(self.cell.model, PREFIX["suction"], self.cell.object_bodies)
-        self._set_tool = set_planner_tool
 
     def set_tool(self, tool: str | None) -> None:
-        self._set_tool(self.planner, self.changer, tool, self.cell.arm_geoms, self.kin)
+        """The planner's robot: the arm with ``tool`` (``None``: the bare flange)."""
+        from graspkit.cell.toolchanger import set_planner_tool
+
+        set_planner_tool(self.planner, self.changer, tool, self.cell.arm_geoms, self.kin)
 
     def close(self) -> None:
         self.rig.close()
@@ -348,14 +331,13 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     """One cycle (see the module); ``None`` when the scene job sees no object (the table is clear).
     ``previous``: the run's picks so far (where in its bin an object is let go); ``failed``: the
     goals and tools of the run's missed picks (passed over; appended to)."""
-    previous = previous or []
-    failed = [] if failed is None else failed
-    import mujoco
-
     from graspkit.cell.tabletop import _check_env
     from graspkit.cell.toolchanger import change_tool
     from graspkit.io.pointcloud import cloud_from_depth
     from graspkit.scene.pipeline import plan_picks
+
+    previous = previous or []
+    failed = [] if failed is None else failed
 
     cell, planner, changer, cup = br.cell, br.planner, br.changer, br.cup
     wall0, sim0 = time.perf_counter(), data.time
@@ -551,7 +533,6 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     pick.right_bin = None if pick.landed is None else pick.landed == pick.material
     if not pick.success:
         return done("dropped", "lies in no bin" if pick.landed is None else f"fell into the {pick.landed} bin")
-    mujoco.mj_forward(cell.model, data)
     return done(None)
 
 
@@ -571,7 +552,17 @@ def _mark(rgb: np.ndarray, labels: np.ndarray, cluster: int) -> np.ndarray:
 
 
 def pile_names(rng: np.random.Generator, n: int, pool: tuple[str, ...] = DEFAULT_BIN) -> list[str]:
-    return [pool[int(i)] for i in rng.integers(len(pool), size=n)]
+    """``n`` names from ``pool``, each object's material drawn first, carton or plastic with equal
+    odds (paper 001's test set was half carton, half plastic), then one of that material's names."""
+    from graspkit.cell.objects import MATERIAL
+
+    by = {m: [name for name in pool if MATERIAL.get(name) == m] for m in ("carton", "plastic")}
+    kinds = [m for m in by if by[m]]
+    names = []
+    for _ in range(n):
+        group = by[kinds[int(rng.integers(len(kinds)))]]
+        names.append(group[int(rng.integers(len(group)))])
+    return names
 
 
 def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_objects: int = N_OBJECTS,
