@@ -29,6 +29,10 @@ SHOW_CAMERA_DISTANCE = 0.32  # m from the held object, looking along +y
 SHOW_DROP = 0.06  # m below the TCP where a held object's middle is expected (the camera's aim)
 CLASSIFY_SIZE = 160  # px side of the classification picture (the material network takes 150)
 FLOOR_DEPTH = 0.75  # m below the table top
+#: the pick tray around the pile (paper 001's objects lie in a box): inner half sides (m), just
+#: outside the scene job's workspace so that its walls are never taken for objects, and wall height
+TRAY_HALF = (0.275, 0.235)
+TRAY_WALL = 0.04
 CAMERA_HEIGHT = 0.62  # m: higher than the tabletop's 0.45, so the whole pile is in view (+-0.29 m at the table)
 
 
@@ -55,7 +59,7 @@ class BinCell:
     robot_geoms: np.ndarray  # arm and both tools (the executor's monitor)
     pad_geoms: np.ndarray
     table_geom: int
-    bin_geoms: np.ndarray
+    bin_geoms: np.ndarray  # the walls of both bins and of the pick tray (what the straight moves may not touch)
     bin_walls: dict[str, np.ndarray] = field(default_factory=dict)
 
     def new_data(self):
@@ -76,6 +80,7 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
     walls = {m: add_bin(spec.worldbody, c, prefix=f"bin_{m}_wall", rgba=rgba, inner=BIN_INNER, wall=BIN_WALL)
              for (m, c), rgba in zip(BINS.items(), [(0.55, 0.4, 0.2, 1), (0.2, 0.35, 0.6, 1)])}
     add_rack(spec)
+    _add_tray(spec.worldbody)
     # the floor, 75 cm below the table top: an object that falls off the table lies there (off the table,
     # not in a bin) instead of falling for ever
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -FLOOR_DEPTH],
@@ -114,7 +119,8 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
                               if model.geom_bodyid[k] in arm_bodies | tool_bodies and collide[k]]),
         pad_geoms=np.array([gid(g + n) for n in ("right_pad1", "right_pad2", "left_pad1", "left_pad2")]),
         table_geom=gid("table"),
-        bin_geoms=np.array([gid(n) for names in walls.values() for n in names]),
+        bin_geoms=np.array([gid(n) for names in walls.values() for n in names]
+                           + [gid(f"tray_wall{i}") for i in range(4)]),
         bin_walls={m: np.array([gid(n) for n in names]) for m, names in walls.items()})
 
 
@@ -139,6 +145,19 @@ def object_points(cell: BinCell, data, k: int) -> np.ndarray:
             local = np.zeros((1, 3))
         pts.append(local @ R.T + p)
     return np.vstack(pts)
+
+
+def _add_tray(w) -> list[str]:
+    """Four low walls around the pick area, so that a bottle rolling off the pile stays in reach."""
+    from graspkit.cell.world import PICK_CENTRE, _box
+
+    (hx, hy), t, names = TRAY_HALF, 0.006, []
+    for i, (dx, dy, sx, sy) in enumerate([(hx + t, 0, t, hy + 2 * t), (-hx - t, 0, t, hy + 2 * t),
+                                          (0, hy + t, hx, t), (0, -hy - t, hx, t)]):
+        names.append(f"tray_wall{i}")
+        _box(w, names[-1], (sx, sy, TRAY_WALL / 2), (PICK_CENTRE[0] + dx, PICK_CENTRE[1] + dy, TRAY_WALL / 2),
+             (0.5, 0.5, 0.52, 1))
+    return names
 
 
 def in_bin(cell: BinCell, data, k: int) -> str | None:

@@ -305,7 +305,10 @@ def reach(planner: Planner, p, yaw: float, seeds, attached=None) -> np.ndarray:
     """Arm joints with the TCP at ``p`` pointing down, turned ``yaw`` about the vertical or, when that
     collides or has no IK, a quarter or half turn more (what the TCP holds hangs below it, so any
     turn will do), free of collisions with ``attached`` carried; :class:`Unreachable` otherwise."""
+    from graspkit.cell.toolchanger import seed_towards
+
     last = None
+    seeds = list(seeds) + [seed_towards(planner.kin, p[:2])]
     for a in (yaw, yaw + np.pi, yaw + np.pi / 2, yaw - np.pi / 2):
         try:
             q = planner.kin.inverse(p, top_down_rotation(a), seeds=seeds)
