@@ -20,8 +20,9 @@ is dropped on the table. Each cycle:
 6. it is placed in the bin of that material; the arm returns home.
 
 A run ends when the scene job sees no object on the table, after :data:`MAX_FAILURES` failed picks
-in a row, when every object left that has a tool already failed at its goal with that tool (a
-missed pick's goal is passed over within :data:`RETRY_RADIUS`), or after
+in a row, when every object left that has a tool already failed at its goal with that tool (the
+goal of a missed pick, or of one refused before anything moved, is passed over within
+:data:`RETRY_RADIUS`), or after
 ``2 x objects + MAX_FAILURES`` attempts.
 
 What the cell knows comes from perception only; the truth (which object the target was, its
@@ -333,7 +334,8 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
               failed: list | None = None) -> Pick | None:
     """One cycle (see the module); ``None`` when the scene job sees no object (the table is clear).
     ``previous``: the run's picks so far (where in its bin an object is let go); ``failed``: the
-    goals and tools of the run's missed picks (passed over; appended to)."""
+    goals and tools of the run's missed picks and of those refused without moving (passed over;
+    appended to)."""
     from graspkit.cell.tabletop import _check_env
     from graspkit.cell.toolchanger import change_tool
     from graspkit.io.pointcloud import cloud_from_depth
@@ -401,6 +403,8 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         on_frame("camera", _mark(picture.rgb, plan.segmentation.labels, (chosen or candidates[0]).cluster), pick)
     if chosen is None:
         pick.planning_ms = planning
+        # nothing moved, so the next picture would give the same answer: these goals count as failed
+        failed.extend((np.asarray(o.choice.position, float), o.choice.tool) for o in candidates)
         first = next(r for r in pick.refused if r["reason"] != "failed there before")
         return done("unreachable", f"no approach for any of the {len(candidates)} objects with a tool not "
                                    f"failed before (rank {first['rank']}: {first['reason']})")
@@ -424,6 +428,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         to_pre = planner.plan(ex.target, q_pre)
     except Unreachable as exc:
         pick.planning_ms = planning + (time.perf_counter() - t0) * 1e3
+        failed.append((np.asarray(chosen.choice.position, float), tool))
         return done("unreachable", "to the pre-grasp: " + exc.reason)
     planning += (time.perf_counter() - t0) * 1e3
     ex.follow(time_parameterise(to_pre))
