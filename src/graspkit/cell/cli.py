@@ -29,8 +29,10 @@ def run(
                                                 "22 YCB objects (tabletop); for bin, the pile of every run."),
     pile: int = typer.Option(6, "--pile", help="bin: objects per pile when --objects is not given (drawn by the "
                              "seed from cartons, bottles and YCB boxes and bottles)."),
-    out: Path = typer.Option(..., "--out", help="Folder for trials.jsonl, summary.json and the HTML report."),
-    model: Optional[str] = common.model_option(),
+    out: Path = typer.Option(..., "--out", help="Folder for trials.jsonl (tabletop) or picks.jsonl and runs.jsonl "
+                             "(bin), summary.json and the HTML report."),
+    model: Optional[str] = common.model_option("tabletop: the grasp model, a shipped name or a bundle folder "
+                                               "(default: grasp-default); bin uses none."),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
     video: bool = typer.Option(False, "--video", help="Also write OUT/video.mp4: the report's key frames, "
                                "half a second each."),
