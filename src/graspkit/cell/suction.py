@@ -24,8 +24,8 @@ times the area inside the lip, a :data:`CUP_DIAMETER` of 30 mm: 60 kPa x 7.07 cm
 fully sealed cup carries at most 4.3 kg against gravity.
 
 **How the force is applied**: each physics step, before ``mj_step``, the holding force is put
-on the sealed object through ``data.xfrc_applied`` (along the cup's axis, towards the cup, acting
-at the lip's centre; the equal and opposite force on the cup's body), and taken away as soon as
+on the sealed object through ``data.xfrc_applied`` (along the lip's axis, towards the cup, acting
+at the lip's centre; the equal and opposite force on the lip's body), and taken away as soon as
 the seal is lost. MuJoCo's ``adhesion`` actuator was not used: it spreads its force over
 whichever contacts the body has, so a half-sealed ring would hold through its gap; here the seal
 is judged first and the force follows from it.
@@ -138,6 +138,7 @@ class SuctionCup:
             raise ValueError(f"no suction tool under the prefix {prefix!r} in this model")
         self.lip_index = np.full(model.ngeom, -1)
         self.lip_index[self.lips] = np.arange(LIP_SEGMENTS)
+        # the body that carries the reaction: the lip, which the vacuum pulls on
         self.cup_body = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + "lip"))
         self.tcp_site = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, prefix + "tcp"))
         jnt = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + "compliance")
