@@ -80,9 +80,9 @@ def test_bad_inputs(tmp_path):
 def test_shipped_default_model_sorts_fresh_simulated_images():
     clf = MaterialClassifier.load(packaged_model("material-default"))
     assert clf.classes == ["carton", "plastic"]
-    samples = list(material_samples(60, seed=987_654))  # a seed the training set did not use
+    samples = list(material_samples(60, seed=987_654, style="photo"))  # a seed the training set did not use
     pred = [r["material"] for r in clf.classify([s.image for s in samples])]
-    assert np.mean([p == s.material for p, s in zip(pred, samples)]) >= 0.9
+    assert np.mean([p == s.material for p, s in zip(pred, samples)]) >= 0.7  # 0.878 on 1,000 (RESULTS.md)
 
 
 def test_eval_on_onnxruntime_gives_the_same_report_and_export_writes_onnx(trained, tmp_path):

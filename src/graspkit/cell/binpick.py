@@ -87,6 +87,8 @@ class Pick:
     grasp: dict = field(default_factory=dict)
     predicted: str | None = None  # the material job's answer
     confidence: float | None = None
+    unsure: bool | None = None  # the material job's "unsure" (below its bundle's threshold): a real cell
+    # would send it to manual sorting; this cell has two bins and places it by the best guess
     destination: str | None = None  # the bin it was sent to
     landed: str | None = None  # the bin it lies in afterwards
     success: bool = False
@@ -506,7 +508,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     t0 = time.perf_counter()
     result = material.predict(shown)
     pick.classify_ms = (time.perf_counter() - t0) * 1e3
-    pick.predicted, pick.confidence = result.material, float(result.confidence)
+    pick.predicted, pick.confidence, pick.unsure = result.material, float(result.confidence), result.unsure
     if on_frame is not None:
         on_frame("classify", shown, pick)
     pick.destination = result.material if result.material in BINS else None
