@@ -91,6 +91,11 @@ class Trial:
     wall_s: float = 0.0
     rise_m: float = 0.0
     tool: str = "gripper"
+    # issue 16 item 5 (graspkit.cell.rectcheck): the rectangle metric and the geometric
+    # holds-check on the executed grasp (None when none was executed), and on each candidate
+    rectangle_ok: bool | None = None
+    holds_ok: bool | None = None
+    rect: dict = field(default_factory=dict)  # labels, rectangle / holds per candidate (rank order), judge_ms
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -190,8 +195,10 @@ def required_opening(world: np.ndarray, centre, closing) -> float:
 
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
-              on_frame: Callable | None = None) -> Trial:
-    """One pick of ``tc``'s object at a random pose (see the module's protocol)."""
+              on_frame: Callable | None = None, rect: bool = True) -> Trial:
+    """One pick of ``tc``'s object at a random pose (see the module's protocol). ``rect``: also
+    judge the model's candidates by the rectangle metric and the holds-check
+    (:func:`graspkit.cell.rectcheck.judge`; its own generator, so the trial is the same without)."""
     wall0 = time.perf_counter()
     cell = tc.cell
     rng = np.random.default_rng([seed, index, trial])
@@ -208,6 +215,14 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     t0 = time.perf_counter()
     prediction = predictor.predict((picture.rgb, picture.depth), top_k=TOP_K)
     result.perception_ms = (time.perf_counter() - t0) * 1e3
+    if rect:
+        from graspkit.cell.rectcheck import judge
+
+        t0 = time.perf_counter()
+        result.rect = judge(cell, data, picture, np.isin(tc.rig.segmentation(data), cell.object_geoms),
+                            prediction.grasps,
+                            np.random.default_rng([seed, index, trial, 16]))
+        result.rect["judge_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
     planner = tc.planner
     planner.snapshot(data)
     timers = {"perception": 0.0, "planning": 0.0}
@@ -238,6 +253,8 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
         result.wall_s = time.perf_counter() - wall0
         return result
     result.rank, result.grasp = rank, grasp
+    if result.rect.get("rectangle"):
+        result.rectangle_ok, result.holds_ok = result.rect["rectangle"][rank], result.rect["holds"][rank]
     q_pre, R, to_pre, down, up = motion
 
     frames = (lambda d, label: on_frame(label, tc.rig.view(d, "overview"), None)) if on_frame else None
@@ -444,7 +461,10 @@ def _retreat(ex: Executor, planner: Planner, R) -> None:
 
 def summarise(trials: list[Trial], sim_time_s: float | None = None) -> dict:
     """Success rate per object and overall, failures by cause, picks per hour (simulated time) and
-    perception / planning latency."""
+    perception / planning latency; with the judges run (``Trial.rect``), ``rect_vs_physics``
+    (:func:`graspkit.cell.rectcheck.summary_block`)."""
+    from graspkit.cell.rectcheck import summary_block
+
     n = len(trials)
     per = {}
     for t in trials:
@@ -474,4 +494,5 @@ def summarise(trials: list[Trial], sim_time_s: float | None = None) -> dict:
         "perception_ms": {"median": round(float(np.median(perc)), 1), "max": round(float(perc.max()), 1)},
         "planning_ms": {"median": round(float(np.median(plan)), 1) if len(plan) else 0.0,
                         "max": round(float(plan.max()), 1) if len(plan) else 0.0},
+        **({"rect_vs_physics": summary_block(trials)} if any(t.rect for t in trials) else {}),
     }

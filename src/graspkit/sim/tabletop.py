@@ -154,13 +154,17 @@ def _mesh(m) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.triangles, dtype=np.int64)
 
 
-def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+def merge_meshes(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh of several ``(vertices, triangles)`` parts (triangle indices shifted)."""
     vs, fs, n = [], [], 0
     for v, f in parts:
         vs.append(v)
         fs.append(f + n)
         n += len(v)
     return np.concatenate(vs), np.concatenate(fs)
+
+
+_merge = merge_meshes  # the name tests/grasp uses
 
 
 def object_kind(object_id: str) -> str:
@@ -248,7 +252,7 @@ def procedural_object(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, 
         parts = [(v @ _ROTATE_Z_TO_X.T + [0.0, 0.0, r], f), box(a, b, c, (length / 2 + a / 2 - 0.005, 0))]
     else:
         raise ValueError(f"unknown procedural shape {kind!r}; choose one of {ALL_SHAPES}")
-    v, f = _merge(parts)
+    v, f = merge_meshes(parts)
     v[:, :2] -= (v[:, :2].min(0) + v[:, :2].max(0)) / 2
     return v, f
 

@@ -1,0 +1,162 @@
+"""The rectangle metric and the geometric holds-check, judged against physics (issue 16, item 5).
+
+For one tabletop picture this labels ground-truth rectangles the way the grasp job's training data
+is labelled, and puts the model's candidate grasps through the grasp job's two offline judges:
+
+- **rectangle metric** (:func:`graspkit.geometry.grasp_matches`: IoU > 0.25 and angle < 30 degrees
+  with some ground-truth rectangle) against labels made by the grasp simulator's own labeller,
+  :func:`graspkit.sim.tabletop.antipodal_grasps` (sampled antipodal top-down grasps, friction cone,
+  free jaws and palm) projected into this camera's picture by
+  :func:`graspkit.sim.tabletop.project_grasps`, capped at ``SceneConfig.max_grasps`` grasps as
+  :func:`graspkit.sim.tabletop.render_scene` caps them;
+- **holds-check** (:func:`graspkit.sim.tabletop.grasps_hold`): does a top-down grasp exist that
+  would be drawn as this image grasp and that passes the same checks.
+
+The labeller works on a triangle mesh, not on a depth image: it casts rays against the object to
+find contacts and normals. The depth image has neither the object's far side nor its normals, so
+the mesh is the object's **collision geometry** in the cell at its settled pose, read from MuJoCo
+(a YCB mesh's convex hull, which is what MuJoCo collides with; a procedural object's boxes and
+cylinders as triangle meshes), on the table plane ``z = 0``: what the physics grips, so a verdict
+that differs from the physics is the judge's, not a mismatch of shapes. Both judges use the grasp
+simulator's default :class:`graspkit.sim.tabletop.Gripper` (12 cm opening, 2 cm finger depth,
+friction 0.4): the judges as the grasp job uses them, not re-tuned to the 2F-85. The object's
+mask (MuJoCo's segmentation render) fills the scene's mask.
+
+Labelling draws from its own generator, so the trial's physics and picture are unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from graspkit.geometry import Grasps, grasp_matches
+
+#: the physical verdict the judges are scored against (tabletop's: lifted 10 cm, held 3 s)
+PHYSICS = "held"
+
+
+def object_mesh(cell, data) -> tuple[np.ndarray, np.ndarray]:
+    """The object's collision geometry at its current pose: world-frame vertices ``(V, 3)`` and
+    outward-wound triangles ``(F, 3)`` (a mesh geom's convex hull, a box or cylinder geom meshed)."""
+    import mujoco
+
+    from graspkit._deps import open3d
+    from graspkit.sim.tabletop import merge_meshes
+
+    m = cell.model
+    parts = []
+    for g in cell.object_geoms:
+        t = m.geom_type[g]
+        if t == mujoco.mjtGeom.mjGEOM_MESH:
+            k = m.geom_dataid[g]
+            v = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(np.float64)
+            v, f = _hull(v)
+        elif t == mujoco.mjtGeom.mjGEOM_BOX:
+            a, b, c = m.geom_size[g]
+            mesh = open3d().geometry.TriangleMesh.create_box(2 * a, 2 * b, 2 * c)
+            v, f = np.asarray(mesh.vertices) - [a, b, c], np.asarray(mesh.triangles)
+        elif t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            r, h = m.geom_size[g][:2]
+            mesh = open3d().geometry.TriangleMesh.create_cylinder(r, 2 * h, resolution=48)
+            v, f = np.asarray(mesh.vertices), np.asarray(mesh.triangles)
+        else:
+            raise ValueError(f"rectcheck: object geom {g} has type {int(t)}, neither mesh, box nor cylinder")
+        R = data.geom_xmat[g].reshape(3, 3)
+        parts.append((v @ R.T + data.geom_xpos[g], np.asarray(f, dtype=np.int64)))
+    return merge_meshes(parts)
+
+
+def _hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The convex hull of ``points``, its triangles wound to face outwards."""
+    from scipy.spatial import ConvexHull
+
+    h = ConvexHull(points)
+    f = h.simplices.copy()
+    p = points[f]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    flip = np.einsum("ij,ij->i", normal, h.equations[:, :3]) < 0
+    f[flip] = f[flip][:, ::-1]
+    return points, f
+
+
+def label_scene(cell, data, picture, mask: np.ndarray, rng: np.random.Generator, gripper=None):
+    """The grasp simulator's :class:`~graspkit.sim.tabletop.Scene` of this picture: its ground-truth
+    image grasps, labelled from the object's collision geometry (module docstring), and its world
+    for :func:`~graspkit.sim.tabletop.grasps_hold`."""
+    from graspkit.sim.raycast import MeshScene
+    from graspkit.sim.tabletop import Gripper, Scene, SceneConfig, antipodal_grasps, project_grasps, table_mesh
+
+    g = gripper or Gripper()
+    v, f = object_mesh(cell, data)
+    v = v.copy()
+    v[:, 2] = np.maximum(v[:, 2], 0.0)  # settled contacts sink a fraction of a mm below the table plane
+    world = MeshScene()
+    world.add(*table_mesh())
+    obj = world.add(v, f)
+    labels = antipodal_grasps(world, obj, v, g, rng)
+    grasps, source = project_grasps(labels, picture.camera, picture.T_world_camera, g.jaw_sizes)
+    H, W = picture.depth.shape
+    inside = np.nonzero((grasps.x >= 0) & (grasps.x < W) & (grasps.y >= 0) & (grasps.y < H))[0]
+    grasps, source = grasps[inside], source[inside]
+    kept = np.unique(source)
+    cap = SceneConfig().max_grasps
+    if len(kept) > cap:  # as render_scene caps a scene's labels
+        chosen = kept[np.sort(rng.choice(len(kept), cap, replace=False))]
+        grasps = grasps[np.nonzero(np.isin(source, chosen))[0]]
+    return Scene(rgb=picture.rgb, perfect_depth=picture.perfect_depth, stereo_depth=picture.depth, mask=mask,
+                 grasps=grasps, object_id=cell.obj.name, camera=picture.camera,
+                 T_world_camera=picture.T_world_camera, mesh=world, object_index=obj, vertices=v, gripper=g)
+
+
+def judge(cell, data, picture, mask: np.ndarray, candidates: Grasps, rng: np.random.Generator) -> dict:
+    """Both judges on each candidate image grasp of this picture: ``labels`` (ground-truth image
+    grasps, one per grasp and clear jaw size), ``rectangle`` and ``holds`` (one bool per candidate,
+    in the candidates' order)."""
+    from graspkit.sim.tabletop import grasps_hold
+
+    scene = label_scene(cell, data, picture, mask, rng)
+    if len(candidates) == 0:
+        return {"labels": len(scene.grasps), "rectangle": [], "holds": []}
+    rect = grasp_matches(candidates, scene.grasps)
+    holds = grasps_hold(scene, candidates)
+    return {"labels": len(scene.grasps), "rectangle": [bool(x) for x in rect], "holds": [bool(x) for x in holds]}
+
+
+def confusion(predicted: list[bool], actual: list[bool]) -> dict:
+    """How well ``predicted`` success foretells ``actual`` (physical) success: the counts ``tp``
+    (predicted and happened), ``fp``, ``fn``, ``tn``, ``agreement`` (share where both agree),
+    ``precision`` (of the predicted successes, the share that happened) and ``recall`` (of the
+    physical successes, the share predicted); a ratio with nothing to divide is ``None``."""
+    if len(predicted) != len(actual):
+        raise ValueError(f"confusion: {len(predicted)} predictions for {len(actual)} outcomes")
+    p, a = np.asarray(predicted, bool), np.asarray(actual, bool)
+    tp, fp = int(np.sum(p & a)), int(np.sum(p & ~a))
+    fn, tn = int(np.sum(~p & a)), int(np.sum(~p & ~a))
+    n = len(p)
+
+    def ratio(x: int, y: int):
+        return round(x / y, 4) if y else None
+
+    return {"n": n, "tp": tp, "fp": fp, "fn": fn, "tn": tn, "agreement": ratio(tp + tn, n),
+            "precision": ratio(tp, tp + fp), "recall": ratio(tp, tp + fn)}
+
+
+def summary_block(trials) -> dict:
+    """The summary's ``rect_vs_physics``: over the trials whose grasp was executed, each judge's
+    verdict on the executed grasp against :data:`PHYSICS` (:func:`confusion`); also how often each
+    judge passes the model's best grasp over all trials judged."""
+    done = [t for t in trials if t.rank is not None and t.rectangle_ok is not None]
+    actual = [bool(getattr(t, PHYSICS)) for t in done]
+    judged = [t for t in trials if t.rect.get("rectangle")]
+    return {
+        "physics": "held: lifted 10 cm and held 3 s (simulated)",
+        "executed": len(done),
+        "rectangle": confusion([t.rectangle_ok for t in done], actual),
+        "holds": confusion([t.holds_ok for t in done], actual),
+        "top1_rectangle_rate": round(float(np.mean([t.rect["rectangle"][0] for t in judged])), 4) if judged else None,
+        "top1_holds_rate": round(float(np.mean([t.rect["holds"][0] for t in judged])), 4) if judged else None,
+        "labels_median": float(np.median([t.rect["labels"] for t in trials if t.rect])) if any(t.rect for t in trials) else None,
+    }
+
+
+__all__ = ["PHYSICS", "confusion", "judge", "label_scene", "object_mesh", "summary_block"]
