@@ -8,7 +8,12 @@ grasp model's time per pick, on this CPU; or, with ``--scenario bin``, paper 001
    (simulated time), perception ms (median / max);
 2. physics alone: the arm carrying a held carton back and forth with the gripper closed (the
    heaviest part of a cycle), simulated seconds per wall second, no rendering;
-3. perception alone: the model on one picture, ``--runs`` times after a warm-up (median ms).
+3. perception alone: the model on one picture, ``--runs`` times after a warm-up (median ms);
+4. issue 16 item 5, ``rect_vs_physics``: on the same trials, how well the rectangle metric and the
+   geometric holds-check (:mod:`graspkit.cell.rectcheck`) foretell the physics' verdict (held:
+   lifted 10 cm, held 3 s): agreement, precision, recall and confusion counts of each over the
+   executed grasps. ``--rect-only`` runs the trials and this block alone (no 2. and 3.);
+   ``--no-rect`` leaves the judges out.
 
 ``--scenario bin``: ``--trials`` runs of a ``--pile``-object pile through
 :func:`graspkit.cell.run.run_bin_scenario` (the command's code path): clearance, attempts per
@@ -18,6 +23,7 @@ time), the scene job's and the material job's ms, simulation speed; against issu
 < 100 ms per pick).
 
 Run: .venv/bin/python benchmarks/cell_bench.py --trials 5 [--objects a,b,...] [--out DIR]
+     .venv/bin/python benchmarks/cell_bench.py --rect-only --trials 2 --objects a,b,... --seed 0
      .venv/bin/python benchmarks/cell_bench.py --scenario bin --trials 3 --pile 6 [--seed S]
 """
 
@@ -89,6 +95,36 @@ def perception_ms(runs: int) -> dict:
             "render_ms_median": round(statistics.median(render), 1)}
 
 
+def judges_gripper(spec: str, ap: argparse.ArgumentParser):
+    """``--rect-gripper KEY=VALUE,...`` as a :class:`graspkit.sim.tabletop.Gripper` (``None`` when empty)."""
+    from dataclasses import fields, replace
+
+    from graspkit.sim.tabletop import Gripper
+
+    if not spec:
+        return None
+    known = {f.name for f in fields(Gripper) if f.type in ("float", float)}
+    values = {}
+    for item in spec.split(","):
+        key, _, value = item.partition("=")
+        if key.strip() not in known:
+            ap.error(f"--rect-gripper: {key.strip()!r} is not a number of Gripper; choose {', '.join(sorted(known))}")
+        try:
+            values[key.strip()] = float(value)
+        except ValueError:
+            ap.error(f"--rect-gripper: {key.strip()}={value!r} is not a number")
+    return replace(Gripper(), **values)
+
+
+def rect_table(out: str) -> list[str]:
+    """One line per trial of ``out/trials.jsonl``: object, trial, held, the two judges on the executed grasp."""
+    from pathlib import Path
+
+    rows = [json.loads(x) for x in (Path(out) / "trials.jsonl").read_text().splitlines()]
+    return [f"{r['object']} {r['trial']}: held {r['held']}, rectangle {r['rectangle_ok']}, holds {r['holds_ok']}, "
+            f"rank {r['rank']}, cause {r['cause']}" for r in rows]
+
+
 def bin_figures(trials: int, pile: int, seed: int, out: str) -> dict:
     from graspkit.cell.run import run_bin_scenario
 
@@ -117,7 +153,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--out", default="")
+    ap.add_argument("--rect-only", action="store_true", help="tabletop: the trials and rect_vs_physics alone")
+    ap.add_argument("--no-rect", action="store_true", help="tabletop: without the rectangle / holds judges")
+    ap.add_argument("--rect-gripper", default="",
+                    help="tabletop: the judges' gripper as KEY=VALUE,... of graspkit.sim.tabletop.Gripper "
+                         "(e.g. mu=0.8,finger_depth=0.03); default: the grasp simulator's")
     args = ap.parse_args()
+    if args.rect_only and args.no_rect:
+        ap.error("--rect-only and --no-rect exclude each other")
     from graspkit.cell.run import run_tabletop
 
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
@@ -125,12 +168,18 @@ def main() -> None:
         print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out), indent=2))
         return
     objects = [o for o in args.objects.split(",") if o] or None
-    s = run_tabletop(out, args.trials, args.seed, objects, device="cpu")
+    s = run_tabletop(out, args.trials, args.seed, objects, device="cpu", rect=not args.no_rect,
+                     rect_gripper=judges_gripper(args.rect_gripper, ap))
     result = {"tabletop": {k: s[k] for k in ("trials", "successes", "success_rate", "held_rate", "failures",
                                               "picks_per_hour_sim", "perception_ms", "planning_ms", "sim_time_s",
                                               "wall_s", "real_time_factor")},
-              "per_object": {n: e["success_rate"] for n, e in s["per_object"].items()},
-              "physics": physics_speed(), "perception": perception_ms(args.runs), "out": out}
+              "per_object": {n: e["success_rate"] for n, e in s["per_object"].items()}}
+    if not args.no_rect:
+        result["rect_vs_physics"] = s["rect_vs_physics"]
+        result["rect_per_trial"] = rect_table(out)
+    if not args.rect_only:
+        result.update({"physics": physics_speed(), "perception": perception_ms(args.runs)})
+    result["out"] = out
     print(json.dumps(result, indent=2))
 
 

@@ -145,6 +145,8 @@ def test_run_summary_block_agrees_with_the_trial_records(tmp_path):
         else:
             assert t["rectangle_ok"] == t["rect"]["rectangle"][t["rank"]]
             assert t["holds_ok"] == t["rect"]["holds"][t["rank"]]
+    assert block["gripper"]["mu"] == 0.4 and block["gripper"]["max_opening"] == 0.12  # the simulator's judges
+    assert "Rectangle metric and holds-check vs physics" in (out / "index.html").read_text()
     held = [t["held"] for t in executed]
     for judge, key in (("rectangle", "rectangle_ok"), ("holds", "holds_ok")):
         c = block[judge]

@@ -108,13 +108,15 @@ def label_scene(cell, data, picture, mask: np.ndarray, rng: np.random.Generator,
                  T_world_camera=picture.T_world_camera, mesh=world, object_index=obj, vertices=v, gripper=g)
 
 
-def judge(cell, data, picture, mask: np.ndarray, candidates: Grasps, rng: np.random.Generator) -> dict:
+def judge(cell, data, picture, mask: np.ndarray, candidates: Grasps, rng: np.random.Generator,
+          gripper=None) -> dict:
     """Both judges on each candidate image grasp of this picture: ``labels`` (ground-truth image
     grasps, one per grasp and clear jaw size), ``rectangle`` and ``holds`` (one bool per candidate,
-    in the candidates' order)."""
+    in the candidates' order). ``gripper``: the labeller's and holds-check's gripper (default: the
+    grasp simulator's)."""
     from graspkit.sim.tabletop import grasps_hold
 
-    scene = label_scene(cell, data, picture, mask, rng)
+    scene = label_scene(cell, data, picture, mask, rng, gripper)
     if len(candidates) == 0:
         return {"labels": len(scene.grasps), "rectangle": [], "holds": []}
     rect = grasp_matches(candidates, scene.grasps)
@@ -141,21 +143,29 @@ def confusion(predicted: list[bool], actual: list[bool]) -> dict:
             "precision": ratio(tp, tp + fp), "recall": ratio(tp, tp + fn)}
 
 
-def summary_block(trials) -> dict:
+def summary_block(trials, gripper=None) -> dict:
     """The summary's ``rect_vs_physics``: over the trials whose grasp was executed, each judge's
     verdict on the executed grasp against :data:`PHYSICS` (:func:`confusion`); also how often each
-    judge passes the model's best grasp over all trials judged."""
+    judge passes the model's best grasp over all trials judged, and the judges' ``gripper``."""
+    from dataclasses import asdict
+
+    from graspkit.sim.tabletop import Gripper
+
     done = [t for t in trials if t.rank is not None and t.rectangle_ok is not None]
     actual = [bool(getattr(t, PHYSICS)) for t in done]
     judged = [t for t in trials if t.rect.get("rectangle")]
+    ms = [t.rect["judge_ms"] for t in trials if "judge_ms" in t.rect]
     return {
         "physics": "held: lifted 10 cm and held 3 s (simulated)",
         "executed": len(done),
+        "gripper": asdict(gripper or Gripper()),
         "rectangle": confusion([t.rectangle_ok for t in done], actual),
         "holds": confusion([t.holds_ok for t in done], actual),
         "top1_rectangle_rate": round(float(np.mean([t.rect["rectangle"][0] for t in judged])), 4) if judged else None,
         "top1_holds_rate": round(float(np.mean([t.rect["holds"][0] for t in judged])), 4) if judged else None,
         "labels_median": float(np.median([t.rect["labels"] for t in trials if t.rect])) if any(t.rect for t in trials) else None,
+        # wall clock of labelling and judging, inside each trial's wall_s (not perception)
+        "judge_ms": {"median": round(float(np.median(ms)), 1), "max": round(float(np.max(ms)), 1)} if ms else None,
     }
 
 

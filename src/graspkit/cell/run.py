@@ -50,10 +50,14 @@ def _draw_grasp(rgb: np.ndarray, grasps) -> np.ndarray:
 
 def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | None = None,
                  model: str | None = None, device: str = "auto", image_size: int = 320,
-                 progress=None, command: str = "", video: bool = False) -> dict:
+                 progress=None, command: str = "", video: bool = False, rect: bool = True,
+                 rect_gripper=None) -> dict:
     """Run ``trials`` picks of each object (default: :data:`DEFAULT_TABLETOP`), write the outputs in
     ``out`` and return the summary. ``progress(iterable, description, total)`` wraps the trial loop;
-    ``video``: also ``out/video.mp4``, the key frames of each object's first trial."""
+    ``video``: also ``out/video.mp4``, the key frames of each object's first trial; ``rect``: judge
+    each picture's grasps by the rectangle metric and the holds-check too
+    (:mod:`graspkit.cell.rectcheck`; the summary's ``rect_vs_physics``), with ``rect_gripper`` (a
+    :class:`graspkit.sim.tabletop.Gripper`; default: the grasp simulator's)."""
     from graspkit.cell.tabletop import TabletopCell, run_trial, summarise
     from graspkit.models.registry import load
 
@@ -81,14 +85,15 @@ def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | N
         def on_frame(label, image, grasps, shots=shots):
             shots.append((label, _draw_grasp(image, grasps) if label == "camera" else image))
 
-        r = run_trial(cell, predictor, seed, k, t, on_frame=on_frame if keep else None)
+        r = run_trial(cell, predictor, seed, k, t, on_frame=on_frame if keep else None, rect=rect,
+                      rect_gripper=rect_gripper)
         if keep:
             frames[name] = (shots, r)
         results.append(r)
     if cell is not None:
         cell.close()
     wall = time.perf_counter() - wall0
-    summary = summarise(results)
+    summary = summarise(results, rect_gripper=rect_gripper)
     summary.update({"seed": seed, "trials_per_object": trials, "objects": names, "wall_s": round(wall, 1),
                     "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
                     "model": model or "grasp-default", "out": str(out), "command": command})
@@ -166,6 +171,14 @@ def _report(out: Path, summary: dict, results, frames) -> Path:
     o = rep.section("Per object")
     o.table(["object", "trials", "held", "successes", "success rate"],
             [[n, e["trials"], e["held"], e["successes"], e["success_rate"]] for n, e in summary["per_object"].items()])
+    rvp = summary.get("rect_vs_physics")
+    if rvp:
+        v = rep.section("Rectangle metric and holds-check vs physics")
+        v.text(f"Over the {rvp['executed']} executed grasps: does each offline judge foretell the physics' "
+               f"verdict ({rvp['physics']})?")
+        v.table(["judge", "agreement", "precision", "recall", "tp", "fp", "fn", "tn"],
+                [[j, rvp[j]["agreement"], rvp[j]["precision"], rvp[j]["recall"], rvp[j]["tp"], rvp[j]["fp"],
+                  rvp[j]["fn"], rvp[j]["tn"]] for j in ("rectangle", "holds")])
     k = rep.section("Key frames")
     for name, (shots, r) in frames.items():
         verdict = "success" if r.success else f"failure: {r.cause}" + (f" ({r.reason})" if r.reason else "")

@@ -195,10 +195,11 @@ def required_opening(world: np.ndarray, centre, closing) -> float:
 
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
-              on_frame: Callable | None = None, rect: bool = True) -> Trial:
+              on_frame: Callable | None = None, rect: bool = True, rect_gripper=None) -> Trial:
     """One pick of ``tc``'s object at a random pose (see the module's protocol). ``rect``: also
     judge the model's candidates by the rectangle metric and the holds-check
-    (:func:`graspkit.cell.rectcheck.judge`; its own generator, so the trial is the same without)."""
+    (:func:`graspkit.cell.rectcheck.judge`; its own generator, so the trial is the same without);
+    ``rect_gripper``: the judges' :class:`graspkit.sim.tabletop.Gripper` (default: the simulator's)."""
     wall0 = time.perf_counter()
     cell = tc.cell
     rng = np.random.default_rng([seed, index, trial])
@@ -221,7 +222,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
         t0 = time.perf_counter()
         result.rect = judge(cell, data, picture, np.isin(tc.rig.segmentation(data), cell.object_geoms),
                             prediction.grasps,
-                            np.random.default_rng([seed, index, trial, 16]))
+                            np.random.default_rng([seed, index, trial, 16]), rect_gripper)
         result.rect["judge_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
     planner = tc.planner
     planner.snapshot(data)
@@ -459,7 +460,7 @@ def _retreat(ex: Executor, planner: Planner, R) -> None:
 
 # --- runs and summaries --------------------------------------------------------------------------
 
-def summarise(trials: list[Trial], sim_time_s: float | None = None) -> dict:
+def summarise(trials: list[Trial], sim_time_s: float | None = None, rect_gripper=None) -> dict:
     """Success rate per object and overall, failures by cause, picks per hour (simulated time) and
     perception / planning latency; with the judges run (``Trial.rect``), ``rect_vs_physics``
     (:func:`graspkit.cell.rectcheck.summary_block`)."""
@@ -494,5 +495,5 @@ def summarise(trials: list[Trial], sim_time_s: float | None = None) -> dict:
         "perception_ms": {"median": round(float(np.median(perc)), 1), "max": round(float(perc.max()), 1)},
         "planning_ms": {"median": round(float(np.median(plan)), 1) if len(plan) else 0.0,
                         "max": round(float(plan.max()), 1) if len(plan) else 0.0},
-        **({"rect_vs_physics": summary_block(trials)} if any(t.rect for t in trials) else {}),
+        **({"rect_vs_physics": summary_block(trials, rect_gripper)} if any(t.rect for t in trials) else {}),
     }
