@@ -168,3 +168,37 @@ def test_judging_leaves_the_trial_unchanged():
         tc.close()
     assert a.rect and not b.rect and b.rectangle_ok is None
     assert a.grasp == b.grasp and a.rise_m == b.rise_m and a.held == b.held and a.execution_s == b.execution_s
+
+
+@pytest.mark.parametrize("name", ["bottle", "005_tomato_soup_can"])
+def test_collision_mesh_of_a_bottle_and_a_ycb_hull_where_they_lie(name):
+    """A bottle's two cylinders meshed, and a YCB mesh's convex hull: outward (positive signed
+    volume), resting on the table, as tall and as wide as the object's own description says."""
+    from graspkit.cell.objects import object_spec
+    from graspkit.cell.rectcheck import object_mesh
+    from graspkit.cell.world import PICK_CENTRE, build_cell, place_object
+    from graspkit.sim.tabletop import load_ycb
+
+    spec = object_spec(name, np.random.default_rng(5))
+    cell = build_cell(spec)
+    data = cell.new_data()
+    place_object(cell, data, float(PICK_CENTRE[0]), float(PICK_CENTRE[1]), 0.7, settle_s=0.3)
+    v, f = object_mesh(cell, data)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    assert np.einsum("ij,ij->i", a, np.cross(b, c)).sum() > 0
+    assert abs(v[:, 2].min()) < 2e-3
+    if name == "bottle":
+        body, neck = spec.parts
+        height = 2 * body.size[1] + 2 * neck.size[1]
+        width = 2 * body.size[0]
+    else:
+        raw, _ = load_ycb(name)  # the scanned STL, standing as scanned
+        height = float(np.ptp(raw[:, 2]))
+        width = float(np.ptp(raw[:, 0]))  # a can: its diameter
+    assert float(np.ptp(v[:, 2])) == pytest.approx(height, abs=2e-3)
+    # both are round: as wide along world x and y, turned by any yaw
+    assert float(np.ptp(v[:, 0])) == pytest.approx(width, abs=3e-3)
+    assert float(np.ptp(v[:, 1])) == pytest.approx(width, abs=3e-3)
+    # and where MuJoCo puts the object: its geoms' world centres lie inside the mesh's bounds
+    for g in cell.object_geoms:
+        assert np.all(data.geom_xpos[g] >= v.min(0) - 1e-6) and np.all(data.geom_xpos[g] <= v.max(0) + 1e-6)
