@@ -17,9 +17,10 @@ find contacts and normals. The depth image has neither the object's far side nor
 the mesh is the object's **collision geometry** in the cell at its settled pose, read from MuJoCo
 (a YCB mesh's convex hull, which is what MuJoCo collides with; a procedural object's boxes and
 cylinders as triangle meshes), on the table plane ``z = 0``: what the physics grips, so a verdict
-that differs from the physics is the judge's, not a mismatch of shapes. Both judges use the grasp
-simulator's default :class:`graspkit.sim.tabletop.Gripper` (12 cm opening, 2 cm finger depth,
-friction 0.4): the judges as the grasp job uses them, not re-tuned to the 2F-85. The object's
+that differs from the physics is the judge's, not a mismatch of shapes. Unless another is given,
+both judges use the grasp simulator's default :class:`graspkit.sim.tabletop.Gripper` (12 cm
+opening, 2 cm finger depth, friction 0.4): the judges as the grasp job uses them, not re-tuned to
+the 2F-85. The object's
 mask (MuJoCo's segmentation render) fills the scene's mask.
 
 Labelling draws from its own generator, so the trial's physics and picture are unchanged.
