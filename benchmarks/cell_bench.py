@@ -13,7 +13,8 @@ grasp model's time per pick, on this CPU; or, with ``--scenario bin``, paper 001
    geometric holds-check (:mod:`graspkit.cell.rectcheck`) foretell the physics' verdict (held:
    lifted 10 cm, held 3 s): agreement, precision, recall and confusion counts of each over the
    executed grasps. ``--rect-only`` runs the trials and this block alone (no 2. and 3.);
-   ``--no-rect`` leaves the judges out.
+   ``--no-rect`` leaves the judges out; ``--rect-gripper mu=0.8,...`` gives the judges another
+   :class:`graspkit.sim.tabletop.Gripper` (the physics is the same trial for trial).
 
 ``--scenario bin``: ``--trials`` runs of a ``--pile``-object pile through
 :func:`graspkit.cell.run.run_bin_scenario` (the command's code path): clearance, attempts per
