@@ -165,7 +165,7 @@ def evaluate(
 
 @app.command()
 def predict(
-    images: list[Path] = typer.Argument(..., help="Image files (any size; resized to 150x150)."),
+    images: list[Path] = typer.Argument(..., help="Image files (any size; resized to the model's input size)."),
     model: Optional[str] = common.model_option(),
     device: Optional[str] = common.device_option(),
     backend: str = common.backend_option("torch | onnx (exported at start-up; ~5x faster per image on a CPU)."),
