@@ -185,7 +185,7 @@ def test_train_records_its_canonical_command(tmp_path, monkeypatch):
 
     seen = {}
 
-    def fake_train(data, out, classes, settings, device, checkpoint_dir, resume, command):
+    def fake_train(data, out, classes, settings, device, checkpoint_dir, resume, command, init=None):
         seen["command"] = command
         return {"test_per_class": {}, "test_accuracy": 1.0}
 

@@ -162,7 +162,7 @@ def test_resume_with_a_checkpoint_goes_on_to_train(paths, monkeypatch):
     (paths / "ckpt" / "last" / "state.json").write_text("{}")
     seen = {}
 
-    def fake_train(data, out, classes, settings, device, checkpoint_dir, resume, command):
+    def fake_train(data, out, classes, settings, device, checkpoint_dir, resume, command, init=None):
         seen.update(resume=resume, checkpoint_dir=checkpoint_dir)
         return {"test_per_class": {}, "test_accuracy": 1.0}
 
