@@ -98,3 +98,30 @@ def test_config_mismatch_names_the_hparam(tmp_path):
     cv2.imwrite(str(img), np.random.default_rng(1).integers(0, 255, (60, 60, 3), dtype=np.uint8))
     r = runner.invoke(app, ["material", "predict", str(img), "--model", str(model), "--json"])
     assert r.exit_code == 2 and "architecture.hparams.num_classes" in flat(r.output), r.output
+
+
+def test_a_hyper_parameter_the_architecture_does_not_take_is_named(tmp_path):
+    """A config naming the residual net with the LeNet's ``channels`` (an edited or mixed-up
+    bundle) is refused naming that field, not with a TypeError from the constructor."""
+    import json
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from graspkit.cli.main import app
+    from graspkit.nn.bundle import packaged_model
+    from graspkit.sim.material_images import material_samples
+
+    model = tmp_path / "m"
+    shutil.copytree(packaged_model("material-default"), model)
+    cfg = json.loads((model / "config.json").read_text())
+    assert cfg["architecture"]["name"] == "material.resnet"
+    cfg["architecture"]["hparams"]["channels"] = [16, 16, 16]
+    (model / "config.json").write_text(json.dumps(cfg))
+    (model / "manifest.json").unlink()  # a bundle from before manifests: its files are not checked
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "x.png"), next(material_samples(1, seed=3)).image[..., ::-1])
+    r = CliRunner().invoke(app, ["material", "predict", str(tmp_path / "x.png"), "--model", str(model)])
+    assert r.exit_code == 2 and "architecture.hparams.channels" in r.output and "not a hyper-parameter" in r.output
+    assert "Traceback" not in r.output

@@ -15,6 +15,7 @@ which :func:`load_bundle` imports (only inside ``graspkit``) before looking the 
 from __future__ import annotations
 
 import importlib
+import inspect
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -74,7 +75,14 @@ def build_model(name: str, module: str | None = None, **hparams) -> "torch.nn.Mo
         importlib.import_module(module)
     if name not in _ARCHITECTURES:
         raise KeyError(f"unknown architecture {name!r}; registered: {sorted(_ARCHITECTURES)}")
-    return _ARCHITECTURES[name](**hparams)
+    builder = _ARCHITECTURES[name]
+    params = inspect.signature(builder).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        unknown = sorted(set(hparams) - set(params))
+        if unknown:  # e.g. a LeNet's hyper-parameters in a config that names the residual net
+            raise ValueError(f"architecture.hparams.{unknown[0]}: not a hyper-parameter of {name} "
+                             f"(it takes {', '.join(params) or 'none'})")
+    return builder(**hparams)
 
 
 @dataclass
@@ -239,7 +247,13 @@ def load_bundle(path: str | Path, device: str | "torch.device" = "cpu") -> Bundl
             raise DataFormatError(f"missing {name}; a bundle holds {WEIGHTS}, {CONFIG} and {CARD}", path=path)
     config = read_config(path)  # verifies the manifest too
     arch = config["architecture"]
-    model = build_model(arch["name"], arch.get("module"), **arch.get("hparams", {}))
+    try:
+        model = build_model(arch["name"], arch.get("module"), **arch.get("hparams", {}))
+    except ValueError as exc:  # a hyper-parameter the architecture does not take, or a bad value
+        field, _, reason = str(exc).partition(": ")
+        if not field.startswith("architecture."):
+            field, reason = "architecture.hparams", str(exc)
+        raise DataFormatError(reason, path=path / CONFIG, field=field) from None
     try:
         missing, unexpected = load_model(model, str(path / WEIGHTS), strict=False, device=str(device))
     except (SafetensorError, OSError) as exc:
