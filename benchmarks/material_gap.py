@@ -22,10 +22,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from material_real import FOLDERS as REAL_CLASS_FOLDERS, real_set  # noqa: E402
 
 FEATURES = {
     "brightness": "mean value (HSV V) of the picture",
@@ -41,7 +45,6 @@ FEATURES = {
     "hue_spread": "circular spread of the hue of saturated pixels (0 one hue, 1 all hues)",
     "centre_contrast": "|mean grey of the central third - mean grey of the border|",
 }
-REAL_CLASS_FOLDERS = {"carton": "cardboard", "plastic": "plastic"}
 
 
 def statistics(image: np.ndarray) -> np.ndarray:
@@ -80,16 +83,9 @@ def auc(x: np.ndarray, y: np.ndarray) -> float:
 
 
 def real_photos(root: Path) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-    from graspkit.material.data import read_rgb
-
-    feats, labels, images = [], [], []
-    for k, (cls, folder) in enumerate(REAL_CLASS_FOLDERS.items()):
-        for p in sorted((root / folder).glob("*.jpg")):
-            im = read_rgb(p)
-            images.append(im)
-            feats.append(statistics(im))
-            labels.append(k)
-    return np.array(feats), np.array(labels), images
+    """Statistics, labels (0 carton, 1 plastic) and pictures of the real photos (material_real's reader)."""
+    images, labels, _ = real_set(root, list(REAL_CLASS_FOLDERS))
+    return np.array([statistics(im) for im in images]), labels, list(images)
 
 
 def simulated(n: int, seed: int, style: str) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:

@@ -89,8 +89,10 @@ def train(
     common.check_range(momentum, "--momentum", 0, 1, open_high=True)
     common.check_range(weight_decay, "--weight-decay", 0)
     common.check_range(unsure_below, "--unsure-below", 0, 1)
-    if arch is not None and arch not in ("lenet", "resnet"):
-        common.fail(f"--arch: expected lenet or resnet, got {arch!r}")
+    from graspkit.material.model import ARCHITECTURES
+
+    if arch is not None and arch not in ARCHITECTURES:
+        common.fail(f"--arch: expected one of {', '.join(ARCHITECTURES)}, got {arch!r}")
     common.check_out_dir(out, replaced=True)
     common.check_resume(checkpoint_dir, resume)
     if threads:

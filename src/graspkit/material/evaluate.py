@@ -39,18 +39,26 @@ def scores_from_confusion(cm: np.ndarray, classes: list[str]) -> dict[str, Any]:
             "per_class": per_class, "confusion": cm.tolist(), "classes": list(classes)}
 
 
-def predict_probabilities(model: "torch.nn.Module", transform: MaterialTransform, images: np.ndarray,
-                          device: "str | torch.device" = "cpu", batch_size: int = 64) -> np.ndarray:
-    """Class probabilities ``(N, C)`` for uint8 RGB images ``(N, H, W, 3)``, model in eval mode."""
+def predict_logits(model: "torch.nn.Module", transform: MaterialTransform, images: np.ndarray,
+                   device: "str | torch.device" = "cpu", batch_size: int = 64) -> np.ndarray:
+    """Logits ``(N, C)`` for uint8 RGB images ``(N, H, W, 3)``, model in eval mode (``(0, 0)`` for none)."""
     import torch
 
     out = []
     model.eval()
     with torch.no_grad():
         for i in range(0, len(images), batch_size):
-            x = transform.to_tensor(images[i:i + batch_size]).to(device)
-            out.append(torch.softmax(model(x), dim=1).cpu().numpy())
+            out.append(model(transform.to_tensor(images[i:i + batch_size]).to(device)).cpu().numpy())
     return np.concatenate(out) if out else np.zeros((0, 0), np.float32)
+
+
+def predict_probabilities(model: "torch.nn.Module", transform: MaterialTransform, images: np.ndarray,
+                          device: "str | torch.device" = "cpu", batch_size: int = 64) -> np.ndarray:
+    """Class probabilities ``(N, C)`` for uint8 RGB images ``(N, H, W, 3)``, model in eval mode."""
+    import torch
+
+    z = predict_logits(model, transform, images, device, batch_size)
+    return torch.softmax(torch.from_numpy(z), dim=1).numpy() if len(z) else z
 
 
 def evaluate_classifier(model: "torch.nn.Module", transform: MaterialTransform, data: MaterialDataset,

@@ -18,7 +18,7 @@ import torch
 
 from graspkit.material.augment import Augmentation
 from graspkit.material.data import SPLIT_FRACTIONS, MaterialDataset, load_image_folder, split_indices
-from graspkit.material.evaluate import evaluate_classifier
+from graspkit.material.evaluate import evaluate_classifier, predict_logits
 from graspkit.material.model import ARCHITECTURES
 from graspkit.material.transform import MaterialTransform
 from graspkit.nn import distributed as dist
@@ -103,15 +103,6 @@ def calibrate_temperature(logits: np.ndarray, labels: np.ndarray) -> float:
     return float(np.exp(minimize_scalar(nll, bounds=(-3, 3), method="bounded").x))
 
 
-def _logits(model: torch.nn.Module, transform: MaterialTransform, images: np.ndarray, device) -> np.ndarray:
-    model.eval()
-    out = []
-    with torch.no_grad():
-        for i in range(0, len(images), 64):
-            out.append(model(transform.to_tensor(images[i:i + 64]).to(device)).cpu().numpy())
-    return np.concatenate(out) if out else np.zeros((0, 2), np.float32)
-
-
 def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str] | None = None,
                    settings: TrainSettings | None = None, device: str | torch.device = "cpu",
                    checkpoint_dir: str | Path | None = None, resume: bool = False,
@@ -166,7 +157,7 @@ def train_material(data_dir: str | Path, out_dir: str | Path, classes: list[str]
                  resume=resume, scheduler=scheduler, description="material")
     seconds = time.perf_counter() - t0
     # temperature scaling on the validation split (un-augmented): confidences that mean what they say
-    temperature = calibrate_temperature(_logits(model, transform, val.images, device), val.labels) if len(val) else 1.0
+    temperature = calibrate_temperature(predict_logits(model, transform, val.images, device), val.labels) if len(val) else 1.0
     test_report = evaluate_classifier(model, transform, test, device)
     metrics = {"val_accuracy": result.best_metrics["val_accuracy"], "test_accuracy": test_report["accuracy"],
                "test_per_class": test_report["per_class"], "best_epoch": result.best_epoch,

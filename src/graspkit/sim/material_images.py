@@ -57,9 +57,10 @@ def _poly_mask(points: np.ndarray, size: int) -> np.ndarray:
     return cv2.resize(m, (size, size), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
 
 
-def _smooth_noise(rng: np.random.Generator, size: int, sigma: float | tuple[float, float]) -> np.ndarray:
-    """Zero-mean, unit-std Gaussian-filtered noise ``(size, size)``."""
-    n = rng.standard_normal((size, size)).astype(np.float32)
+def _smooth_noise(rng: np.random.Generator, size: int | tuple[int, int],
+                  sigma: float | tuple[float, float]) -> np.ndarray:
+    """Zero-mean, unit-std Gaussian-filtered noise ``(size, size)`` (or of the shape ``size``)."""
+    n = rng.standard_normal((size, size) if np.isscalar(size) else tuple(size)).astype(np.float32)
     sx, sy = (sigma, sigma) if np.isscalar(sigma) else sigma
     n = cv2.GaussianBlur(n, (0, 0), sigmaX=float(sx), sigmaY=float(sy), borderType=cv2.BORDER_REFLECT)
     return n / (n.std() + 1e-6)

@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 
 from graspkit.sim.material_images import IMAGE_SIZE, MaterialSample
+from graspkit.sim.material_images import _composite as _over, _smooth_noise as _noise  # the same drawing helpers
 
 BACKGROUNDS = ("white", "floor", "conveyor", "clutter")
 
@@ -112,23 +113,10 @@ def _hsv(h: float, s: float, v: float) -> np.ndarray:
     return np.array(colorsys.hsv_to_rgb(h % 1.0, float(np.clip(s, 0, 1)), float(np.clip(v, 0, 1))), np.float32)
 
 
-def _noise(rng: np.random.Generator, shape: tuple[int, int], sigma: float | tuple[float, float]) -> np.ndarray:
-    """Zero-mean, unit-std smoothed noise."""
-    n = rng.standard_normal(shape).astype(np.float32)
-    sx, sy = (sigma, sigma) if np.isscalar(sigma) else sigma
-    n = cv2.GaussianBlur(n, (0, 0), sigmaX=float(sx), sigmaY=float(sy), borderType=cv2.BORDER_REFLECT)
-    return n / (n.std() + 1e-6)
-
-
 def _poly(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     m = np.zeros(shape, np.uint8)
     cv2.fillPoly(m, [np.round(points * 4).astype(np.int32)], 255, lineType=cv2.LINE_AA, shift=2)
     return m.astype(np.float32) / 255.0
-
-
-def _over(img: np.ndarray, colour: np.ndarray | float, mask: np.ndarray) -> np.ndarray:
-    m = mask[..., None]
-    return img * (1 - m) + colour * m
 
 
 class _Frame:
