@@ -78,6 +78,37 @@ def test_table_support_and_workspace_keep_the_table_and_drop_the_wall():
     assert workspace_mask(np.zeros_like(fit.support)) is None   # no table found: no restriction
 
 
+def test_workspace_is_on_the_support_not_below_it_past_its_edge_or_in_the_dark():
+    """An L-shaped table (its convex hull covers half of the missing corner): in the bottom-right
+    corner a floor 0.5 m below the table, in the top-left corner no depth (a dark area), on the table
+    a box with a 3-pixel and a 9-pixel Kinect hole and a board whose top rises 0.45 m above the table."""
+    H = W = 120
+    ys, xs = np.mgrid[0:H, 0:W]
+    inv_table = 0.9 + 0.3 * xs / W + 0.2 * ys / H
+    table = 1.0 / inv_table
+    floor = (ys >= 80) & (xs >= 80)
+    dark = (ys < 30) & (xs < 30)
+    box = (np.abs(xs - 55) < 12) & (np.abs(ys - 60) < 10)
+    hole = ((np.abs(xs - 55) <= 1) & (np.abs(ys - 60) <= 1)) | ((np.abs(xs - 48) <= 4) & (np.abs(ys - 60) <= 4))
+    board = (xs >= 95) & (ys >= 20) & (ys < 50)
+    board_top = board & (ys < 30)
+    depth = np.where(box, table - 0.05, table)
+    depth = np.where(board, table - np.where(board_top, 0.45, 0.2), depth)
+    depth = np.where(floor, table + 0.5, depth)
+    depth = np.where(dark | hole, np.nan, depth)
+    fit = fit_table(depth)
+    hull_only = workspace_mask(fit.support)
+    ws = workspace_mask(fit)
+    # the bare hull lets part of the floor and of the dark corner in: the old mask's failure
+    assert hull_only[floor].any() and hull_only[dark].any()
+    assert not ws[floor].any() and not ws[dark].any()      # never below the table, never in the dark
+    assert ws[box].all()                                   # the object, its holes included
+    assert not ws[board_top].any()                          # more than 0.3 m above the table
+    assert ws[board & ~board_top].all()                     # 0.2 m: still graspable height
+    assert ws[~(floor | dark | box | board)][hull_only[~(floor | dark | box | board)]].all()  # the table itself
+    assert workspace_mask(fit, max_height=None)[board_top].all()
+
+
 def test_extraction_ignores_a_stronger_peak_outside_the_workspace():
     from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 
@@ -406,3 +437,26 @@ def test_batched_table_fit_agrees_with_one_hypothesis_at_a_time():
     scenes = [depth] + [render_scene(i, 0, SceneConfig(size=96)).stereo_depth for i in range(3)]
     for d in scenes:
         assert np.array_equal(fit_table(d).support, _fit_table_loop(d))
+
+
+def test_off_labels_and_off_support_read_the_top_grasp():
+    from graspkit.grasp.evaluate import off_labels
+    from graspkit.grasp.inference import Prediction
+    from graspkit.grasp.transform import Frame, similarity
+
+    truth = Grasps.from_arrays([100.0, 120.0], [50.0, 50.0], [0.0, 0.0], [30.0, 40.0], [10.0, 10.0])
+    near = Grasps.from_arrays([150.0], [60.0], [0.0], [20.0], [10.0])   # 31.6 px from (120, 50) < 40
+    far = Grasps.from_arrays([170.0], [50.0], [0.0], [20.0], [10.0])    # 50 px > the widest opening 40
+    assert off_labels(near, truth) is False and off_labels(far, truth) is True
+    assert off_labels(Grasps.empty(), truth) is None
+    # a frame that halves the image: image pixel (x, y) -> input (x / 2, y / 2)
+    frame = Frame(similarity(0.0, 0.0, 0.5, 0.0, 0.0, 0.0), 64)
+    support = np.zeros((64, 64), bool)
+    support[:, :32] = True                                 # input columns 0-31: image x < 64
+    g = Grasps.from_arrays([40.0, 100.0], [40.0, 40.0], [0.0, 0.0], [10.0, 10.0], [5.0, 5.0], [0.9, 0.8])
+    pred = lambda grasps, sup: Prediction(grasps, {}, frame, 0.0, 0.0, support=sup)  # noqa: E731
+    assert pred(g, support).off_support() is False          # top grasp at input (20, 20): on it
+    assert pred(g[[1, 0]], support).off_support() is True   # top grasp at input (50, 20): off it
+    outside = Grasps.from_arrays([300.0], [40.0], [0.0], [10.0], [5.0])   # beyond the input square
+    assert pred(outside, np.ones((64, 64), bool)).off_support() is True
+    assert pred(g, None).off_support() is None and pred(Grasps.empty(), support).off_support() is None

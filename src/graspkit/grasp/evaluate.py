@@ -38,11 +38,19 @@ class EvalResult:
     per_image: list[dict] = field(default_factory=list)
     holds: float | None = None  # share of top grasps that pass the scene's checks (simulated folders, holds=True)
     skipped: list[dict] = field(default_factory=list)  # {"path", "reason"} of every sample not scored
+    # share of top grasps off the fitted support (outside its extent, below it, in the dark; images
+    # where no table was found are left out of it and counted in no_support)
+    off_support: float | None = None
+    no_support: int = 0
+    # share of top grasps whose centre is farther from every labelled grasp centre than the widest
+    # labelled opening: off the object by the labels, a check that does not use the table fit
+    off_labels: float | None = None
 
     def to_dict(self) -> dict:
         d = {"accuracy": self.accuracy, "n": self.n, "ms_per_image": self.ms_per_image,
              "ms_forward": self.ms_forward, "protocol": self.protocol, "per_image": self.per_image,
-             "skipped": self.skipped}
+             "skipped": self.skipped, "off_support": self.off_support, "no_support": self.no_support,
+             "off_labels": self.off_labels}
         return d if self.holds is None else {**d, "holds": self.holds}
 
 
@@ -89,7 +97,8 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
         best = pred.grasps[0] if len(pred.grasps) else None
         results.append({"name": sample.name, "object_id": sample.object_id, "correct": ok,
                         "grasp": None if best is None else {k: float(getattr(best, k)[0]) for k in
-                                                            ("x", "y", "angle", "opening", "jaw", "quality")}})
+                                                            ("x", "y", "angle", "opening", "jaw", "quality")},
+                        "off_support": pred.off_support(), "off_labels": off_labels(best, sample.grasps)})
         if holds:
             results[-1]["holds"] = _holds(ref, sample, best)
         if vis_dir is not None:
@@ -99,9 +108,22 @@ def evaluate(predictor: GraspPredictor, refs, protocol: str = "fixed", crop_frac
     n = len(results)
     acc = float(np.mean([r["correct"] for r in results])) if n else 0.0
     share = (float(np.mean([r["holds"] for r in results])) if n else 0.0) if holds else None
+    known = [r["off_support"] for r in results if r["off_support"] is not None]
+    labelled = [r["off_labels"] for r in results if r["off_labels"] is not None]
     return EvalResult(accuracy=acc, n=n, ms_per_image=float(np.mean(t_total)) if n else 0.0,
                       ms_forward=float(np.mean(t_fwd)) if n else 0.0, protocol=protocol, per_image=results,
-                      holds=share, skipped=skipped)
+                      holds=share, skipped=skipped, off_support=float(np.mean(known)) if known else None,
+                      no_support=sum(r["off_support"] is None and r["grasp"] is not None for r in results),
+                      off_labels=float(np.mean(labelled)) if labelled else None)
+
+
+def off_labels(best, truth) -> bool | None:
+    """Whether grasp ``best`` (one, image pixels) is centred farther from every labelled grasp centre
+    than the widest labelled opening (None: no grasp)."""
+    if best is None or len(best) == 0 or len(truth) == 0:
+        return None
+    d = np.hypot(np.asarray(truth.x) - best.x[0], np.asarray(truth.y) - best.y[0])
+    return bool(d.min() > float(np.max(truth.opening)))
 
 
 #: a labelled grasp centre further than this share of the image side outside it is "far outside"

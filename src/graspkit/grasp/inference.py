@@ -54,6 +54,19 @@ class Prediction:
     ms_forward: float  # milliseconds in the network (all test-time views)
     ms_total: float  # milliseconds from the image to the grasps
     workspace: np.ndarray | None = None  # (S, S) bool: where peaks were allowed (None: everywhere)
+    # (S, S) bool: the support workspace of this image (transform.workspace_mask), computed whether
+    # or not the extraction used it, so that a grasp off the support can be reported; None: no table found
+    support: np.ndarray | None = None
+
+    def off_support(self) -> bool | None:
+        """Whether the top grasp lies off the support (None: no grasp, or no table found)."""
+        if self.support is None or len(self.grasps) == 0:
+            return None
+        x, y = self.frame.A @ np.array([self.grasps.x[0], self.grasps.y[0], 1.0])
+        S = self.support.shape[0]
+        r, c = int(np.clip(round(y), 0, S - 1)), int(np.clip(round(x), 0, S - 1))
+        inside = 0 <= round(x) < S and 0 <= round(y) < S
+        return not (inside and bool(self.support[r, c]))
 
     def to_dict(self) -> dict:
         """JSON-able: the grasps in image pixels (``x``, ``y``, ``opening``, ``jaw`` px; ``angle`` rad;
@@ -135,7 +148,8 @@ class GraspPredictor(Predictor):
         t0 = time.perf_counter()
         with blas_single_thread():  # the table fit is small; see graspkit.nn.contract
             x, frame, table = self.transform.prepare_with_table(rgb, depth, frame)
-            workspace = workspace_mask(table.support) if self.extraction.workspace else None
+            support = workspace_mask(table)
+            workspace = support if self.extraction.workspace else None
         t1 = time.perf_counter()
         out = view_average(self.run, x[None], self.views, fix=turn_back_angle)
         t2 = time.perf_counter()
@@ -145,7 +159,7 @@ class GraspPredictor(Predictor):
         grasps = frame.inverse().map_grasps(g_in)
         t3 = time.perf_counter()
         return Prediction(grasps=grasps, maps=maps, frame=frame, ms_forward=(t2 - t1) * 1e3, ms_total=(t3 - t0) * 1e3,
-                          workspace=workspace)
+                          workspace=workspace, support=support)
 
 
     #: least share of pixels with a depth, and least image side (px): below them no grasp is trustworthy
