@@ -286,3 +286,61 @@ def test_eval_counts_and_reports_images_it_skips(tiny_model, sim_dir, tmp_path):
                        str(labels[1]): "no valid ground-truth grasp"}
     assert out["n"] == len(labels) - 2
     assert "skipped" in _flat(r.output) and "warning" in _flat(r.output)
+
+
+def test_fine_tune_from_a_bundle_keeps_its_network_and_can_drop_channels(tiny_model, sim_dir, tmp_path):
+    import torch
+
+    from graspkit.grasp.inference import GraspPredictor
+
+    folder, _ = tiny_model
+    base = GraspPredictor.load(folder, device="cpu")
+    r = _run("--seed", "1", "grasp", "train", str(sim_dir), "--out", str(tmp_path / "ft"), "--init", str(folder),
+             "--epochs", "1", "--lr", "0", "--split-by", "image", "--threads", "1", "--json")
+    assert r.exit_code == 0, r.output
+    ft = GraspPredictor.load(tmp_path / "ft", device="cpu")
+    assert ft.transform == base.transform and ft.extraction == base.extraction
+    a, b = base.engine.model.state_dict(), ft.engine.model.state_dict()
+    # lr 0: the weights are the bundle's (batch-norm statistics move in training mode, nothing else)
+    assert all(torch.equal(a[k], b[k]) for k in a if "running" not in k and "num_batches" not in k)
+    assert "Fine-tuned from" in (tmp_path / "ft" / "card.md").read_text()
+    r = _run("--seed", "1", "grasp", "train", str(sim_dir), "--out", str(tmp_path / "d"), "--init", str(folder),
+             "--inputs", "depth", "--epochs", "1", "--lr", "0", "--split-by", "image", "--threads", "1")
+    assert r.exit_code == 0, r.output
+    d = GraspPredictor.load(tmp_path / "d", device="cpu")
+    assert d.transform.channels == ("depth",)
+    first = next(k for k, v in a.items() if v.ndim == 4)
+    assert torch.equal(d.engine.model.state_dict()[first], a[first][:, :1])
+    # the depth-only net reads the depth channel of the same input exactly as the bundle's first layer does
+    x = torch.randn(1, 4, 64, 64)
+    stem_a = base.engine.model.encoder[0][0](x[:, :1].repeat(1, 4, 1, 1) * torch.tensor([1.0, 0, 0, 0]).view(1, 4, 1, 1))
+    stem_d = d.engine.model.encoder[0][0](x[:, :1])
+    assert torch.allclose(stem_a, stem_d, atol=1e-5)
+
+
+def test_fine_tune_refuses_what_contradicts_the_bundle(tiny_model, sim_dir, tmp_path):
+    folder, _ = tiny_model
+    r = _run("grasp", "train", str(sim_dir), "--out", str(tmp_path / "a"), "--init", str(folder), "--variant", "grconvnet")
+    assert r.exit_code != 0 and "--variant" in _flat(r.output) and "Traceback" not in r.output
+    r = _run("grasp", "train", str(sim_dir), "--out", str(tmp_path / "b"), "--init", str(tmp_path / "nothing"))
+    assert r.exit_code != 0 and "nothing" in _flat(r.output) and "Traceback" not in r.output
+    r = _run("grasp", "train", str(sim_dir), "--out", str(tmp_path / "c"), "--inputs", "depth,ir")
+    assert r.exit_code != 0 and "--inputs" in _flat(r.output) and "Traceback" not in r.output
+
+
+def test_depth_only_training_reads_one_channel(sim_dir, tmp_path):
+    r = _run("--seed", "1", "grasp", "train", str(sim_dir), "--out", str(tmp_path / "m"), "--epochs", "1",
+             "--split-by", "image", "--inputs", "depth", *TINY)
+    assert r.exit_code == 0, r.output
+    config = json.loads((tmp_path / "m" / "config.json").read_text())
+    assert config["preprocessing"]["channels"] == ["depth"] and config["architecture"]["hparams"]["in_channels"] == 1
+    r = _run("grasp", "eval", str(sim_dir), "--model", str(tmp_path / "m"), "--format", "jacquard", "--json")
+    assert r.exit_code == 0, r.output
+    # it never reads the colour: a black image gives the grasps of the real one
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.io.jacquard import find_jacquard, read_jacquard
+
+    p = GraspPredictor.load(tmp_path / "m", device="cpu")
+    s = read_jacquard(find_jacquard(sim_dir)[0], depth="stereo")
+    a, b = p.predict(s.rgb, s.depth).grasps, p.predict(np.zeros_like(s.rgb), s.depth).grasps
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.angle, b.angle)

@@ -29,6 +29,11 @@ def simulate(
                                   "(--no-dressing: the first simulator's scenes)."),
     shapes: str = typer.Option("classic", help="Procedural shapes drawn from: classic (the first eight), all "
                                "(+ bottle, lid, mug, lattice, blob, tool) or a comma list."),
+    sensor: str = typer.Option("stereo", help="Depth written as the sensor depth (stereo_depth.tiff): stereo (the "
+                               "first simulator's) or structured-light (Kinect-class: projector shadows, holes on "
+                               "dark, shiny and see-through surfaces, disparity steps, Cornell's inpainting)."),
+    rgb: str = typer.Option("plain", help="Colour camera: plain (the first simulator's) or varied (printed "
+                            "textures, coloured and second lights, vignetting, shot and read noise)."),
     as_json: bool = common.json_option("Print a JSON summary."),
 ) -> None:
     """Render RGB-D tabletop scenes (YCB + procedural objects) with antipodal ground-truth grasps."""
@@ -37,13 +42,13 @@ def simulate(
     s = common.settings()
     common.check_out_dir(out)
     with common.user_errors(), common.progress():
-        config = scene_config(size, dressing, shape_set(shapes))
+        config = scene_config(size, dressing, shape_set(shapes), sensor=sensor, rgb=rgb)
         files = write_scenes(out, n, seed=s.seed, config=config, start=start)
         from graspkit.io.atomic import write_json
 
         write_json(out / SIMULATION_FILE, {"command": common.command_line(), "seed": s.seed, "scenes": n,
                                            "start": start, "size": size, "dressing": dressing,
-                                           "shapes": list(config.shapes)})
+                                           "shapes": list(config.shapes), "sensor": sensor, "rgb": rgb})
     summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
     common.emit(summary, as_json, lambda: common.make_table("simulated scenes", ["key", "value"],
                                                              [[k, v] for k, v in summary.items()]))
@@ -57,19 +62,23 @@ def train(
     format: str = typer.Option("jacquard", "--format", help="cornell | jacquard"),
     depth: str = typer.Option("stereo", help="Jacquard depth to train on: perfect | stereo."),
     split_by: str = typer.Option("object", help="image | object: how the 8:1:1 split is made."),
-    variant: str = typer.Option("lean", help="grconvnet | improved | lean"),
+    variant: Optional[str] = typer.Option(None, help="grconvnet | improved | lean (default lean; with --init the bundle's)."),
     channels: Optional[int] = typer.Option(None, min=1, help="Override the variant's base channel count."),
     epochs: int = typer.Option(10, min=1),
     batch_size: int = typer.Option(8, "--batch-size", min=1),
     lr: float = typer.Option(1e-3),
     schedule: str = typer.Option("cosine", help="cosine | none: learning-rate schedule over the epochs."),
-    input_size: int = typer.Option(224, min=1),
+    input_size: Optional[int] = typer.Option(None, min=1, help="Network input side (default 224; with --init the bundle's)."),
     train_size: int = typer.Option(128, min=1, help="Side of the augmented training windows (input scale)."),
     quality_jaw: float = typer.Option(1.0, help="Fraction of each grasp's jaw size painted in the quality "
                                       "target across the closing line (1: GR-ConvNet's whole jaw)."),
     quality_profile: str = typer.Option("flat", help="flat | gaussian: quality inside each painted strip "
                                         "(flat: GR-ConvNet; gaussian: peaks at the grasp centre)."),
     max_train: Optional[int] = typer.Option(None, min=1, help="Use at most this many training samples."),
+    inputs: str = typer.Option("rgbd", help="Network input: rgbd, depth, rgb or a comma list of depth, r, g, b."),
+    init: Optional[str] = typer.Option(None, "--init", help="Fine-tune: start from this bundle (folder or shipped "
+                                       "model name), keeping its network, preprocessing and extraction; --inputs "
+                                       "may drop channels it reads."),
     checkpoints: Optional[Path] = typer.Option(None, help="Checkpoint folder (default: OUT/checkpoints)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint."),
     threads: Optional[int] = typer.Option(None, min=1, help="Torch CPU threads."),
@@ -79,7 +88,7 @@ def train(
 ) -> None:
     """Train a grasp network (Smooth L1, RAdam) keeping the best epoch by validation accuracy."""
     from graspkit.grasp.augment import Augmentation
-    from graspkit.grasp.train import TrainConfig
+    from graspkit.grasp.train import TrainConfig, parse_inputs
     from graspkit.grasp.train import train as run_train
     from graspkit.runtime import torch_threads
 
@@ -91,10 +100,16 @@ def train(
     common.check_positive(quality_jaw, "--quality-jaw")
     with common.user_errors():
         cfg = TrainConfig(data=[str(d) for d in data], format=format, depth=depth, split_by=split_by, seed=s.seed,
-                          variant=variant, channels=channels, epochs=epochs, batch_size=batch_size, lr=lr,
-                          schedule=schedule, input_size=input_size, max_train=max_train, quality_jaw=quality_jaw,
+                          variant=variant or "lean", channels=channels, epochs=epochs, batch_size=batch_size, lr=lr,
+                          schedule=schedule, input_size=input_size or 224, max_train=max_train, quality_jaw=quality_jaw,
                           quality_profile=quality_profile, device=common.device(device),
-                          augmentation=Augmentation(train_size=train_size))
+                          augmentation=Augmentation(train_size=train_size), inputs=parse_inputs(inputs), init=init)
+    if init is not None:
+        given = [name for name, v in (("--variant", variant), ("--channels", channels), ("--input-size", input_size))
+                 if v is not None]
+        if given:
+            common.fail(f"{', '.join(given)}: a fine-tuned model keeps the network and input size of --init {init} "
+                        "(leave them out)")
     with common.user_errors(), common.progress(), torch_threads(threads):
         res = run_train(cfg, out, checkpoint_dir=checkpoints or out / "checkpoints", resume=resume,
                         command=common.command_line())
@@ -157,7 +172,10 @@ def eval_cmd(
         f"grasp eval ({format}, {split}, protocol {protocol})", ["metric", "value"],
         [["accuracy", res.accuracy], ["images", res.n], ["skipped", len(res.skipped)],
          ["ms per image", res.ms_per_image],
-         ["ms forward", res.ms_forward]] + ([] if res.holds is None else [["top grasp holds", res.holds]])))
+         ["ms forward", res.ms_forward],
+         ["top grasps off the support", "no table found" if res.off_support is None else res.off_support],
+         ["top grasps away from every label", "-" if res.off_labels is None else res.off_labels]]
+        + ([] if res.holds is None else [["top grasp holds", res.holds]])))
 
 
 @app.command()

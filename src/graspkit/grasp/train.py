@@ -46,11 +46,60 @@ class TrainConfig:
     quality_profile: str = "flat"  # flat | gaussian: the quality inside each painted strip (targets)
     augmentation: Augmentation = field(default_factory=lambda: Augmentation(train_size=128))
     device: str = "cpu"
+    # the network's input channels (transform.CHANNELS): all four, "depth" alone or "r", "g", "b"
+    inputs: tuple[str, ...] = ("depth", "r", "g", "b")
+    # fine-tuning: a bundle folder or a shipped model's name whose weights, preprocessing and
+    # extraction start the training (variant, channels and input size then come from it)
+    init: str | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["augmentation"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["augmentation"].items()}
+        d["inputs"] = list(self.inputs)
         return d
+
+
+def parse_inputs(spec: str) -> tuple[str, ...]:
+    """``rgbd`` (all four), ``depth``, ``rgb`` or a comma list of channel names (transform.CHANNELS)."""
+    from graspkit.grasp.transform import CHANNELS
+
+    aliases = {"rgbd": CHANNELS, "depth": ("depth",), "rgb": ("r", "g", "b")}
+    names = aliases.get(spec.strip().lower()) or tuple(c.strip() for c in spec.split(",") if c.strip())
+    bad = [c for c in names if c not in CHANNELS]
+    if not names or bad or len(set(names)) != len(names):
+        raise ValueError(f"--inputs {spec!r}: expected rgbd, depth, rgb or distinct names from {', '.join(CHANNELS)}")
+    return tuple(names)
+
+
+def warm_start(init: str | Path, inputs: tuple[str, ...]):
+    """The network, preprocessing, extraction and hyper-parameters of the grasp bundle ``init`` (a
+    folder or a shipped model's name), its first layer cut to ``inputs``: each kept channel keeps its
+    weights, a channel the bundle did not read is refused."""
+    import torch
+
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.nn.bundle import build_model
+
+    pred = GraspPredictor.load(init, device="cpu", backend="torch")
+    net, transform = pred.engine.model, pred.transform
+    hparams = dict(pred.config.architecture.hparams)
+    if tuple(inputs) == tuple(transform.channels):
+        return net, transform, pred.extraction, hparams
+    missing = [c for c in inputs if c not in transform.channels]
+    if missing:
+        raise ValueError(f"--inputs: the bundle to fine-tune ({init}) reads {', '.join(transform.channels)}, not "
+                         f"{', '.join(missing)}; a warm start can drop channels, not add them")
+    keep = [transform.channels.index(c) for c in inputs]
+    hparams["in_channels"] = len(inputs)
+    cut = build_model(ARCHITECTURE, **hparams)
+    state = net.state_dict()
+    first = next(k for k, v in state.items() if v.ndim == 4)  # the stem's convolution, (out, in, k, k)
+    state[first] = state[first][:, keep].clone()
+    with torch.no_grad():
+        cut.load_state_dict(state)
+    from dataclasses import replace
+
+    return cut, replace(transform, channels=tuple(inputs)), pred.extraction, hparams
 
 
 @dataclass
@@ -78,13 +127,58 @@ def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng
     return np.stack(xs), np.stack(ys)
 
 
+def _batches(transform: GraspTransform, cfg: TrainConfig, samples, epoch: int, device):
+    """One epoch of augmented training batches (torch tensors on ``device``), shuffled by ``(seed, epoch)``;
+    under torchrun, this process's share."""
+    import torch
+
+    from graspkit.nn import distributed as dist
+
+    rng = np.random.default_rng([cfg.seed, epoch])
+    order = rng.permutation(len(samples))
+    rng = dist.process_rng(rng, cfg.seed, epoch)  # under torchrun each process augments its own way
+    for idx in dist.shard_batches(order, cfg.batch_size, drop_last=len(samples) >= cfg.batch_size):
+        x, y = make_batch(transform, cfg.augmentation, [samples[j] for j in idx], rng,
+                          cfg.quality_jaw, cfg.quality_profile)
+        yield torch.from_numpy(x).to(device), torch.from_numpy(y).to(device)
+
+
+def _loss(net, batch):
+    from graspkit.grasp.losses import grasp_loss
+
+    x, y = batch
+    return grasp_loss(net(x), y)["loss"]
+
+
+def fine_tune_samples(model, transform: GraspTransform, samples, cfg: TrainConfig, device: str = "cpu"):
+    """Fine-tune ``model`` in place on a few labelled samples held in memory, for ``cfg.epochs`` with
+    no validation split: what a k-fold measurement of "how many labelled images buy how many points"
+    needs (``graspkit grasp train --init`` on a folder keeps its split and validation). The same
+    batches, loss, optimiser and schedule as :func:`train`; the last epoch is kept."""
+    import torch
+
+    from graspkit.nn.train import fit
+    from graspkit.runtime import seed_everything
+
+    seed_everything(cfg.seed)
+    samples = [s for s in samples if len(s.grasps)]
+    if not samples:
+        raise ValueError("fine-tuning needs samples with at least one labelled grasp")
+    model = model.to(device)
+    optimizer = torch.optim.RAdam(model.parameters(), lr=cfg.lr)
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, cfg.epochs) if cfg.schedule == "cosine" else None
+    done = iter(range(1, cfg.epochs + 1))
+    fit(model, optimizer, lambda e: _batches(transform, cfg, samples, e, device), _loss, lambda m: {"epoch": next(done)},
+        epochs=cfg.epochs, monitor="epoch", mode="max", scheduler=scheduler, description="grasp fine-tune")
+    return model.eval()
+
+
 def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None = None, resume: bool = False,
           command: str = "") -> TrainResult:
     import torch
 
     from graspkit.grasp.evaluate import evaluate
     from graspkit.grasp.inference import GraspPredictor
-    from graspkit.grasp.losses import grasp_loss
     from graspkit.nn import distributed as dist
     from graspkit.nn.bundle import build_model, make_config, save_bundle
     from graspkit.nn.train import fit
@@ -116,27 +210,21 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     train_samples = [s for s in train_samples if len(s.grasps)]
     val_samples = [r.load() for r in val_refs]
 
-    transform = GraspTransform(input_size=cfg.input_size, crop_fraction=cfg.crop_fraction,
-                               width_scale=cfg.input_size / 2)
-    extraction = ExtractionSettings()
-    overrides = {} if cfg.channels is None else {"channels": cfg.channels}
-    hparams = {"in_channels": len(transform.channels), **preset(cfg.variant, **overrides)}
-    model = build_model(ARCHITECTURE, **hparams).to(device)
+    if cfg.init is not None:
+        model, transform, extraction, hparams = warm_start(cfg.init, tuple(cfg.inputs))
+        model = model.to(device)
+    else:
+        transform = GraspTransform(input_size=cfg.input_size, crop_fraction=cfg.crop_fraction,
+                                   width_scale=cfg.input_size / 2, channels=tuple(cfg.inputs))
+        extraction = ExtractionSettings()
+        overrides = {} if cfg.channels is None else {"channels": cfg.channels}
+        hparams = {"in_channels": len(transform.channels), **preset(cfg.variant, **overrides)}
+        model = build_model(ARCHITECTURE, **hparams).to(device)
     optimizer = torch.optim.RAdam(model.parameters(), lr=cfg.lr)
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, cfg.epochs) if cfg.schedule == "cosine" else None
 
     def train_batches(epoch: int):
-        rng = np.random.default_rng([cfg.seed, epoch])
-        order = rng.permutation(len(train_samples))
-        rng = dist.process_rng(rng, cfg.seed, epoch)  # under torchrun each process augments its own way
-        for idx in dist.shard_batches(order, cfg.batch_size, drop_last=True):  # this process's share
-            x, y = make_batch(transform, cfg.augmentation, [train_samples[j] for j in idx], rng,
-                              cfg.quality_jaw, cfg.quality_profile)
-            yield torch.from_numpy(x).to(device), torch.from_numpy(y).to(device)
-
-    def loss_fn(net, batch):
-        x, y = batch
-        return grasp_loss(net(x), y)["loss"]
+        return _batches(transform, cfg, train_samples, epoch, device)
 
     def validate(net) -> dict[str, float]:
         def run(x):
@@ -147,7 +235,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
         res = evaluate(predictor, val_samples)
         return {"val_accuracy": res.accuracy}
 
-    result = fit(model, optimizer, train_batches, loss_fn, validate, epochs=cfg.epochs, monitor="val_accuracy",
+    result = fit(model, optimizer, train_batches, _loss, validate, epochs=cfg.epochs, monitor="val_accuracy",
                  mode="max", checkpoint_dir=checkpoint_dir, resume=resume, scheduler=scheduler,
                  description="grasp train")
     seconds = time.perf_counter() - t0
@@ -158,7 +246,8 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
                          training={**cfg.to_dict(), "n_train": len(train_samples), "n_val": len(val_samples),
                                    "parameters": n_params, "seconds": round(seconds, 1), **provenance(command),
                                    "history": result.history})
-    card = model_card(cfg, hparams, n_params, metrics, len(train_samples), len(val_samples), seconds, command)
+    card = model_card(cfg, hparams, n_params, metrics, len(train_samples), len(val_samples), seconds, command,
+                      transform.channels, transform.input_size)
     model.cpu()
     bundle = Path(out)
     if dist.is_main():  # under torchrun every process holds the same weights; one writes them
@@ -182,12 +271,17 @@ def _data_provenance(folders: list[str]) -> str:
 
 
 def model_card(cfg: TrainConfig, hparams: dict, n_params: int, metrics: dict, n_train: int, n_val: int,
-               seconds: float, command: str) -> str:
-    return f"""# grasp model ({cfg.variant})
+               seconds: float, command: str, channels: tuple[str, ...] = ("depth", "r", "g", "b"),
+               size: int | None = None) -> str:
+    size = cfg.input_size if size is None else size
+    names = {"depth": "depth (height above the table plane)", "r": "R", "g": "G", "b": "B"}
+    start = (f"Fine-tuned from `{cfg.init}` (its weights, preprocessing and extraction; the first layer cut "
+             f"to the channels read).\n" if cfg.init else "")
+    return f"""# grasp model ({cfg.variant if cfg.init is None else 'fine-tuned'})
 
-Architecture `{ARCHITECTURE}`: {', '.join(f'{k}={v}' for k, v in hparams.items())};
-{n_params:,} parameters. Input: {cfg.input_size}x{cfg.input_size}, channels depth (height above the
-table plane), R, G, B (see config.json "preprocessing").
+{start}Architecture `{ARCHITECTURE}`: {', '.join(f'{k}={v}' for k, v in hparams.items())};
+{n_params:,} parameters. Input: {size}x{size}, channels {', '.join(names[c] for c in channels)}
+(see config.json "preprocessing").
 
 Trained on {n_train} samples from {', '.join(cfg.data)} ({cfg.format} format, {cfg.depth} depth),
 {cfg.split_by}-wise split with seed {cfg.seed}; validated on {n_val} un-augmented samples.

@@ -42,6 +42,15 @@ class MeshScene:
         o3d = open3d()
         self._scene = o3d.t.geometry.RaycastingScene()
         self._o3d_ids: list[int] = []
+        self._meshes: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def without(self, index: int) -> "MeshScene":
+        """A new scene of the same meshes but mesh ``index`` (what lies behind it, seen through it)."""
+        other = MeshScene()
+        for i, mesh in enumerate(self._meshes):
+            if i != index:
+                other.add(*mesh)
+        return other
 
     def add(self, vertices: np.ndarray, triangles: np.ndarray) -> int:
         """Add a mesh (``(V, 3)`` float metres, ``(F, 3)`` int); returns its index in this scene."""
@@ -56,6 +65,7 @@ class MeshScene:
         mesh.vertex.positions = o3d.core.Tensor(v)
         mesh.triangle.indices = o3d.core.Tensor(f)
         self._o3d_ids.append(int(self._scene.add_triangles(mesh)))
+        self._meshes.append((v, f))
         return len(self._o3d_ids) - 1
 
     @staticmethod

@@ -45,6 +45,8 @@ import numpy as np
 from graspkit._deps import open3d
 from graspkit.geometry import Grasps, PinholeCamera, invert_transform
 from graspkit.geometry.transforms import apply_transform
+from graspkit.sim.depth_sensors import (RGB_STYLES, SENSORS, RGBVariation, StructuredLight, depth_behind,
+                                        structured_light_depth, texture_albedo, vary_rgb)
 from graspkit.sim.raycast import MeshScene, camera_looking_at
 
 log = logging.getLogger(__name__)
@@ -95,11 +97,24 @@ class SceneConfig:
     max_grasps: int = 150  # grasps per scene, each written once per clear jaw size
     shapes: tuple[str, ...] = PROCEDURAL  # procedural kinds drawn from (ALL_SHAPES for all)
     gripper: Gripper = field(default_factory=Gripper)
+    # the depth written as the scene's sensor depth (the Jacquard stereo_depth file): "stereo" (the
+    # first simulator's noise model, :func:`stereo_noise`) or "structured-light" (a Kinect-class
+    # camera, graspkit.sim.depth_sensors; nearer than its minimum range the camera is moved back)
+    sensor: str = "stereo"
+    structured_light: StructuredLight = field(default_factory=StructuredLight)
+    # the colour camera: "plain" (the first simulator's) or "varied" (printed textures, coloured and
+    # second lights, vignetting, shot and read noise: depth_sensors.RGBVariation)
+    rgb: str = "plain"
+    rgb_variation: RGBVariation = field(default_factory=RGBVariation)
 
     def __post_init__(self) -> None:
         if unknown_shapes(self.shapes):
             raise ValueError(f"unknown procedural shapes {unknown_shapes(self.shapes)}; "
                              f"choose from {', '.join(ALL_SHAPES)}")
+        if self.sensor not in SENSORS:
+            raise ValueError(f"sensor: expected one of {', '.join(SENSORS)}, got {self.sensor!r}")
+        if self.rgb not in RGB_STYLES:
+            raise ValueError(f"rgb: expected one of {', '.join(RGB_STYLES)}, got {self.rgb!r}")
 
     def undressed(self) -> "SceneConfig":
         """The same scenes without any dressing: exactly the scenes of the first simulator version."""
@@ -630,9 +645,10 @@ def shape_set(spec: str) -> tuple[str, ...]:
     return names
 
 
-def scene_config(size: int, dressing: bool, shapes: tuple[str, ...] = PROCEDURAL) -> SceneConfig:
+def scene_config(size: int, dressing: bool, shapes: tuple[str, ...] = PROCEDURAL, sensor: str = "stereo",
+                 rgb: str = "plain") -> SceneConfig:
     """The configuration `grasp simulate` renders with (and :func:`view_scene` renders again)."""
-    config = SceneConfig(size=size, shapes=shapes)
+    config = SceneConfig(size=size, shapes=shapes, sensor=sensor, rgb=rgb)
     return config if dressing else config.undressed()
 
 
@@ -660,7 +676,8 @@ def view_scene(folder: str | Path, name: str, rgb: np.ndarray) -> Scene:
 
         sim = json.loads(read_text(sim_file))
         seed, size, dressing = int(sim["seed"]), int(sim["size"]), bool(sim["dressing"])
-        config = scene_config(size, dressing, tuple(sim.get("shapes", PROCEDURAL)))  # older runs: the eight
+        config = scene_config(size, dressing, tuple(sim.get("shapes", PROCEDURAL)),  # older runs: the eight
+                              sim.get("sensor", "stereo"), sim.get("rgb", "plain"))
     except (ValueError, KeyError, TypeError) as exc:
         raise DataFormatError(f"expected an object with seed, size, dressing and known shapes ({exc})",
                               path=sim_file) from None
@@ -691,15 +708,20 @@ def render_scene(index: int, seed: int = 0, config: SceneConfig | None = None) -
     # scene dressing (facing boards, table edges, thin objects, lighting) draws from its own stream,
     # so that the objects of scene i, hence the object-wise split, are those of the undressed version
     dress = np.random.default_rng([seed, index, 2027])
+    # the real sensor and camera (issue 19) draw from streams of their own: with them the scene's
+    # object, pose and grasps stay those of the first sensor
+    sense = np.random.default_rng([seed, index, 2028])
+    look = np.random.default_rng([seed, index, 2029])
     for _ in range(10):
-        scene = _try_scene(index, seed, cfg, rng, dress)
+        scene = _try_scene(index, seed, cfg, rng, dress, sense, look)
         if scene is not None:
             return scene
     raise RuntimeError(f"scene {index} (seed {seed}): no graspable object found after 10 tries")
 
 
 def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator,
-               dress: np.random.Generator) -> Scene | None:
+               dress: np.random.Generator, sense: np.random.Generator | None = None,
+               look: np.random.Generator | None = None) -> Scene | None:
     if rng.random() < cfg.ycb_fraction:
         names = ycb_names()
         name = names[rng.integers(len(names))]
@@ -728,7 +750,8 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
     extent = float(np.max(v[:, :2].max(0) - v[:, :2].min(0)))
     frac = rng.uniform(*cfg.object_fraction)
     dist = extent / (frac * 2 * np.tan(np.deg2rad(cfg.fov_deg) / 2))
-    dist = float(np.clip(dist, 0.35, 1.5))
+    near = 0.35 if cfg.sensor == "stereo" else max(0.35, cfg.structured_light.min_range_m + 0.1)
+    dist = float(np.clip(dist, near, max(1.5, near)))
     tilt = np.deg2rad(rng.uniform(*cfg.tilt_deg))
     az = rng.uniform(-np.pi, np.pi)
     board = dress.random() < cfg.facing_board_probability
@@ -772,6 +795,9 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
             albedo[patch & beyond] = dress.uniform(15, 245, 3)
     albedo *= (1 + 0.12 * _blotches((H, W), rng, 25))[..., None]
     albedo *= np.where(mask, 1 + 0.25 * _blotches((H, W), rng, 6), 1.0)[..., None]
+    varied = cfg.rgb == "varied" and look is not None
+    if varied:
+        albedo = texture_albedo(albedo, mask, cfg.rgb_variation, look)
     ys, xs = np.mgrid[0:H, 0:W]
     rays_c = cam.deproject(xs.ravel(), ys.ravel(), 1.0).reshape(H, W, 3)
     view = rays_c @ T[:3, :3].T
@@ -783,6 +809,11 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
     lit = np.where(valid & np.isfinite(shadow.t), 0.25, 1.0)
     rgb = _shade(albedo, r.normals, view, light, lit)
     rgb += rng.normal(0, 2.5, size=rgb.shape)
+    if varied:
+        la2 = la + look.uniform(np.pi / 2, 3 * np.pi / 2)
+        light2 = np.array([np.cos(le) * np.cos(la2), np.cos(le) * np.sin(la2), np.sin(le)])
+        facing = np.where(np.sum(r.normals * view, axis=-1, keepdims=True) > 0, -r.normals, r.normals)
+        rgb = vary_rgb(rgb, np.clip(np.sum(facing * light2, axis=-1), 0, 1), cfg.rgb_variation, look)
     # camera exposure, white balance and gamma
     if cfg.exposure_jitter:
         rgb = 255.0 * (np.clip(rgb, 0, 255) / 255.0) ** dress.uniform(0.8, 1.25)
@@ -792,7 +823,12 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
     rgb = np.clip(rgb, 0, 255).astype(np.uint8)
 
     perfect = np.where(valid, r.depth, 0.0).astype(np.float32)
-    stereo = stereo_noise(perfect, valid, rng)
+    stereo = stereo_noise(perfect, valid, rng)  # drawn always: the rng stream goes on to the grasps
+    if cfg.sensor == "structured-light":
+        behind = depth_behind(scene, cam, T, mask, obj)
+        stereo, _ = structured_light_depth(cfg.structured_light, scene, r, cam, T, albedo, mask,
+                                           sense if sense is not None else np.random.default_rng([seed, index, 2028]),
+                                           see_through_depth=behind)
     grasps, source = project_grasps(world, cam, T, cfg.gripper.jaw_sizes)
     inside = np.nonzero((grasps.x >= 0) & (grasps.x < W) & (grasps.y >= 0) & (grasps.y < H))[0]
     grasps, source = grasps[inside], source[inside]
