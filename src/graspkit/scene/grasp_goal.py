@@ -62,16 +62,22 @@ def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, s
     if plane[:3] @ up < 0:
         plane = -plane
     patch = points[inl]
-    heights = points @ up + support[3]
-    basis = plane_basis(up)
-    dirs2, extents = pca_2d(points @ basis.T)
-    axes = dirs2 @ basis
-    top = points[np.argmax(heights)]
+    dimensions, axes = footprint_dimensions(points, support)
+    top = points[np.argmax(points @ up)]
     patch_top = patch[np.argmax(patch @ up)]
     c = patch.mean(axis=0)
     # goal: the patch centroid, lifted along 'up' to the patch's highest point
     position = c + ((patch_top - c) @ up) * up
-    height = float(np.percentile(heights, _ROBUST[1]))
     return ObjectGeometry(position=position, normal=plane[:3], centroid=points.mean(axis=0), top=top,
-                          dimensions=np.array([extents[0], extents[1], height]), axes=axes, plane=plane,
-                          plane_points=patch, n_points=len(points))
+                          dimensions=dimensions, axes=axes, plane=plane, plane_points=patch, n_points=len(points))
+
+
+def footprint_dimensions(points: np.ndarray, support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Length, width (robust extents of a 2-D PCA in the support plane) and height above the support
+    (of the robust top) of world-frame points ``(N, 3)``, and the world directions ``(2, 3)`` of length
+    and width. ``support`` = the plane ``(4,)``, normal pointing up."""
+    up = support[:3] / np.linalg.norm(support[:3])
+    basis = plane_basis(up)
+    dirs2, extents = pca_2d(points @ basis.T)
+    height = float(np.percentile(points @ up + support[3], _ROBUST[1]))
+    return np.array([extents[0], extents[1], height]), dirs2 @ basis
