@@ -1,8 +1,9 @@
 """Scene perception and pick planning, end to end (paper 001 sections 4.1-4.2).
 
 camera-frame cloud -> world frame (given or estimated pose) -> workspace pass-through -> voxels ->
-support plane removed -> clusters -> per object: RANSAC plane, goal, PCA dimensions, tool -> an
-ordered pick plan. Each step is timed.
+support plane removed -> clusters -> those on the support's extent (the others reported as outside,
+with the reason) -> per object: RANSAC plane, goal, PCA dimensions, tool -> an ordered pick plan.
+Each step is timed.
 """
 
 from __future__ import annotations
@@ -18,30 +19,58 @@ from graspkit.geometry.transforms import check_rigid
 from graspkit.io.pointcloud import PointCloud
 from graspkit.scene.config import SceneConfig
 from graspkit.scene.filters import pass_through, to_world, voxel_downsample
-from graspkit.scene.grasp_goal import ObjectGeometry, object_geometry
+from graspkit.scene.grasp_goal import ObjectGeometry, footprint_dimensions, object_geometry
 from graspkit.scene.pose import pose_from_support_plane
 from graspkit.scene.segmentation import cluster_objects, find_support_plane
+from graspkit.scene.support import Placement, SupportExtent, place, support_extent
 from graspkit.scene.tools import ToolChoice, choose_tool
 
 log = logging.getLogger(__name__)
 
 NOT_OBJECT = -1  #: point label of everything that is no object (filtered out, support, noise)
+FIRST_OUTSIDE = -2  #: point label of the first cluster outside the support; the j-th has FIRST_OUTSIDE - j
 POSE_STRIDE = 8  #: every 8th point is used to estimate the support plane when no pose is given
+
+
+@dataclass
+class OutsideCluster:
+    """A cluster that is no object to pick (off the support's extent, hanging over it, too far), kept
+    so that a plan says what it left out and why."""
+
+    label: int  # its points' label in Segmentation.labels: FIRST_OUTSIDE - its index
+    voxels: np.ndarray  # (V, 3) world frame
+    dimensions: np.ndarray  # (3,) length, width, height above the support, as an object's
+    placement: Placement
+
+    def to_dict(self, n_points: int) -> dict[str, Any]:
+        """JSON-ready record; ``n_points`` = the cloud points labelled with this cluster."""
+        return {"label": self.label, "reason": "; ".join(self.placement.reasons),
+                "position": _r(self.voxels.mean(axis=0)), "dimensions": _r(self.dimensions),
+                "n_points": n_points, "n_voxels": len(self.voxels), **self.placement.to_dict()}
 
 
 @dataclass
 class Segmentation:
     """Per-point labels of the input cloud (flattened grid order) and what produced them."""
 
-    labels: np.ndarray  # (len(cloud),) object index or NOT_OBJECT
+    labels: np.ndarray  # (len(cloud),) object index, NOT_OBJECT, or an outside cluster's label (<= FIRST_OUTSIDE)
     T_world_camera: np.ndarray
     pose_source: str  # "given" or "estimated"
     support_plane: np.ndarray  # (4,) world frame, normal up
-    objects: list[np.ndarray]  # per object: its voxel centroids (V_k, 3), world frame
+    objects: list[np.ndarray]  # per object on the support: its voxel centroids (V_k, 3), world frame
     n_points: int  # finite input points
     n_workspace: int  # of those, inside the workspace
     n_voxels: int
     timings_ms: dict[str, float] = field(default_factory=dict)
+    outside: list[OutsideCluster] = field(default_factory=list)  # the clusters that are no objects to pick
+    extent: SupportExtent | None = None  # None: no points in the workspace
+
+    def extent_record(self) -> dict[str, Any]:
+        """The support's hull (world frame) and the outside clusters, for JSON; ``outside`` as
+        :meth:`OutsideCluster.to_dict`, counting each one's cloud points."""
+        hull = self.extent.to_world(self.extent.hull) if self.extent is not None else np.zeros((0, 3))
+        return {"support_hull": _r(hull), "outside": [o.to_dict(int((self.labels == o.label).sum()))
+                                                       for o in self.outside]}
 
 
 @dataclass
@@ -75,7 +104,7 @@ class PickPlan:
         return {"frame": "world", "pose": s.pose_source, "T_world_camera": _r(s.T_world_camera),
                 "support_plane": _r(s.support_plane), "n_points": s.n_points, "n_workspace": s.n_workspace,
                 "objects": [o.to_dict(int((s.labels == o.cluster).sum())) for o in self.objects],
-                "timings_ms": {k: round(v, 2) for k, v in self.timings_ms.items()}}
+                **s.extent_record(), "timings_ms": {k: round(v, 2) for k, v in self.timings_ms.items()}}
 
 
 def _r(a: np.ndarray, nd: int = 4) -> list:
@@ -127,21 +156,34 @@ def segment_cloud(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_cam
         return Segmentation(labels, T_world_camera, source, np.array([0, 0, 1.0, 0]), [], len(pts_cam), 0, 0, timer.ms)
     vox, inverse = voxel_downsample(ws_pts, cfg.cluster.voxel)
     timer.lap("voxel")
-    support, _ = find_support_plane(vox, cfg.support, up=np.array([0.0, 0.0, 1.0]), seed=seed)
+    support, inliers = find_support_plane(vox, cfg.support, up=np.array([0.0, 0.0, 1.0]), seed=seed)
     height = vox @ support[:3] + support[3]
     above = np.flatnonzero(height > cfg.support.distance)
     timer.lap("support_plane")
     vlab = np.full(len(vox), NOT_OBJECT, np.int64)
     vlab[above] = cluster_objects(vox[above], cfg.cluster)
     timer.lap("cluster")
+    extent = support_extent(vox[inliers], np.bincount(inverse, minlength=len(vox))[inliers], support,
+                            cfg.on_support.link)
+    clusters = [vox[vlab == k] for k in range(int(vlab.max()) + 1)]
+    placements = [place(c, extent, T_world_camera[:3, 3], cfg.on_support) for c in clusters]
+    on = [k for k, p in enumerate(placements) if p.on_support]
+    off = [k for k, p in enumerate(placements) if not p.on_support]
+    relabel = np.full(len(clusters) + 1, NOT_OBJECT, np.int64)  # [-1] = NOT_OBJECT stays
+    relabel[on] = np.arange(len(on))
+    relabel[off] = FIRST_OUTSIDE - np.arange(len(off))
+    vlab = relabel[vlab]
+    outside = [OutsideCluster(int(relabel[k]), clusters[k], footprint_dimensions(clusters[k], support)[0],
+                              placements[k]) for k in off]
+    timer.lap("on_support")
     point_height = ws_pts @ support[:3] + support[3]
     plab = vlab[inverse]
     plab[point_height <= cfg.support.distance / 2] = NOT_OBJECT
     labels[ws_idx] = plab
-    n_obj = int(vlab.max()) + 1
-    objects = [vox[vlab == k] for k in range(n_obj)]
+    objects = [clusters[k] for k in on]
     timer.lap("labels")
-    return Segmentation(labels, T_world_camera, source, support, objects, len(pts_cam), len(ws_pts), len(vox), timer.ms)
+    return Segmentation(labels, T_world_camera, source, support, objects, len(pts_cam), len(ws_pts), len(vox),
+                        timer.ms, outside, extent)
 
 
 def plan_picks(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_camera: np.ndarray | None = None,
