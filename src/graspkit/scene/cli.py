@@ -50,7 +50,8 @@ def segment(
     labels: Optional[Path] = typer.Option(None, help="Write per-point labels (-1 = none) as .npy here."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
-    """Workspace filter, support-plane removal and clustering: the objects of CLOUD."""
+    """Workspace filter, support-plane removal and clustering: the objects of CLOUD on its support, and
+    the clusters outside it (label -2, -3, ...), each with why."""
     import numpy as np
 
     from graspkit.console import emit, make_table, settings, user_errors
@@ -73,11 +74,14 @@ def segment(
     result = {"cloud": str(cloud), "frame": "world", "pose": seg.pose_source,
               "T_world_camera": np.round(seg.T_world_camera, 5).tolist(),
               "support_plane": np.round(seg.support_plane, 5).tolist(), "n_points": seg.n_points,
-              "n_workspace": seg.n_workspace, "objects": objs,
+              "n_workspace": seg.n_workspace, "objects": objs, **seg.extent_record(),
               "timings_ms": {k: round(v, 2) for k, v in seg.timings_ms.items()}}
     emit(result, as_json, lambda: make_table(
-        f"{cloud.name}: {len(objs)} objects (pose {seg.pose_source})", ["cluster", "points", "centroid (m)"],
-        [[o["cluster"], o["n_points"], ", ".join(f"{v:.3f}" for v in o["centroid"])] for o in objs]))
+        f"{cloud.name}: {len(objs)} objects, {len(result['outside'])} outside the support (pose {seg.pose_source})",
+        ["cluster", "points", "centroid (m)", "outside: why"],
+        [[o["cluster"], o["n_points"], ", ".join(f"{v:.3f}" for v in o["centroid"]), ""] for o in objs]
+        + [[o["label"], o["n_points"], ", ".join(f"{v:.3f}" for v in o["position"]), o["reason"]]
+           for o in result["outside"]]))
 
 
 @app.command()
@@ -88,9 +92,10 @@ def plan(
     intrinsics: Optional[Path] = _intr_opt,
     depth_scale: Optional[float] = _scale_opt,
     png: Optional[Path] = typer.Option(None, help="Write a picture of clusters, grasp points and normals here."),
-    as_json: bool = typer.Option(False, "--json", help="Print the plan as JSON (key 'objects')."),
+    as_json: bool = typer.Option(False, "--json", help="Print the plan as JSON (keys 'objects' and 'outside')."),
 ) -> None:
-    """Pick plan: per object (highest first) the tool, grasp position, normal, dimensions and reason."""
+    """Pick plan: per object (highest first) the tool, grasp position, normal, dimensions and reason;
+    then the clusters outside the support, each with why."""
     from graspkit.console import emit, make_table, settings, user_errors
     from graspkit.report.html import save_figure
     from graspkit.scene.figure import plan_figure
@@ -105,10 +110,14 @@ def plan(
             save_figure(plan_figure(pc, p, cloud.name), png)
             result["png"] = str(png)
     emit(result, as_json, lambda: make_table(
-        f"{cloud.name}: pick plan ({len(p.objects)} objects, {p.timings_ms['total']:.0f} ms)",
+        f"{cloud.name}: pick plan ({len(p.objects)} objects, {len(result['outside'])} outside the support, "
+        f"{p.timings_ms['total']:.0f} ms)",
         ["rank", "tool", "position (m)", "dimensions (m)", "reason"],
         [[o["rank"], o["tool"], ", ".join(f"{v:.3f}" for v in o["position"]),
-          " x ".join(f"{v:.3f}" for v in o["dimensions"]), o["reason"]] for o in result["objects"]]))
+          " x ".join(f"{v:.3f}" for v in o["dimensions"]), o["reason"]] for o in result["objects"]]
+        + [["outside", "-", ", ".join(f"{v:.3f}" for v in o["position"]),
+            " x ".join(f"{v:.3f}" for v in o["dimensions"]), f"{o['n_points']} points; {o['reason']}"]
+           for o in result["outside"]]))
 
 
 @app.command()

@@ -1,5 +1,5 @@
 """Pictures of a pick plan: clusters, grasp points and normals (top and side views, and the image
-plane for organised clouds)."""
+plane for organised clouds); the support's hull, and the clusters outside it in dark grey."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import numpy as np
 
 from graspkit.geometry.transforms import apply_transform
 from graspkit.io.pointcloud import PointCloud
-from graspkit.scene.pipeline import NOT_OBJECT, PickPlan
+from graspkit.scene.pipeline import FIRST_OUTSIDE, NOT_OBJECT, PickPlan
 
+OUTSIDE_COLOUR = (0.3, 0.3, 0.3)  #: points of clusters outside the support
 TOOL_MARKERS = {"gripper": ("s", "tab:blue"), "suction": ("o", "tab:red"), "none": ("x", "black")}
 
 
@@ -31,6 +32,7 @@ def plan_figure(cloud: PointCloud, plan: PickPlan, title: str = "pick plan", max
     lab = seg.labels[idx]
     cmap = plt.get_cmap("tab20")
     colours = np.where((lab >= 0)[:, None], cmap(np.maximum(lab, 0) % 20)[:, :3], 0.75)
+    colours[lab <= FIRST_OUTSIDE] = OUTSIDE_COLOUR
     panels = 3 if cloud.organised else 2
     fig, axes = plt.subplots(1, panels, figsize=(6 * panels, 5.2))
     obj = lab != NOT_OBJECT
@@ -38,6 +40,10 @@ def plan_figure(cloud: PointCloud, plan: PickPlan, title: str = "pick plan", max
         ax.scatter(pw[~obj, i], pw[~obj, j], s=0.3, c=[[0.8, 0.8, 0.8]], rasterized=True)
         ax.scatter(pw[obj, i], pw[obj, j], s=0.6, c=colours[obj], rasterized=True)
         span = np.ptp(pw[:, [i, j]], axis=0).max() if len(pw) else 1.0
+        if j == 1 and seg.extent is not None and len(seg.extent.hull) > 2:
+            hull = seg.extent.to_world(seg.extent.hull)
+            ax.plot(*np.vstack([hull, hull[:1]])[:, [i, j]].T, "--", color="tab:green", lw=1, label="support's hull")
+            ax.legend(loc="upper right", fontsize=7)
         for o in plan.objects:
             marker, colour = TOOL_MARKERS[o.choice.tool]
             p, n = o.choice.position, o.geometry.normal
@@ -59,6 +65,7 @@ def plan_figure(cloud: PointCloud, plan: PickPlan, title: str = "pick plan", max
         all_lab = seg.labels
         valid_obj = all_lab >= 0
         img[valid_obj] = cmap(all_lab[valid_obj] % 20)[:, :3]
+        img[all_lab <= FIRST_OUTSIDE] = OUTSIDE_COLOUR
         axes[2].imshow(img.reshape(h, w, 3))
         for o in plan.objects:  # the goal's nearest cloud point gives its pixel
             pix = np.flatnonzero(all_lab == o.cluster)
@@ -68,7 +75,7 @@ def plan_figure(cloud: PointCloud, plan: PickPlan, title: str = "pick plan", max
                 marker, colour = TOOL_MARKERS[o.choice.tool]
                 axes[2].plot(k % w, k // w, marker, color=colour, markersize=9, markeredgecolor="black")
         axes[2].set_title("image plane: clusters (dark = no return)")
-    fig.suptitle(f"{title}: {len(plan.objects)} objects (square = gripper, circle = suction, x = none; "
-                 f"arrows = plane normals)", fontsize=10)
+    fig.suptitle(f"{title}: {len(plan.objects)} objects, {len(seg.outside)} outside the support in dark grey "
+                 f"(square = gripper, circle = suction, x = none; arrows = plane normals)", fontsize=10)
     fig.tight_layout()
     return fig

@@ -84,6 +84,21 @@ class PlannedObject(BaseModel):
     tilt_deg: float
 
 
+class OutsideCluster(BaseModel):
+    label: int = Field(description="its points' label in the segmentation: -2, -3, ...")
+    reason: str = Field(description="why it is no object to pick (off the support's extent, hanging over it, too far)")
+    position: Vector3 = Field(description="its centroid, world frame, m")
+    dimensions: Vector3 = Field(description="length, width, height above the support, m")
+    n_points: int
+    n_voxels: int
+    inside: float = Field(description="share of its footprint inside the support's hull")
+    distance_from_support: float = Field(description="of its footprint's centre from the support's hull, m")
+    lowest: float = Field(description="height of its lowest point above the support, m")
+    seen_beneath: float | None = Field(description="share of its footprint under which the support is seen "
+                                                   "(null: not looked at, its lowest point resting on the support)")
+    distance_from_camera: float
+
+
 class PlanAnswer(BaseModel):
     frame: Literal["world"]
     pose: Literal["given", "estimated"] = Field(description="T_world_camera as given, or estimated from the support")
@@ -92,6 +107,8 @@ class PlanAnswer(BaseModel):
     n_points: int
     n_workspace: int
     objects: list[PlannedObject]
+    support_hull: list[Vector3] = Field(description="the support's extent: its convex hull, world frame, m")
+    outside: list[OutsideCluster] = Field(description="clusters that are no objects to pick, each with why")
     timings_ms: dict[str, float]
 
 
