@@ -134,6 +134,12 @@ def test_config_json_is_partial_and_checked(tmp_path):
     ("tool", "cup_coverage", 2.0, "expected <= 1"),
     ("tool", "cup_diameter", 0.0, "expected > 0"),
     ("tool", "gripper_clearance", 0.2, "expected < tool.gripper_opening"),
+    ("on_support", "link", 0.0, "expected > 0"),
+    ("on_support", "min_inside", 1.5, "expected <= 1"),
+    ("on_support", "rest_height", -0.01, "expected > 0"),
+    ("on_support", "max_seen_beneath", -0.1, "expected >= 0"),
+    ("on_support", "max_distance", 0.0, "expected > 0"),
+    ("on_support", "max_distance", "far", "expected a number or null"),
 ])
 def test_every_config_number_is_range_checked_naming_its_field(tmp_path, section, key, value, expected):
     """A value that would not crash but give a confident wrong plan (tolerance 0, cup_coverage 2) is
@@ -145,6 +151,13 @@ def test_every_config_number_is_range_checked_naming_its_field(tmp_path, section
     assert f"config.json, field '{section}.{key}': {expected}" in str(err.value)
     p.write_text(json.dumps({section: {key: getattr(getattr(SceneConfig(), section), key)}}))
     assert load_config(p) == SceneConfig()  # the default value of the same field is fine
+
+
+def test_max_distance_is_a_number_or_null():
+    """``on_support.max_distance`` is the one optional number: null (the default) sets no limit."""
+    assert SceneConfig().on_support.max_distance is None
+    assert config_from_dict({"on_support": {"max_distance": 2}}).on_support.max_distance == 2.0
+    assert config_from_dict({"on_support": {"max_distance": None}}) == SceneConfig()
 
 
 def test_pose_file_errors(tmp_path):
