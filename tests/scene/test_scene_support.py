@@ -139,6 +139,50 @@ def test_support_pieces_are_cut_by_gaps_wider_than_the_link_and_the_largest_by_p
     assert extent.pieces == 1 and extent.to_world(extent.hull)[:, 0].max() > 2.49
 
 
+def test_a_kinect_view_of_a_table_with_a_coplanar_bench_behind_it_without_a_pose():
+    """Rendered with the simulator's ray caster and Kinect noise, the pose estimated from the cloud:
+    a Kinect 0.75 m above a 1.2 x 0.8 m table and 1 m before its centre, three boxes on the table, a
+    30 cm sheet 0.2 m over it, a bench at the table's height 0.4 m behind it (as large as the table)
+    with a box on it. The bench holds fewer of the picture's points, so the table is the support."""
+    from graspkit.geometry.transforms import compose
+    from graspkit.io.pointcloud import cloud_from_depth
+    from graspkit.sim.bin_scene import KINECT, _box_mesh, kinect_noise
+    from graspkit.sim.raycast import MeshScene
+
+    scene = MeshScene()
+    on_table = [((-0.2, -0.15), (0.12, 0.06, 0.08)), ((0.1, 0.1), (0.2, 0.15, 0.1)), ((0.25, -0.2), (0.08, 0.08, 0.2))]
+    for size, at in [((8, 8, 0.02), (0, 0, -0.02)), ((1.2, 0.8, 0.75), (0, 0, 0)),  # floor, table
+                     *[(sz, (*c, 0.75)) for c, sz in on_table],
+                     ((0.6, 1.5, 0.75), (1.3, 0.3, 0)), ((0.2, 0.2, 0.15), (1.3, 0.5, 0.75)),  # bench, its box
+                     ((0.3, 0.3, 0.05), (-0.3, 0.25, 0.95))]:  # the sheet, 0.2 m over the table
+        v, f = _box_mesh(size)
+        scene.add(v + np.array(at), f)
+    T = camera_looking_at((-1.0, 0.0, 1.5), (0.1, 0.0, 0.75), up=(0, 0, 1.0))
+    r = scene.render_pinhole(KINECT, T)
+    depth = kinect_noise(r.depth, r.normals @ T[:3, :3], np.random.default_rng(0), KINECT)
+    plan = plan_picks(cloud_from_depth(depth, KINECT), SceneConfig())
+    seg = plan.segmentation
+    assert seg.pose_source == "estimated" and seg.extent.pieces >= 2
+    to_scene = compose(T, invert_transform(seg.T_world_camera))  # estimated world -> the scene's frame
+    def where(points):  # x, y in the scene's frame
+        return apply_transform(to_scene, points.mean(axis=0)[None])[0][:2]
+
+    def at(clusters, centre):  # the one cluster within 10 cm of centre (the camera sees its near side too)
+        near = [c for c in clusters if np.linalg.norm(where(c) - centre) < 0.1]
+        assert len(near) == 1, (centre, [where(c) for c in clusters])
+        return near[0]
+
+    assert len(plan.objects) == 3
+    for centre, _ in on_table:
+        at(seg.objects, centre)
+    assert len(seg.outside) == 2
+    by_voxels = {id(o.voxels): o.placement for o in seg.outside}
+    beyond = by_voxels[id(at([o.voxels for o in seg.outside], (1.3, 0.5)))]
+    sheet = by_voxels[id(at([o.voxels for o in seg.outside], (-0.3, 0.25)))]
+    assert beyond.reasons[0].startswith("beyond the support's edge")
+    assert sheet.reasons[0].startswith("not resting on the support: lowest point 0.20 m above it")
+
+
 def test_simulated_scenes_keep_all_their_objects():
     """A bin and a floor scene of the simulator: every object lies on the support and is found,
     nothing is outside."""
