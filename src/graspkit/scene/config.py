@@ -46,10 +46,11 @@ class OnSupportConfig:
     """Which clusters are objects to pick: those on the support, inside its extent
     (:mod:`graspkit.scene.support`). The others are reported as outside, with the reason.
 
-    On 60 simulated bin and floor scenes (``--seed 7``, 206 objects) every object lies on the support
-    with a wide margin: at least 96 % of each footprint inside the hull, the support seen beneath at
-    most 0.3 % of any. With a link of 15 to 30 mm, 57 to 58 of the 60 supports were one piece; the
-    others had a second piece of 2-3 % of the support's points, in a bin."""
+    On 60 simulated bin and floor scenes (``--seed 7``, 196 objects) every cluster lies on the
+    support with a wide margin: at least 96 % of each footprint inside the hull, and the support seen
+    beneath none of the 39 objects whose lowest point is more than 3 cm above it. With a link of 15
+    to 30 mm, 57 to 58 of the 60 supports were one piece; the others had a second piece of 2-3 % of
+    the support's points, in a bin."""
 
     link: float = 0.03  # gaps in the support's inliers wider than this cut it into pieces (m)
     min_inside: float = 0.5  # least share of an object's footprint inside the support's convex hull

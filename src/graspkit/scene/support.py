@@ -9,16 +9,15 @@ Here the support itself says where its objects are.
 **The support's extent.** The support-plane inliers, in plane coordinates (2-D), fill the cells
 of a grid of side ``on_support.link / 2``; its pieces are the groups of cells that touch (at a
 side or a corner), so that a gap wider than the link always cuts two pieces apart and one
-narrower than half of it never does. The largest piece is the support: a coplanar surface elsewhere
-(a bench 1.5 m away, the strip where a wall crosses the plane's height) is a piece of its own and
-not part of it, whereas Kinect holes, shadow bands and the gaps between objects, narrower than
-half the link, do not cut the support. Largest in cloud points, i.e. in the share of the picture it
-fills, not in area: the camera is pointed at its workspace, and a simulated bench as large as the
-table, 0.4 m behind it, covered more area than the table (whose objects hide a sixth of it) but
-filled a seventh of the picture. Its extent is the convex hull of that piece's cells (at most a
-cell beyond its points): the support under the objects and in their shadows is not seen, and the
-hull fills it in. An object lying across
-the whole support cuts it in two; what lies on the smaller side is then reported as outside.
+narrower than half of it never does. The largest piece is the support: a coplanar surface
+elsewhere (a bench 1.5 m away, the strip where a wall crosses the plane's height) is a piece of
+its own, whereas Kinect holes and shadow bands do not cut the support. Largest in cloud points,
+i.e. in the share of the picture it fills, not in area: the camera is pointed at its workspace,
+and a simulated bench as large as the table, 0.4 m behind it, covers about as many cells as the
+table with its objects and their shadows, but gives under a seventh of its points. The extent is
+the convex hull of that piece's cells (at most a cell beyond its points): the support under the
+objects and in their shadows is not seen, and the hull fills it in. An object lying across the
+whole support cuts it in two; what lies on the other side is then reported as outside.
 
 **An object to pick** is a cluster that
 
