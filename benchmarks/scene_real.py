@@ -1,5 +1,6 @@
 """Scene figure: what is found on the real Kinect clouds of ../shared/realdata/pcl, with no options
-(pose estimated from the floor, default workspace and tools). Writes a PNG per cloud.
+(pose estimated from the floor, default workspace and tools): the objects planned and the clusters
+outside the support, with why. Writes a PNG per cloud.
 Run: OMP_NUM_THREADS=1 .venv/bin/python benchmarks/scene_real.py [--png-dir /tmp/scene-data/real]
 """
 
@@ -34,7 +35,9 @@ def main() -> None:
         results[f.name] = {"grid": cloud.grid, "finite_points": d["n_points"], "in_workspace": d["n_workspace"],
                            "camera_height_m": round(plan.segmentation.T_world_camera[2, 3], 3),
                            "objects": [{k: o[k] for k in ("tool", "position", "dimensions", "n_points", "reason")}
-                                       for o in d["objects"]]}
+                                       for o in d["objects"]],
+                           "outside": [{k: o[k] for k in ("position", "dimensions", "n_points", "reason")}
+                                       for o in d["outside"]]}
     print(json.dumps(results, indent=2))
 
 
