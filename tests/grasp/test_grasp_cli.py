@@ -9,6 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from graspkit.cli.main import app
+from graspkit.geometry import Grasps
 
 runner = CliRunner()
 
@@ -344,3 +345,25 @@ def test_depth_only_training_reads_one_channel(sim_dir, tmp_path):
     s = read_jacquard(find_jacquard(sim_dir)[0], depth="stereo")
     a, b = p.predict(s.rgb, s.depth).grasps, p.predict(np.zeros_like(s.rgb), s.depth).grasps
     assert np.array_equal(a.x, b.x) and np.array_equal(a.angle, b.angle)
+
+
+def test_training_leaves_out_what_a_predictor_would_refuse_and_says_so():
+    from graspkit.grasp.sample import GraspSample
+    from graspkit.grasp.train import usable_samples
+
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 255, (64, 64, 3), dtype=np.uint8)
+    depth = np.full((64, 64), 0.8, np.float32) + rng.normal(0, 1e-3, (64, 64)).astype(np.float32)
+    g = Grasps.from_arrays([32.0], [32.0], [0.0], [10.0], [5.0])
+    holes = depth.copy()
+    holes[:40] = 0.0                                   # 37.5 % of the pixels hold a depth
+    samples = [GraspSample(rgb, depth, g, "a", name="ok"), GraspSample(rgb, holes, g, "b", name="holes"),
+               GraspSample(rgb, depth, Grasps.empty(), "c", name="empty")]
+    kept, out = usable_samples(samples, "train")
+    assert [s.name for s in kept] == ["ok"]
+    assert [(o["name"], o["part"]) for o in out] == [("holes", "train"), ("empty", "train")]
+    assert "depth" in out[0]["reason"] and "37.5" in out[0]["reason"] and out[1]["reason"] == "no labelled grasp"
+    # a depth-only network does not read the colour: a grey image is no reason to leave a sample out
+    grey = np.full_like(rgb, 128)
+    assert len(usable_samples([GraspSample(grey, depth, g, "d", name="grey")], "val", ("depth",))[0]) == 1
+    assert len(usable_samples([GraspSample(grey, depth, g, "d", name="grey")], "val")[0]) == 0

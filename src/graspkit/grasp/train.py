@@ -127,6 +127,29 @@ def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng
     return np.stack(xs), np.stack(ys)
 
 
+def usable_samples(samples, part: str, channels: tuple[str, ...] = ("depth", "r", "g", "b")) -> tuple[list, list[dict]]:
+    """The samples a grasp predictor would take (``GraspPredictor.check_inputs``: enough valid depth,
+    sizes that agree) that have a labelled grasp, and ``{"name", "part", "reason"}`` of the others,
+    which training and validation leave out and the bundle's config records (a simulated view whose
+    sensor lost most of its depth, a view without a grasp)."""
+    from graspkit.grasp.inference import GraspPredictor
+    from graspkit.nn.contract import InputError
+
+    check = GraspPredictor(GraspTransform(channels=tuple(channels)), ExtractionSettings())
+    kept, out = [], []
+    for s in samples:
+        try:
+            check.check_inputs(s.rgb, s.depth)
+        except InputError as exc:
+            out.append({"name": s.name, "part": part, "reason": f"{exc.field}: {exc.reason}"})
+            continue
+        if len(s.grasps) == 0:
+            out.append({"name": s.name, "part": part, "reason": "no labelled grasp"})
+            continue
+        kept.append(s)
+    return kept, out
+
+
 def _batches(transform: GraspTransform, cfg: TrainConfig, samples, epoch: int, device):
     """One epoch of augmented training batches (torch tensors on ``device``), shuffled by ``(seed, epoch)``;
     under torchrun, this process's share."""
@@ -206,9 +229,12 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
                          f"from {sum(map(len, parts.values()))} (split by {cfg.split_by})")
     log.info("training on %d samples, validating on %d (%s-wise split, seed %d)", len(train_refs), len(val_refs),
              cfg.split_by, cfg.seed)
-    train_samples = [r.load() for r in train_refs]
-    train_samples = [s for s in train_samples if len(s.grasps)]
-    val_samples = [r.load() for r in val_refs]
+    train_samples, refused = usable_samples([r.load() for r in train_refs], "train", tuple(cfg.inputs))
+    val_samples, refused_val = usable_samples([r.load() for r in val_refs], "val", tuple(cfg.inputs))
+    refused += refused_val
+    if refused:
+        log.warning("%d samples left out, as a predictor would refuse them or they have no grasp: %s", len(refused),
+                    "; ".join(f"{r['name']} ({r['part']}): {r['reason']}" for r in refused[:5]))
 
     if cfg.init is not None:
         model, transform, extraction, hparams = warm_start(cfg.init, tuple(cfg.inputs))
@@ -244,6 +270,7 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     config = make_config(ARCHITECTURE, hparams, preprocessing=transform.to_dict(), extraction=extraction.to_dict(),
                          outputs=list(OUTPUTS), thresholds={"quality": extraction.threshold}, metrics=metrics,
                          training={**cfg.to_dict(), "n_train": len(train_samples), "n_val": len(val_samples),
+                                   "left_out": refused,
                                    "parameters": n_params, "seconds": round(seconds, 1), **provenance(command),
                                    "history": result.history})
     card = model_card(cfg, hparams, n_params, metrics, len(train_samples), len(val_samples), seconds, command,
