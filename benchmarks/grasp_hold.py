@@ -61,6 +61,10 @@ def main() -> None:
     ap.add_argument("--depth", default="stereo")
     ap.add_argument("--part", choices=("unseen", "val", "test"), default="unseen",
                     help="unseen: objects no model saw; val/test: that part of the models' shared split.")
+    ap.add_argument("--split-of", default=None, metavar="NAME",
+                    help="With --part val|test: that part of this model's split alone (the other models may "
+                         "have trained on some of its views; a fine-tuned model's data is made again, so its "
+                         "split differs from its base's).")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -81,8 +85,21 @@ def main() -> None:
             seen |= seen_by_bundle(d)
         refs = [r for r in find_samples(folder, "jacquard", depth=args.depth) if r.object_id not in seen]
     else:
-        refs = split_part(models, folder, args.part, args.depth)
+        which = models if args.split_of is None else {args.split_of: models[args.split_of]}
+        refs = split_part(which, folder, args.part, args.depth)
 
+    from graspkit.grasp.train import usable_samples
+
+    # views a predictor refuses (a sensor that lost most of the depth) are left out, and listed
+    left_out = []
+    usable = []
+    for r in refs:
+        kept, out = usable_samples([r.load()], args.part)
+        refused = [o for o in out if o["reason"] != "no labelled grasp"]  # evaluate skips and reports those
+        left_out += refused
+        if not refused:
+            usable.append(r)
+    refs = usable
     per_model = {}
     for name, d in models.items():
         res = evaluate(GraspPredictor.load(d), refs)
@@ -127,12 +144,14 @@ def main() -> None:
     shares = np.array(list(label_share.values()))
     out = {"data": str(folder), "views": len(label_share), "true_grasps_that_hold": {
         "mean": float(shares.mean()), "min": float(shares.min()), "p10": float(np.percentile(shares, 10))},
-        "models": rows}
+        "models": rows, "left_out": left_out}
     if args.json:
         print(json.dumps(out, indent=2))
         return
     print(f"{folder}: {len(label_share)} unseen views; true grasps that pass the check: mean "
           f"{shares.mean():.3f}, 10th percentile {np.percentile(shares, 10):.3f}")
+    for o in left_out:
+        print(f"left out {o['name']}: {o['reason']}")
     print("| model | rectangle accuracy | top grasp holds | wrong but holds | right but fails |")
     print("|---|---|---|---|---|")
     for r in rows:
