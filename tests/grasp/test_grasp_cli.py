@@ -345,6 +345,11 @@ def test_depth_only_training_reads_one_channel(sim_dir, tmp_path):
     s = read_jacquard(find_jacquard(sim_dir)[0], depth="stereo")
     a, b = p.predict(s.rgb, s.depth).grasps, p.predict(np.zeros_like(s.rgb), s.depth).grasps
     assert np.array_equal(a.x, b.x) and np.array_equal(a.angle, b.angle)
+    # fine-tuning it keeps its one channel without being told (--inputs defaults to the bundle's)
+    r = _run("--seed", "1", "grasp", "train", str(sim_dir), "--out", str(tmp_path / "ft"), "--init", str(tmp_path / "m"),
+             "--epochs", "1", "--lr", "0", "--split-by", "image", "--threads", "1")
+    assert r.exit_code == 0, r.output
+    assert GraspPredictor.load(tmp_path / "ft", device="cpu").transform.channels == ("depth",)
 
 
 def test_training_leaves_out_what_a_predictor_would_refuse_and_says_so():

@@ -75,7 +75,8 @@ def train(
     quality_profile: str = typer.Option("flat", help="flat | gaussian: quality inside each painted strip "
                                         "(flat: GR-ConvNet; gaussian: peaks at the grasp centre)."),
     max_train: Optional[int] = typer.Option(None, min=1, help="Use at most this many training samples."),
-    inputs: str = typer.Option("rgbd", help="Network input: rgbd, depth, rgb or a comma list of depth, r, g, b."),
+    inputs: Optional[str] = typer.Option(None, help="Network input: rgbd, depth, rgb or a comma list of depth, r, g, "
+                                         "b (default rgbd; with --init the bundle's)."),
     init: Optional[str] = typer.Option(None, "--init", help="Fine-tune: start from this bundle (folder or shipped "
                                        "model name), keeping its network, preprocessing and extraction; --inputs "
                                        "may drop channels it reads."),
@@ -103,7 +104,7 @@ def train(
                           variant=variant or "lean", channels=channels, epochs=epochs, batch_size=batch_size, lr=lr,
                           schedule=schedule, input_size=input_size or 224, max_train=max_train, quality_jaw=quality_jaw,
                           quality_profile=quality_profile, device=common.device(device),
-                          augmentation=Augmentation(train_size=train_size), inputs=parse_inputs(inputs), init=init)
+                          augmentation=Augmentation(train_size=train_size), inputs=None if inputs is None else parse_inputs(inputs), init=init)
     if init is not None:
         given = [name for name, v in (("--variant", variant), ("--channels", channels), ("--input-size", input_size))
                  if v is not None]

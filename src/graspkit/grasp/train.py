@@ -19,7 +19,7 @@ from graspkit.grasp.extract import ExtractionSettings
 from graspkit.grasp.model import ARCHITECTURE, OUTPUTS, count_parameters, preset
 from graspkit.grasp.sample import SPLIT_FILE, split_folders, split_record
 from graspkit.grasp.targets import QUALITY_PROFILES, grasp_maps
-from graspkit.grasp.transform import GraspTransform
+from graspkit.grasp.transform import CHANNELS, GraspTransform
 from graspkit.nn.contract import provenance
 
 log = logging.getLogger(__name__)
@@ -46,8 +46,9 @@ class TrainConfig:
     quality_profile: str = "flat"  # flat | gaussian: the quality inside each painted strip (targets)
     augmentation: Augmentation = field(default_factory=lambda: Augmentation(train_size=128))
     device: str = "cpu"
-    # the network's input channels (transform.CHANNELS): all four, "depth" alone or "r", "g", "b"
-    inputs: tuple[str, ...] = ("depth", "r", "g", "b")
+    # the network's input channels (transform.CHANNELS): all four, "depth" alone or "r", "g", "b";
+    # None: all four, or with ``init`` the bundle's own
+    inputs: tuple[str, ...] | None = None
     # fine-tuning: a bundle folder or a shipped model's name whose weights, preprocessing and
     # extraction start the training (variant, channels and input size then come from it)
     init: str | None = None
@@ -55,7 +56,7 @@ class TrainConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["augmentation"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["augmentation"].items()}
-        d["inputs"] = list(self.inputs)
+        d["inputs"] = None if self.inputs is None else list(self.inputs)
         return d
 
 
@@ -71,7 +72,7 @@ def parse_inputs(spec: str) -> tuple[str, ...]:
     return tuple(names)
 
 
-def warm_start(init: str | Path, inputs: tuple[str, ...]):
+def warm_start(init: str | Path, inputs: tuple[str, ...] | None = None):
     """The network, preprocessing, extraction and hyper-parameters of the grasp bundle ``init`` (a
     folder or a shipped model's name), its first layer cut to ``inputs``: each kept channel keeps its
     weights, a channel the bundle did not read is refused."""
@@ -83,7 +84,7 @@ def warm_start(init: str | Path, inputs: tuple[str, ...]):
     pred = GraspPredictor.load(init, device="cpu", backend="torch")
     net, transform = pred.engine.model, pred.transform
     hparams = dict(pred.config.architecture.hparams)
-    if tuple(inputs) == tuple(transform.channels):
+    if inputs is None or tuple(inputs) == tuple(transform.channels):
         return net, transform, pred.extraction, hparams
     missing = [c for c in inputs if c not in transform.channels]
     if missing:
@@ -229,23 +230,23 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
                          f"from {sum(map(len, parts.values()))} (split by {cfg.split_by})")
     log.info("training on %d samples, validating on %d (%s-wise split, seed %d)", len(train_refs), len(val_refs),
              cfg.split_by, cfg.seed)
-    train_samples, refused = usable_samples([r.load() for r in train_refs], "train", tuple(cfg.inputs))
-    val_samples, refused_val = usable_samples([r.load() for r in val_refs], "val", tuple(cfg.inputs))
+    if cfg.init is not None:
+        model, transform, extraction, hparams = warm_start(cfg.init, cfg.inputs)
+        model = model.to(device)
+    else:
+        transform = GraspTransform(input_size=cfg.input_size, crop_fraction=cfg.crop_fraction,
+                                   width_scale=cfg.input_size / 2, channels=tuple(cfg.inputs or CHANNELS))
+        extraction = ExtractionSettings()
+        overrides = {} if cfg.channels is None else {"channels": cfg.channels}
+        hparams = {"in_channels": len(transform.channels), **preset(cfg.variant, **overrides)}
+        model = build_model(ARCHITECTURE, **hparams).to(device)
+    train_samples, refused = usable_samples([r.load() for r in train_refs], "train", transform.channels)
+    val_samples, refused_val = usable_samples([r.load() for r in val_refs], "val", transform.channels)
     refused += refused_val
     if refused:
         log.warning("%d samples left out, as a predictor would refuse them or they have no grasp: %s", len(refused),
                     "; ".join(f"{r['name']} ({r['part']}): {r['reason']}" for r in refused[:5]))
 
-    if cfg.init is not None:
-        model, transform, extraction, hparams = warm_start(cfg.init, tuple(cfg.inputs))
-        model = model.to(device)
-    else:
-        transform = GraspTransform(input_size=cfg.input_size, crop_fraction=cfg.crop_fraction,
-                                   width_scale=cfg.input_size / 2, channels=tuple(cfg.inputs))
-        extraction = ExtractionSettings()
-        overrides = {} if cfg.channels is None else {"channels": cfg.channels}
-        hparams = {"in_channels": len(transform.channels), **preset(cfg.variant, **overrides)}
-        model = build_model(ARCHITECTURE, **hparams).to(device)
     optimizer = torch.optim.RAdam(model.parameters(), lr=cfg.lr)
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, cfg.epochs) if cfg.schedule == "cosine" else None
 
