@@ -14,7 +14,7 @@ from the scene's geometry:
   seen at a grazing angle return nothing;
 - **disparity noise and quantisation**: depth is measured as disparity ``f b / z`` in steps of
   ``subpixel`` pixels with block-correlated noise (speckle), so the depth step grows with ``z²``
-  (about 1.4 mm at 0.7 m and 5.8 mm at 1.4 m for the Kinect's 580 px and 7.5 cm);
+  (about 1.4 mm at 0.7 m and 5.6 mm at 1.4 m for the Kinect's 580 px and 7.5 cm);
 - **edge fattening**: block matching gives the foreground's depth to a pixel or two of background
   beside it, and loses some edge pixels altogether;
 - **range limits**: nothing nearer than ``min_range_m``;
