@@ -97,7 +97,7 @@ def test_see_through_object_shows_the_table_behind_and_loses_its_outline():
     assert np.allclose(behind[mask], 1.0, atol=1e-4)        # the table at z = 1 behind the box
     sl = replace(QUIET, transparent_probability=1.0)
     out, drawn = structured_light_depth(sl, scene, r, CAM, T, np.full((200, 200, 3), 200.0), mask,
-                                        np.random.default_rng(2), see_through_depth=behind)
+                                        np.random.default_rng(2), see_through=box)
     inner = mask & (out > 0)
     assert drawn["transparent"] and inner.sum() > 0.5 * mask.sum()
     assert np.abs(out[inner] - 1.0).max() < 0.01            # not the box top at 0.9

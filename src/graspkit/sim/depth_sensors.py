@@ -158,14 +158,14 @@ def inpaint_depth(depth: np.ndarray) -> np.ndarray:
 
 def structured_light_depth(cfg: StructuredLight, scene, render, camera, T_world_camera: np.ndarray,
                            albedo: np.ndarray, object_mask: np.ndarray, rng: np.random.Generator,
-                           see_through_depth: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+                           see_through: int | None = None) -> tuple[np.ndarray, dict]:
     """Structured-light depth ``(H, W)`` float32 metres (0 = no data) of a rendered scene, and what
     was drawn for it (``{"baseline_m", "shiny", "transparent", "inpainted", "range", ...}``).
 
     ``render``: the scene's :class:`graspkit.sim.raycast.DepthRender` (z-depth, ids, normals);
     ``albedo`` ``(H, W, 3)`` the surface colours before shading; ``object_mask`` the object's pixels;
-    ``see_through_depth``: the z-depth of the scene without the object, used when the object is
-    drawn see-through (None: it is never see-through)."""
+    ``see_through``: the object's index in ``scene``; when the object is drawn see-through, what
+    lies behind it is rendered (:func:`depth_behind`; None: it is never see-through)."""
     import cv2
 
     H, W = render.depth.shape
@@ -182,7 +182,7 @@ def structured_light_depth(cfg: StructuredLight, scene, render, camera, T_world_
     baseline = float(rng.uniform(*cfg.baseline_m)) * (1.0 if rng.random() < 0.5 else -1.0)
     projector = t + R[:, 0] * baseline
     shiny = bool(rng.random() < cfg.shiny_probability)
-    transparent = see_through_depth is not None and bool(rng.random() < cfg.transparent_probability)
+    transparent = see_through is not None and bool(rng.random() < cfg.transparent_probability)
     drawn = {"baseline_m": baseline, "shiny": shiny, "transparent": transparent}
 
     holes = ~valid | projector_shadow(scene, points, valid, projector)
@@ -199,6 +199,7 @@ def structured_light_depth(cfg: StructuredLight, scene, render, camera, T_world_
         glint = object_mask & (np.abs(np.sum(n * half, axis=-1)) > rng.uniform(*cfg.specular_cos))
         holes |= cv2.dilate(glint.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & object_mask
     if transparent:  # the pattern passes through: the depth behind, the outline lost
+        see_through_depth = depth_behind(scene, camera, T_world_camera, object_mask, see_through)
         z = np.where(object_mask, see_through_depth, z)
         outline = cv2.morphologyEx(object_mask.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
         holes |= outline.astype(bool) | (object_mask & ~(see_through_depth > 0))

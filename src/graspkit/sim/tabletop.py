@@ -45,8 +45,8 @@ import numpy as np
 from graspkit._deps import open3d
 from graspkit.geometry import Grasps, PinholeCamera, invert_transform
 from graspkit.geometry.transforms import apply_transform
-from graspkit.sim.depth_sensors import (RGB_STYLES, SENSORS, RGBVariation, StructuredLight, depth_behind,
-                                        structured_light_depth, texture_albedo, vary_rgb)
+from graspkit.sim.depth_sensors import (RGB_STYLES, SENSORS, RGBVariation, StructuredLight, structured_light_depth,
+                                        texture_albedo, vary_rgb)
 from graspkit.sim.raycast import MeshScene, camera_looking_at
 
 log = logging.getLogger(__name__)
@@ -720,8 +720,7 @@ def render_scene(index: int, seed: int = 0, config: SceneConfig | None = None) -
 
 
 def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator,
-               dress: np.random.Generator, sense: np.random.Generator | None = None,
-               look: np.random.Generator | None = None) -> Scene | None:
+               dress: np.random.Generator, sense: np.random.Generator, look: np.random.Generator) -> Scene | None:
     if rng.random() < cfg.ycb_fraction:
         names = ycb_names()
         name = names[rng.integers(len(names))]
@@ -795,7 +794,7 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
             albedo[patch & beyond] = dress.uniform(15, 245, 3)
     albedo *= (1 + 0.12 * _blotches((H, W), rng, 25))[..., None]
     albedo *= np.where(mask, 1 + 0.25 * _blotches((H, W), rng, 6), 1.0)[..., None]
-    varied = cfg.rgb == "varied" and look is not None
+    varied = cfg.rgb == "varied"
     if varied:
         albedo = texture_albedo(albedo, mask, cfg.rgb_variation, look)
     ys, xs = np.mgrid[0:H, 0:W]
@@ -825,10 +824,8 @@ def _try_scene(index: int, seed: int, cfg: SceneConfig, rng: np.random.Generator
     perfect = np.where(valid, r.depth, 0.0).astype(np.float32)
     stereo = stereo_noise(perfect, valid, rng)  # drawn always: the rng stream goes on to the grasps
     if cfg.sensor == "structured-light":
-        behind = depth_behind(scene, cam, T, mask, obj)
-        stereo, _ = structured_light_depth(cfg.structured_light, scene, r, cam, T, albedo, mask,
-                                           sense if sense is not None else np.random.default_rng([seed, index, 2028]),
-                                           see_through_depth=behind)
+        stereo, _ = structured_light_depth(cfg.structured_light, scene, r, cam, T, albedo, mask, sense,
+                                           see_through=obj)
     grasps, source = project_grasps(world, cam, T, cfg.gripper.jaw_sizes)
     inside = np.nonzero((grasps.x >= 0) & (grasps.x < W) & (grasps.y >= 0) & (grasps.y < H))[0]
     grasps, source = grasps[inside], source[inside]
