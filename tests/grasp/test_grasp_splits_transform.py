@@ -13,7 +13,7 @@ from graspkit.grasp.extract import ExtractionSettings, extract_grasps
 from graspkit.grasp.sample import GraspSample
 from graspkit.grasp.splits import split
 from graspkit.grasp.targets import grasp_maps
-from graspkit.grasp.transform import GraspTransform, fit_table, workspace_mask
+from graspkit.grasp.transform import GraspTransform, fit_table, support_hull, workspace_mask
 
 
 @dataclass(frozen=True)
@@ -72,10 +72,11 @@ def test_table_support_and_workspace_keep_the_table_and_drop_the_wall():
     depth, box, wall = _table_and_wall_scene()
     fit = fit_table(depth)
     assert fit.support[~wall & ~box].all() and not fit.support[wall | box].any()
-    ws = workspace_mask(fit.support)
+    ws = support_hull(fit.support)
     assert ws[box].all()                      # objects on the table lie inside its hull
     assert not ws[:38].any()                  # the wall (2 rows of slack for the hull's edge) does not
-    assert workspace_mask(np.zeros_like(fit.support)) is None   # no table found: no restriction
+    assert support_hull(np.zeros_like(fit.support)) is None   # no table found: no restriction
+    assert workspace_mask(fit_table(np.full_like(depth, np.nan))) is None
 
 
 def test_workspace_is_on_the_support_not_below_it_past_its_edge_or_in_the_dark():
@@ -97,7 +98,7 @@ def test_workspace_is_on_the_support_not_below_it_past_its_edge_or_in_the_dark()
     depth = np.where(floor, table + 0.5, depth)
     depth = np.where(dark | hole, np.nan, depth)
     fit = fit_table(depth)
-    hull_only = workspace_mask(fit.support)
+    hull_only = support_hull(fit.support)
     ws = workspace_mask(fit)
     # the bare hull lets part of the floor and of the dark corner in: the old mask's failure
     assert hull_only[floor].any() and hull_only[dark].any()

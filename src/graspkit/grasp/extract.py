@@ -22,7 +22,7 @@ class ExtractionSettings:
     threshold: float = 0.2
     top_k: int = 5
     fallback: bool = True
-    workspace: bool = True  # peaks only inside the convex hull of the table (transform.workspace_mask)
+    workspace: bool = True  # peaks only on the support: within the table's hull, not below it (transform.workspace_mask)
     # None: the grasp sits on the peak pixel (GR-ConvNet). A fraction f: it sits on the quality-weighted
     # centroid of the pixels around the peak (within min_distance) that reach f of the peak's quality
     # and connect to it, the middle of a plateau rather than wherever on it the maximum fell (the

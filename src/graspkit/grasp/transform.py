@@ -210,11 +210,11 @@ class TableFit:
     """The dominant surface of a depth image: ``height`` (metres above it, float32, 0 where unknown
     or behind it), ``support`` (bool: valid pixels lying on it, within the fit's tolerance) and
     ``beyond`` (bool: valid pixels more than the fit's ``below`` behind it: a floor past the table's
-    edge, a wall behind it). ``beyond`` is None for fits made without it."""
+    edge, a wall behind it)."""
 
     height: np.ndarray
     support: np.ndarray
-    beyond: np.ndarray | None = None
+    beyond: np.ndarray
 
 
 @lru_cache(maxsize=4)
@@ -290,28 +290,17 @@ def fit_table(depth: np.ndarray, tolerance: float = 0.008, hypotheses: int = 96,
     return TableFit(out, support, beyond)
 
 
-def workspace_mask(table: TableFit | np.ndarray, min_fraction: float = 0.05, min_piece: float = 0.1,
-                   max_height: float | None = 0.3, min_height: float = -0.01,
-                   dark_area: float = 0.01) -> np.ndarray | None:
-    """Where grasps may lie: on the support, i.e. on points at or above the fitted table and inside
-    its extent (the convex hull of the table's support).
+def support_hull(support: np.ndarray, min_fraction: float = 0.05, min_piece: float = 0.1) -> np.ndarray | None:
+    """The convex hull of the table's support (bool ``(H, W)``), the extent a grasp must lie within.
 
     The support's large pieces count (each at least ``min_piece`` of the largest: an object lying
     across the table splits it in two), specks that merely happen to lie on the fitted surface do
     not. Objects standing on the table fall inside the hull; walls and clutter past the table's edge
-    fall outside it. Inside the hull, what lies below the table (a floor seen past its edge, the
-    far side of a hole; more than ``-min_height`` metres below it) is no workspace, nor is an
-    area without depth that reaches the image's border and covers at least ``dark_area`` of the
-    image (the world beyond the sensor's range, a dark floor; holes inside it, on an object, are
-    left to the network), nor are points more than ``max_height`` metres above the table (the top
-    of a backdrop board; None: no limit). Given a bare support mask (the old call), only the hull applies.
-    ``None`` (no restriction) when the support covers less than ``min_fraction`` of the image, i.e.
-    no table was found.
+    fall outside it. ``None`` (no restriction) when the support covers less than ``min_fraction``
+    of the image, i.e. no table was found.
     """
     import cv2
 
-    fit = table if isinstance(table, TableFit) else None
-    support = fit.support if fit is not None else np.asarray(table, bool)
     if support.mean() < min_fraction:
         return None
     n, labels, stats, _ = cv2.connectedComponentsWithStats(support.astype(np.uint8), connectivity=8)
@@ -320,10 +309,27 @@ def workspace_mask(table: TableFit | np.ndarray, min_fraction: float = 0.05, min
     pts = cv2.findNonZero(np.isin(labels, pieces).astype(np.uint8))
     mask = np.zeros(support.shape, np.uint8)
     cv2.fillConvexPoly(mask, cv2.convexHull(pts), 1)
-    mask = mask.astype(bool)
-    if fit is None or fit.beyond is None:
-        return mask
-    known = (fit.height != 0) | fit.support | fit.beyond  # valid depth (height 0: invalid, or exactly on the table)
+    return mask.astype(bool)
+
+
+def workspace_mask(table: TableFit, max_height: float | None = 0.3, min_height: float = -0.01,
+                   dark_area: float = 0.01) -> np.ndarray | None:
+    """Where grasps may lie: on the support, i.e. on points at or above the fitted table and inside
+    its extent (:func:`support_hull`; None where no table was found).
+
+    Inside the hull, what lies below the table (a floor seen past its edge, the far side of a hole;
+    more than ``-min_height`` metres below it) is no workspace, nor is an area without depth that
+    reaches the image's border and covers at least ``dark_area`` of the image (the world beyond the
+    sensor's range, a dark floor; holes inside it, on an object, are left to the network), nor are
+    points more than ``max_height`` metres above the table (the top of a backdrop board; None: no
+    limit).
+    """
+    import cv2
+
+    mask = support_hull(table.support)
+    if mask is None:
+        return None
+    known = (table.height != 0) | table.support | table.beyond  # valid depth (height 0: invalid, or exactly on the table)
     # no depth over a large area reaching the image's border is the world beyond (too far, too dark);
     # holes inside (Kinect holes on a shiny or dark object, stereo holes) are left to the network
     n, parts, stats, _ = cv2.connectedComponentsWithStats((~known).astype(np.uint8), connectivity=8)
@@ -332,7 +338,7 @@ def workspace_mask(table: TableFit | np.ndarray, min_fraction: float = 0.05, min
     x1, y1 = x0 + stats[1:, cv2.CC_STAT_WIDTH], y0 + stats[1:, cv2.CC_STAT_HEIGHT]
     outside = ((x0 == 0) | (y0 == 0) | (x1 == W) | (y1 == H)) & (stats[1:, cv2.CC_STAT_AREA] >= dark_area * H * W)
     dark = np.isin(parts, 1 + np.flatnonzero(outside))
-    mask &= ~dark & ~fit.beyond & (fit.height >= min_height)
+    mask &= ~dark & ~table.beyond & (table.height >= min_height)
     if max_height is not None:
-        mask &= fit.height <= max_height
+        mask &= table.height <= max_height
     return mask
