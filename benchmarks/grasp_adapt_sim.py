@@ -24,6 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 import torch
+from bootstrap_ci import interval
 
 #: name -> (learning rate, epochs); "kfold" is the recipe benchmarks/grasp_kfold.py was first run with
 RECIPES = {"kfold": (1e-4, 12), "gentle": (3e-5, 12), "short": (1e-4, 4)}
@@ -68,7 +69,6 @@ def main() -> None:
 
     shipped = score(base)
     budgets = [int(b) for b in args.budgets.split(",")]
-    idx = np.random.default_rng(0).integers(0, len(test), (2000, len(test)))
     rows = []
     for name in args.recipes.split(","):
         lr, epochs = RECIPES[name]
@@ -87,10 +87,8 @@ def main() -> None:
 
                 gains.append(score(GraspPredictor(transform=base.transform, extraction=base.extraction, run=run)) - shipped)
             gain = np.mean(gains, axis=0)
-            g = gain[idx].mean(1)
             rows.append({"recipe": name, "lr": lr, "epochs": epochs, "labelled_views": n,
-                         "gain_points": float(100 * gain.mean()),
-                         "gain_95": [float(100 * np.percentile(g, 2.5)), float(100 * np.percentile(g, 97.5))]})
+                         "gain_points": float(100 * gain.mean()), "gain_95": interval(gain, scale=100)})
             print(f"{name:7s} n {n:3d}: {rows[-1]['gain_points']:+.1f} points", file=sys.stderr)
     out = {"model": args.model or "grasp-default", "data": args.data, "test_views": len(test),
            "shipped_accuracy": float(shipped.mean()), "keep": args.keep, "repeats": args.repeats, "rows": rows}

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from bootstrap_ci import gain_row
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "realdata" / "cornell"
 
@@ -75,15 +76,7 @@ def main() -> None:
             correct[n][test] = score(tuned, test)
             print(f"fold {j}: n {n:2d}: {correct[n][test].mean():.2f} (shipped {correct[0][test].mean():.2f})",
                   file=sys.stderr)
-    idx = np.random.default_rng(0).integers(0, n_img, (2000, n_img))
-    rows = []
-    for n in [0, *budgets]:
-        gain = correct[n] - correct[0]
-        g, a = gain[idx].mean(1), correct[n][idx].mean(1)
-        rows.append({"labelled_images": n, "accuracy": float(correct[n].mean()),
-                     "accuracy_95": [float(np.percentile(a, 2.5)), float(np.percentile(a, 97.5))],
-                     "gain_points": float(100 * gain.mean()),
-                     "gain_95": [float(100 * np.percentile(g, 2.5)), float(100 * np.percentile(g, 97.5))]})
+    rows = [{"labelled_images": n, **gain_row(correct[n], correct[0])} for n in [0, *budgets]]
     out = {"model": args.model or "grasp-default", "images": n_img, "folds": args.folds, "epochs": args.epochs,
            "lr": args.lr, "batch_size": args.batch_size, "rows": rows}
     if args.json:

@@ -18,14 +18,9 @@ import json
 from pathlib import Path
 
 import numpy as np
+from bootstrap_ci import interval
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
-
-
-def interval(correct: np.ndarray, n: int = 2000, seed: int = 0) -> list[float]:
-    idx = np.random.default_rng(seed).integers(0, len(correct), (n, len(correct)))
-    acc = correct[idx].mean(axis=1)
-    return [float(np.percentile(acc, 2.5)), float(np.percentile(acc, 97.5))]
 
 
 def main() -> None:

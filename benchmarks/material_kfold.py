@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bootstrap_ci import gain_row  # noqa: E402
 from material_real import REAL, real_set  # noqa: E402
 
 
@@ -82,17 +83,7 @@ def main() -> None:
             correct[n][test] = logits.argmax(1) == labels[test]
             print(f"fold {j}: n {n:3d}: {correct[n][test].mean():.3f} (shipped {correct[0][test].mean():.3f})",
                   file=sys.stderr)
-    rng = np.random.default_rng(0)
-    idx = rng.integers(0, len(labels), (2000, len(labels)))
-    rows = []
-    for n in [0, *budgets]:
-        gain = correct[n] - correct[0]
-        g = gain[idx].mean(1)
-        a = correct[n][idx].mean(1)
-        rows.append({"labelled_photos": n, "accuracy": float(correct[n].mean()),
-                     "accuracy_95": [float(np.percentile(a, 2.5)), float(np.percentile(a, 97.5))],
-                     "gain_points": float(100 * gain.mean()),
-                     "gain_95": [float(100 * np.percentile(g, 2.5)), float(100 * np.percentile(g, 97.5))]})
+    rows = [{"labelled_photos": n, **gain_row(correct[n], correct[0])} for n in [0, *budgets]]
     out = {"model": args.model or "material-default", "folds": 5, "test_per_fold": 16, "epochs": args.epochs,
            "lr": args.lr, "rows": rows}
     if args.json:

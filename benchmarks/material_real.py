@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from bootstrap_ci import interval
 
 REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "trashnet"
 FOLDERS = {"carton": "cardboard", "plastic": "plastic"}
@@ -31,13 +32,6 @@ def real_set(root: Path, classes: list[str]) -> tuple[np.ndarray, np.ndarray, li
             labels.append(classes.index(cls))
             files.append(f"{folder}/{p.name}")
     return np.stack(images), np.array(labels), files
-
-
-def bootstrap_accuracy(correct: np.ndarray, n: int = 2000, seed: int = 0) -> list[float]:
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, len(correct), (n, len(correct)))
-    acc = correct[idx].mean(axis=1)
-    return [float(np.percentile(acc, 2.5)), float(np.percentile(acc, 97.5))]
 
 
 def calibration(confidence: np.ndarray, correct: np.ndarray, bins: int = 10) -> dict:
@@ -97,7 +91,7 @@ def main() -> None:
     per_class = {c: float(correct[labels == k].mean()) for k, c in enumerate(clf.classes)}
     cal = calibration(conf, correct)
     out = {"model": args.model or "material-default", "label": args.label, "n": int(len(labels)),
-           "accuracy": float(correct.mean()), "interval_95": bootstrap_accuracy(correct), "recall": per_class,
+           "accuracy": float(correct.mean()), "interval_95": interval(correct), "recall": per_class,
            "majority_baseline": float(max(np.mean(labels == k) for k in range(len(clf.classes)))),
            "temperature": clf.temperature, "ece": cal["ece"], "reliability": cal["bins"]}
     if clf.unsure_below is not None:
