@@ -91,10 +91,9 @@ def main() -> None:
     from graspkit.grasp.train import usable_samples
 
     # views a predictor refuses (a sensor that lost most of the depth) are left out, and listed
-    left_out = []
-    usable = []
+    left_out, usable = [], []
     for r in refs:
-        kept, out = usable_samples([r.load()], args.part)
+        _, out = usable_samples([r.load()], args.part)
         refused = [o for o in out if o["reason"] != "no labelled grasp"]  # evaluate skips and reports those
         left_out += refused
         if not refused:
