@@ -62,8 +62,6 @@ class TrainConfig:
 
 def parse_inputs(spec: str) -> tuple[str, ...]:
     """``rgbd`` (all four), ``depth``, ``rgb`` or a comma list of channel names (transform.CHANNELS)."""
-    from graspkit.grasp.transform import CHANNELS
-
     aliases = {"rgbd": CHANNELS, "depth": ("depth",), "rgb": ("r", "g", "b")}
     names = aliases.get(spec.strip().lower()) or tuple(c.strip() for c in spec.split(",") if c.strip())
     bad = [c for c in names if c not in CHANNELS]
@@ -76,6 +74,8 @@ def warm_start(init: str | Path, inputs: tuple[str, ...] | None = None):
     """The network, preprocessing, extraction and hyper-parameters of the grasp bundle ``init`` (a
     folder or a shipped model's name), its first layer cut to ``inputs``: each kept channel keeps its
     weights, a channel the bundle did not read is refused."""
+    from dataclasses import replace
+
     import torch
 
     from graspkit.grasp.inference import GraspPredictor
@@ -98,8 +98,6 @@ def warm_start(init: str | Path, inputs: tuple[str, ...] | None = None):
     state[first] = state[first][:, keep].clone()
     with torch.no_grad():
         cut.load_state_dict(state)
-    from dataclasses import replace
-
     return cut, replace(transform, channels=tuple(inputs)), pred.extraction, hparams
 
 
@@ -128,7 +126,7 @@ def make_batch(transform: GraspTransform, aug: Augmentation | None, samples, rng
     return np.stack(xs), np.stack(ys)
 
 
-def usable_samples(samples, part: str, channels: tuple[str, ...] = ("depth", "r", "g", "b")) -> tuple[list, list[dict]]:
+def usable_samples(samples, part: str, channels: tuple[str, ...] = CHANNELS) -> tuple[list, list[dict]]:
     """The samples a grasp predictor would take (``GraspPredictor.check_inputs``: enough valid depth,
     sizes that agree) that have a labelled grasp, and ``{"name", "part", "reason"}`` of the others,
     which training and validation leave out and the bundle's config records (a simulated view whose
@@ -185,7 +183,10 @@ def fine_tune_samples(model, transform: GraspTransform, samples, cfg: TrainConfi
     from graspkit.runtime import seed_everything
 
     seed_everything(cfg.seed)
-    samples = [s for s in samples if len(s.grasps)]
+    samples, left_out = usable_samples(samples, "fine-tune", transform.channels)
+    if left_out:
+        log.warning("%d samples left out of fine-tuning: %s", len(left_out),
+                    "; ".join(f"{o['name']}: {o['reason']}" for o in left_out[:5]))
     if not samples:
         raise ValueError("fine-tuning needs samples with at least one labelled grasp")
     model = model.to(device)
