@@ -100,6 +100,10 @@ class SimConfig:
     parcel_depth: tuple[float, float] = (0.30, 0.55)
     scanner_gap: tuple[float, float] = (1.5, 2.4)  # scanner to load face (m)
     scanner_height: tuple[float, float] = (0.35, 0.5)
+    scanner_lateral: tuple[float, float] = (-0.3, 0.3)  # scanner beside the container's axis (m, sideways)
+    shift_m: tuple[float, float] = (0.03, 0.25)  # how far a "shifted" parcel is pulled forward (m)
+    p_drop_unseen: float = 0.0  # share of "dropped" parcels that fall out of the scanner's view
+    interior: tuple[float, float] | None = None  # (width, height) m instead of the ISO interior
     min_visible_rays: int = 6  # a pick target shows in at least this many rays of a coarse scan
     scanner: ScannerModel = field(default_factory=ScannerModel)
 
@@ -429,9 +433,12 @@ def simulate_sequence(index: int, seed: int, cfg: SimConfig = SimConfig()) -> tu
     rng = np.random.default_rng([seed, index])
     kind = cfg.containers[int(rng.integers(len(cfg.containers)))]
     L, W, H = CONTAINERS[kind]
+    if cfg.interior is not None:
+        W, H = cfg.interior
     x_face = rng.uniform(2.0, L - 3.0)
     boxes = build_wall(rng, cfg, L, W, H, x_face)
-    scanner = np.array([x_face - rng.uniform(*cfg.scanner_gap), rng.uniform(-0.3, 0.3), rng.uniform(*cfg.scanner_height)])
+    scanner = np.array([x_face - rng.uniform(*cfg.scanner_gap), rng.uniform(*cfg.scanner_lateral),
+                        rng.uniform(*cfg.scanner_height)])
     n_picks = int(rng.integers(cfg.picks[0], cfg.picks[1] + 1))
     base = index * SEQ_STRIDE
     if n_picks + 1 > SEQ_STRIDE:
@@ -463,10 +470,13 @@ def simulate_sequence(index: int, seed: int, cfg: SimConfig = SimConfig()) -> tu
             step = min(rng.uniform(0.1, 0.4), x_face - 1.2 - scanner[0], *(x - 0.8 - scanner[0] for x in fallen_x))
             scanner = scanner + np.array([max(step, 0.0), rng.uniform(-0.05, 0.05), 0.0])
         elif outcome == "shifted":
-            s = rng.uniform(0.03, min(0.25, 0.45 * P.size[0]))
+            s = rng.uniform(cfg.shift_m[0], min(cfg.shift_m[1], 0.45 * P.size[0]))
             P.center[0] -= s
             P.center[1] += rng.uniform(-0.015, 0.015)
             P.yaw += rng.uniform(-0.14, 0.14)
+        elif outcome == "dropped" and cfg.p_drop_unseen > 0 and rng.random() < cfg.p_drop_unseen:
+            del boxes[pick]  # it fell where the scanner cannot see it: the scans show a clean removal
+            nuis.append("out_of_view")
         elif outcome == "dropped":
             fallen = _drop_in_view(rng, boxes, pick, scanner, x_face, L, W, H, cfg)
             if fallen is None:
@@ -550,15 +560,25 @@ def _drop_in_view(rng, boxes, pick, scanner, x_face, L, W, H, cfg) -> Box | None
 
 
 def simulate_dataset(out: str | Path, n_sequences: int, seed: int = 0, cfg: SimConfig = SimConfig(),
-                     first_index: int = 0) -> dict:
+                     first_index: int = 0, cells=None) -> dict:
     """Write ``n_sequences`` sequences as ``out/sequences/seq_XXXXX.tsv`` plus ``out/labels.csv``.
 
     Sequence ``k`` draws from ``default_rng([seed, k])``, so any sequence can be regenerated alone.
+    ``cells`` (a :class:`graspkit.sim.container_cells.CellRanges`) draws a new cell from ``cfg`` for
+    every sequence (:func:`~graspkit.sim.container_cells.cell_of_sequence`); the manifest keeps the
+    ranges and what each sequence drew.
     """
     out = Path(out)
     all_labels: list[PickLabel] = []
+    drawn: list[dict] = []
     for k in track(range(first_index, first_index + n_sequences), "simulating sequences", total=n_sequences):
-        scans, labels = simulate_sequence(k, seed, cfg)
+        seq_cfg = cfg
+        if cells is not None:
+            from graspkit.sim.container_cells import cell_of_sequence, cell_summary
+
+            seq_cfg = cell_of_sequence(k, seed, cells, cfg)
+            drawn.append({"sequence": k, **cell_summary(seq_cfg)})
+        scans, labels = simulate_sequence(k, seed, seq_cfg)
         write_state_table(out / "sequences" / f"seq_{k:05d}.tsv", scans)
         all_labels.extend(labels)
     write_pick_labels(out / "labels.csv", all_labels)
@@ -568,6 +588,8 @@ def simulate_dataset(out: str | Path, n_sequences: int, seed: int = 0, cfg: SimC
     manifest = {"generator": "graspkit.sim.container", "seed": seed, "sequences": n_sequences,
                 "first_index": first_index, "pairs": len(all_labels), "outcomes": counts,
                 "config": _jsonable(asdict(cfg))}
+    if cells is not None:
+        manifest["cells"] = {"ranges": _jsonable(asdict(cells)), "drawn": drawn}
     write_json(out / "manifest.json", manifest)
     log.info("simulated %d sequences, %d pairs into %s", n_sequences, len(all_labels), out)
     return manifest

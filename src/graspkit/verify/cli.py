@@ -30,11 +30,17 @@ def simulate(
     first_index: int = typer.Option(0, min=0, help="Index of the first sequence (sequence k draws from seed and k)."),
     picks_min: int = typer.Option(16, help="Fewest picks per sequence."),
     picks_max: int = typer.Option(26, help="Most picks per sequence."),
-    p_arm: float = typer.Option(0.06, "--p-arm", help="Probability that a state shows the robot arm."),
+    p_arm: float = typer.Option(0.06, "--p-arm", help="Probability that a state shows the robot arm "
+                                                      "(--cells randomised: each cell draws it from a third to 3 times this)."),
+    cells: str = typer.Option("one", "--cells",
+                              help="one: graspkit's cell for every sequence; randomised: a new cell per sequence "
+                                   "(container, scanner mount and pattern, noise, parcels, outcome mix; "
+                                   "graspkit.sim.container_cells), for a verifier that transfers."),
     as_json: bool = common.json_option("Print the manifest as JSON."),
 ) -> None:
     """Simulate container-unloading sequences: state tables plus the pick-label CSV."""
     from graspkit.sim.container import SimConfig, simulate_dataset
+    from graspkit.sim.container_cells import CellRanges
 
     s = common.settings()
     common.check_out_dir(out)
@@ -43,9 +49,12 @@ def simulate(
             raise ValueError(f"--picks-min/--picks-max: expected 1 <= min <= max, got {picks_min}, {picks_max}")
         if not 0.0 <= p_arm <= 1.0:
             raise ValueError(f"--p-arm: expected a probability in [0, 1], got {p_arm}")
+        if cells not in ("one", "randomised"):
+            raise ValueError(f"--cells: expected one or randomised, got {cells!r}")
         cfg = SimConfig(picks=(picks_min, picks_max), p_arm=p_arm)
-        manifest = simulate_dataset(out, n, seed=s.seed, cfg=cfg,
-                                    first_index=first_index)
+        # a randomised cell draws its arm probability between a third of --p-arm and three times it
+        ranges = CellRanges(p_arm=(p_arm / 3, min(3 * p_arm, 1.0))) if cells == "randomised" else None
+        manifest = simulate_dataset(out, n, seed=s.seed, cfg=cfg, first_index=first_index, cells=ranges)
     common.emit(manifest, as_json, lambda: common.make_table(
         f"simulated {manifest['sequences']} sequences, {manifest['pairs']} pairs -> {out}", ["outcome", "pairs"],
         [[k, v] for k, v in sorted(manifest["outcomes"].items())]))
@@ -171,6 +180,9 @@ def train(
                                                 "only) [default: no-context, or --init's]."),
     init: Optional[str] = typer.Option(None, "--init", help="Fine-tune this bundle (a folder or a shipped model's name, e.g. verify-default): start from its weights and keep "
                                         "its architecture, grid and standardisation."),
+    augment: bool = typer.Option(True, "--augment/--no-augment", help="Mirror half of the training pairs left-right."),
+    balance: bool = typer.Option(False, "--balance/--no-balance",
+                                 help="Weigh failures by successes / failures in the loss (for cells with rare failures)."),
     checkpoint_dir: Optional[Path] = typer.Option(None, help="Keep resumable checkpoints here."),
     resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir."),
     device: Optional[str] = common.device_option(),
@@ -194,7 +206,8 @@ def train(
     with common.user_errors(), common.progress():
         plan = plan_training(init, read_hparams(hparams) if hparams else None, width, height, context)
         settings = TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, seed=s.seed, cosine=cosine,
-                                 context=plan.context, init=str(init) if init else None)
+                                 context=plan.context, init=str(init) if init else None, augment=augment,
+                                 balance=balance)
         pairs, info = load_many(data, plan.grid, skip_bad=skip_bad)
         common.warn_skipped(info.skipped_labels, "labels")
         outcome = train_verifier(pairs, plan.grid, plan.hparams, settings, device=resolve_device(common.device(device)),

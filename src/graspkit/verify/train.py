@@ -47,6 +47,7 @@ class TrainSettings:
     augment: bool = True
     context: bool = False  # add the before range image as a fourth input channel (difference.PairTransform)
     init: str | None = None  # bundle folder the weights and transform were taken from (warm start)
+    balance: bool = False  # weight failures by (successes / failures) of the fit part (BCE pos_weight)
 
 
 @dataclass
@@ -149,13 +150,22 @@ def predict_scores(model: torch.nn.Module, x: np.ndarray, batch_size: int = 256,
 
 
 def fit_parts(x_fit: np.ndarray, y_fit: np.ndarray, x_val: np.ndarray, y_val: np.ndarray, *, batch_size: int,
-              seed: int, augment: bool, device="cpu", on_epoch=None):
+              seed: int, augment: bool, device="cpu", on_epoch=None, balance: bool = False):
     """``train_batches(epoch)``, ``loss_fn``, ``evaluate`` for :func:`graspkit.nn.train.fit`.
+
+    ``balance``: the loss weighs each failure by successes / failures of ``y_fit``, so both classes
+    count alike (validation loss stays unweighted, so epochs are compared on the same scale).
 
     ``on_epoch(epoch, metrics)`` (optional) is called after each validation, e.g. to report to a
     pruner (it may raise to stop training).
     """
-    loss = torch.nn.BCEWithLogitsLoss()
+    pos_weight = None
+    if balance:
+        n_pos = int(np.sum(y_fit == 1))
+        if n_pos == 0:
+            raise ValueError("balance: the fit part holds no failures")
+        pos_weight = torch.tensor(float(np.sum(y_fit == 0)) / n_pos, device=device)
+    loss = torch.nn.BCEWithLogitsLoss(pos_weight=pos_weight)
     xf = torch.from_numpy(x_fit)
     yf = torch.from_numpy(y_fit.astype(np.float32))
     xv = np.ascontiguousarray(x_val)
@@ -227,7 +237,7 @@ def train_verifier(pairs: PairSet, grid: RangeGrid, hparams: dict | None = None,
     opt = torch.optim.Adam(model.parameters(), lr=settings.lr)
     tb, lf, ev = fit_parts(transform.standardise(fit_set.raw), fit_set.labels, transform.standardise(val_set.raw),
                            val_set.labels, batch_size=settings.batch_size, seed=settings.seed,
-                           augment=settings.augment, device=device)
+                           augment=settings.augment, device=device, balance=settings.balance)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=settings.epochs) if settings.cosine else None
     result = fit(model, opt, tb, lf, ev, epochs=settings.epochs, monitor="val_loss", mode="min",
                  checkpoint_dir=checkpoint_dir, resume=resume, scheduler=sched, description="verify train")
