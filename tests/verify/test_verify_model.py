@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 
 import numpy as np
 import pytest
@@ -35,6 +36,27 @@ def test_members_outside_the_paper_space_are_refused(bad):
         hp["pooling"] = ["max"] * len(hp["filters"])
     with pytest.raises(ValueError):
         build_model(ARCHITECTURE, height=16, width=16, **hp)
+
+
+def test_the_pool_head_reads_a_change_alike_wherever_it_lies():
+    """Global average + max pooling: a blob moved by a multiple of the network's stride (16, four
+    2x2 poolings), far from the borders, gives the same logit; the paper's flatten head does not."""
+    hp = {"in_channels": 3, "height": 128, "width": 160, "filters": [32, 32, 64, 32], "pooling": ["avg", "max", "avg", "max"],
+          "dense_units": 20, "dropout": 0.0}
+    torch.manual_seed(0)
+    pool = build_model(ARCHITECTURE, head="pool", **hp).eval()
+    flat = build_model(ARCHITECTURE, **hp).eval()
+    assert sum(p.numel() for p in pool.parameters()) == count_parameters(3, 128, 160, hp["filters"], hp["pooling"], 20,
+                                                                         "pool")
+    a, b = torch.zeros(1, 3, 128, 160), torch.zeros(1, 3, 128, 160)
+    blob = torch.randn(3, 6, 7)
+    a[0, :, 48:54, 48:55] = blob
+    b[0, :, 64:70, 80:87] = blob  # 16 rows and 32 columns further
+    with torch.no_grad():
+        assert pool(a).item() == pytest.approx(pool(b).item(), abs=1e-5)
+        assert abs(flat(a).item() - flat(b).item()) > 1e-4
+    with pytest.raises(ValueError, match="head"):
+        build_model(ARCHITECTURE, head="attention", **hp)
 
 
 def test_bundle_round_trip_gives_identical_outputs(tmp_path):
@@ -79,3 +101,18 @@ def test_threshold_calibration_meets_criteria_when_separable_and_says_so_when_no
     fn = np.mean(s2[100 * 0 + 300:] < c2.threshold)
     fp = np.mean(s2[:300] >= c2.threshold)
     assert (fn, fp) == pytest.approx((c2.fn_rate, c2.fp_rate))
+
+
+def test_hparams_files_take_the_optional_head_and_refuse_a_bad_one_by_name(tmp_path):
+    from graspkit.io.errors import DataFormatError
+    from graspkit.verify.search import read_hparams
+
+    base = {"filters": [32, 64], "pooling": ["max", "max"], "dense_units": 100, "dropout": 0.2}
+    assert read_hparams(json.dumps(base)) == base  # no head: the paper's flatten, and no key added
+    assert read_hparams(json.dumps(base | {"head": "pool"}))["head"] == "pool"
+    f = tmp_path / "hp.json"
+    f.write_text(json.dumps(base | {"head": "global"}))
+    with pytest.raises(DataFormatError, match="head"):
+        read_hparams(str(f))
+    with pytest.raises(DataFormatError, match="'filter'"):
+        read_hparams(json.dumps({"filter": [32, 64]} | {k: v for k, v in base.items() if k != "filters"}))

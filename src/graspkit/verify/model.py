@@ -5,6 +5,11 @@ and ReLU and then max, average or no 2x2 pooling; flatten; one dense layer of 10
 10) with ReLU; dropout 0..0.5 (step 0.1); one output. The output is the failure *logit*: the
 sigmoid of the paper is applied by :meth:`VerifyCNN.probability` and, in training, inside
 ``BCEWithLogitsLoss`` (the same binary cross-entropy, computed stably).
+
+``head`` (graspkit's addition; ``"flatten"``, the paper's, is the default): ``"pool"`` replaces the
+flatten by the global average and maximum of each last feature map (2 x filters values), so the
+dense layer no longer learns one weight per image position: far fewer parameters, and a change
+reads the same wherever it lies in the image (another cell's wall sits elsewhere in the scan).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from graspkit.nn.bundle import register_architecture
 
 ARCHITECTURE = "verify.cnn"
 POOLINGS = ("max", "avg", "none")
+HEADS = ("flatten", "pool")
 
 
 @dataclass(frozen=True)
@@ -32,8 +38,10 @@ class SearchSpace:
 
 
 def check_hparams(filters: list[int], pooling: list[str], dense_units: int, dropout: float,
-                  space: SearchSpace = SearchSpace()) -> None:
+                  space: SearchSpace = SearchSpace(), head: str = "flatten") -> None:
     """Raise ``ValueError`` unless the hyper-parameters name a member of the paper's family."""
+    if head not in HEADS:
+        raise ValueError(f"head: {head!r} is not one of {HEADS}")
     lo, hi = space.conv_layers
     if not lo <= len(filters) <= hi:
         raise ValueError(f"filters: expected {lo}..{hi} convolution layers, got {len(filters)}")
@@ -61,19 +69,23 @@ def feature_shape(height: int, width: int, pooling: list[str]) -> tuple[int, int
     return height, width
 
 
+def _head_inputs(c: int, height: int, width: int, pooling: list[str], head: str) -> int:
+    h, w = feature_shape(height, width, pooling)
+    return 2 * c if head == "pool" else c * h * w
+
+
 def count_parameters(in_channels: int, height: int, width: int, filters: list[int], pooling: list[str],
-                     dense_units: int) -> int:
+                     dense_units: int, head: str = "flatten") -> int:
     """Parameters of a family member, without building it (for the search's size budget)."""
     n, c = 0, in_channels
     for f in filters:
         n += c * f * 9 + f + 2 * f  # conv weight + bias, batch norm scale + shift
         c = f
-    h, w = feature_shape(height, width, pooling)
-    return n + c * h * w * dense_units + dense_units + dense_units + 1
+    return n + _head_inputs(c, height, width, pooling, head) * dense_units + dense_units + dense_units + 1
 
 
 def count_macs(in_channels: int, height: int, width: int, filters: list[int], pooling: list[str],
-               dense_units: int) -> int:
+               dense_units: int, head: str = "flatten") -> int:
     """Multiply-accumulates of one forward pass of a family member (its compute cost)."""
     n, c, h, w = 0, in_channels, height, width
     for f, p in zip(filters, pooling):
@@ -81,16 +93,23 @@ def count_macs(in_channels: int, height: int, width: int, filters: list[int], po
         c = f
         if p != "none":
             h, w = h // 2, w // 2
-    return n + c * h * w * dense_units + dense_units
+    return n + _head_inputs(c, height, width, pooling, head) * dense_units + dense_units
+
+
+class GlobalAvgMax(nn.Module):
+    """``(B, C, H, W)`` -> ``(B, 2C)``: each map's mean, then each map's maximum."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([x.mean(dim=(2, 3)), x.amax(dim=(2, 3))], dim=1)
 
 
 class VerifyCNN(nn.Module):
     """``(B, C, H, W)`` standardised pair input -> ``{"logit": (B,), "p_failure": (B,)}``."""
 
     def __init__(self, in_channels: int, height: int, width: int, filters: list[int], pooling: list[str],
-                 dense_units: int, dropout: float) -> None:
+                 dense_units: int, dropout: float, head: str = "flatten") -> None:
         super().__init__()
-        check_hparams(filters, pooling, dense_units, dropout)
+        check_hparams(filters, pooling, dense_units, dropout, head=head)
         layers: list[nn.Module] = []
         c = in_channels
         for f, p in zip(filters, pooling):
@@ -104,8 +123,9 @@ class VerifyCNN(nn.Module):
         h, w = feature_shape(height, width, pooling)
         if h < 1 or w < 1:
             raise ValueError(f"pooling {pooling} shrinks a {height}x{width} input to nothing")
-        self.head = nn.Sequential(nn.Flatten(), nn.Linear(c * h * w, dense_units), nn.ReLU(inplace=True),
-                                  nn.Dropout(dropout), nn.Linear(dense_units, 1))
+        reduce = GlobalAvgMax() if head == "pool" else nn.Flatten()
+        self.head = nn.Sequential(reduce, nn.Linear(_head_inputs(c, height, width, pooling, head), dense_units),
+                                  nn.ReLU(inplace=True), nn.Dropout(dropout), nn.Linear(dense_units, 1))
 
     def forward_features(self, x: torch.Tensor) -> torch.Tensor:
         return self.features(x)
@@ -123,11 +143,12 @@ class VerifyCNN(nn.Module):
 @register_architecture(ARCHITECTURE, example=({"in_channels": 4, "height": 24, "width": 32, "filters": [32, 32],
                                                    "pooling": ["max", "avg"], "dense_units": 10}, (4, 24, 32)))
 def build_verify_cnn(in_channels: int = 3, height: int = 48, width: int = 64, filters: list[int] | None = None,
-                     pooling: list[str] | None = None, dense_units: int = 100, dropout: float = 0.2) -> VerifyCNN:
+                     pooling: list[str] | None = None, dense_units: int = 100, dropout: float = 0.2,
+                     head: str = "flatten") -> VerifyCNN:
     filters = list(filters or [32, 64])
     pooling = list(pooling or ["max"] * len(filters))
-    return VerifyCNN(in_channels, height, width, filters, pooling, dense_units, dropout)
+    return VerifyCNN(in_channels, height, width, filters, pooling, dense_units, dropout, head)
 
 
-__all__ = ["ARCHITECTURE", "POOLINGS", "SearchSpace", "VerifyCNN", "build_verify_cnn", "check_hparams",
+__all__ = ["ARCHITECTURE", "HEADS", "POOLINGS", "SearchSpace", "VerifyCNN", "build_verify_cnn", "check_hparams",
            "count_macs", "count_parameters"]

@@ -294,7 +294,7 @@ def write_best(path: str | Path, summary: dict) -> Path:
     return write_json(path, summary["best"]["hparams"])
 
 
-HPARAM_KEYS = ("filters", "pooling", "dense_units", "dropout")
+HPARAM_KEYS = ("filters", "pooling", "dense_units", "dropout", "head")
 
 
 def read_hparams(text_or_path: str, option: str = "--hparams") -> dict[str, Any]:
@@ -329,13 +329,17 @@ def read_hparams(text_or_path: str, option: str = "--hparams") -> dict[str, Any]
     from graspkit.verify.model import check_hparams
 
     try:
-        check_hparams(list(hp["filters"]), list(hp["pooling"]), int(hp["dense_units"]), float(hp["dropout"]))
+        check_hparams(list(hp["filters"]), list(hp["pooling"]), int(hp["dense_units"]), float(hp["dropout"]),
+                      head=hp.get("head", "flatten"))
     except KeyError as exc:
         raise bad(f"missing hyper-parameter {exc.args[0]!r}", str(exc.args[0])) from None
     except (TypeError, ValueError) as exc:
         raise bad(str(exc)) from None
-    return {"filters": list(hp["filters"]), "pooling": list(hp["pooling"]), "dense_units": int(hp["dense_units"]),
-            "dropout": float(hp["dropout"])}
+    out = {"filters": list(hp["filters"]), "pooling": list(hp["pooling"]), "dense_units": int(hp["dense_units"]),
+           "dropout": float(hp["dropout"])}
+    if "head" in hp:  # optional (graspkit's addition); absent means the paper's flatten head
+        out["head"] = hp["head"]
+    return out
 
 
 __all__ = ["DEFAULT_STORAGE", "SearchSettings", "hparams_from_params", "open_storage", "read_hparams", "run_search", "study_summary",
