@@ -8,7 +8,7 @@ in; ``train_verifier`` trains on them (its own validation part calibrates the th
 ``verify train`` does; its internal test part is kept to one sequence) and the model is scored on
 the fixed test part: AUC, and FN / FP at its calibrated threshold.
 
-Both arms use the shipped default's grid (80 x 96), channels and network, so they differ only in
+Both arms use the grid, channels and network of `--init` (default: the shipped verify-default, 80 x 96), so they differ only in
 the starting weights (and the standardisation: the fine-tuned one keeps the default's).
 
     tar xzf ../shared/cell-b/cell-b.tgz -C /tmp/cellb
@@ -49,6 +49,9 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[250, 500])
     ap.add_argument("--epochs", type=int, default=12)
     ap.add_argument("--draw-seed", type=int, default=0)
+    ap.add_argument("--init", default="verify-default",
+                    help="the bundle the fine-tuned arm starts from (a folder or a shipped model's name)")
+    ap.add_argument("--arms", nargs="+", default=["init", "scratch"], choices=["init", "scratch"])
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
 
@@ -63,7 +66,7 @@ def main() -> None:
 
     console = Console()
     t0 = time.perf_counter()
-    default = graspkit.load("verify-default", device="cpu")
+    default = graspkit.load(args.init, device="cpu")
     grid = default.transform.grid
     pairs, _ = load_pairs(args.data, grid)
     tr, te = split_by_sequence(pairs.groups, 0.3, 0)
@@ -72,10 +75,10 @@ def main() -> None:
     rows = []
     for n in args.sizes:
         sub = pairs.subset(draw_sequences(pairs.groups, tr, n, args.draw_seed))
-        for arm in ("fine-tuned from verify-default", "from scratch"):
-            init = load_warm_start("verify-default") if arm.startswith("fine") else None
-            settings = TrainSettings(epochs=args.epochs, seed=0, context=True, test_fraction=0.05,
-                                     init="verify-default" if init else None)
+        for arm in [f"fine-tuned from {args.init}" if a == "init" else "from scratch" for a in args.arms]:
+            init = load_warm_start(args.init) if arm.startswith("fine") else None
+            settings = TrainSettings(epochs=args.epochs, seed=0, context=default.transform.context,
+                                     test_fraction=0.05, init=args.init if init else None)
             t = time.perf_counter()
             out = train_verifier(sub, grid, None if init else hp, settings, device="cpu", init=init)
             import torch
@@ -102,7 +105,7 @@ def main() -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "benchmark": "verify_learning_curve", "issue": 21, "data": str(args.data), "test_pairs": len(test),
-            "epochs": args.epochs, "draw_seed": args.draw_seed, "rows": rows,
+            "epochs": args.epochs, "draw_seed": args.draw_seed, "init": args.init, "rows": rows,
             "seconds": round(time.perf_counter() - t0, 1), "machine": f"{platform.machine()}, {os.cpu_count()} CPU",
             "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}, indent=2) + "\n")
 

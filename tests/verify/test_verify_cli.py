@@ -172,3 +172,9 @@ def test_init_refuses_a_bundle_that_is_no_verifier(tiny_data, tmp_path):
     res = run("verify", "train", "--data", tiny_data, "--out", tmp_path / "x", "--init", packaged_model("grasp-default"))
     assert res.exit_code != 0 and "architecture.name" in res.output and "verify.cnn" in res.output
     assert not (tmp_path / "x").exists()
+
+
+def test_train_refuses_a_test_fraction_outside_0_1_by_name(tiny_data, tmp_path):
+    res = run("verify", "train", tiny_data, "--out", tmp_path / "m", "--test-fraction", "1.5")
+    assert res.exit_code != 0 and "--test-fraction" in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "m").exists()

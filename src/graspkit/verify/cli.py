@@ -180,6 +180,9 @@ def train(
                                                 "only) [default: no-context, or --init's]."),
     init: Optional[str] = typer.Option(None, "--init", help="Fine-tune this bundle (a folder or a shipped model's name, e.g. verify-default): start from its weights and keep "
                                         "its architecture, grid and standardisation."),
+    test_fraction: float = typer.Option(0.3, "--test-fraction",
+                                        help="Share of the sequences held out as the test part (0.3; a smaller "
+                                             "share when a separate test folder is kept, e.g. 0.05)."),
     augment: bool = typer.Option(True, "--augment/--no-augment", help="Mirror half of the training pairs left-right."),
     balance: bool = typer.Option(False, "--balance/--no-balance",
                                  help="Weigh failures by successes / failures in the loss (for cells with rare failures)."),
@@ -201,12 +204,14 @@ def train(
     common.check_out_dir(out, replaced=True)
     common.check_resume(checkpoint_dir, resume)
     common.check_positive(lr, "--lr", allow_zero=True)
+    if not 0.0 < test_fraction < 1.0:
+        common.fail(f"--test-fraction: expected a share between 0 and 1, got {test_fraction}")
     s = common.settings()
     command = common.command_line()
     with common.user_errors(), common.progress():
         plan = plan_training(init, read_hparams(hparams) if hparams else None, width, height, context)
         settings = TrainSettings(epochs=epochs, batch_size=batch_size, lr=lr, seed=s.seed, cosine=cosine,
-                                 context=plan.context, init=str(init) if init else None, augment=augment,
+                                 context=plan.context, init=str(init) if init else None, augment=augment, test_fraction=test_fraction,
                                  balance=balance)
         pairs, info = load_many(data, plan.grid, skip_bad=skip_bad)
         common.warn_skipped(info.skipped_labels, "labels")
