@@ -37,3 +37,25 @@ def test_split_by_sequence_never_shares_a_sequence():
     assert len(set(groups[test])) == 5 and len(train) + len(test) == 400
     again = split_by_sequence(groups, 0.3, seed=2)
     assert np.array_equal(again[0], train)
+
+
+def test_two_folders_may_share_pair_numbers_but_not_the_same_scans(tmp_path):
+    """A cell's recordings beside simulated sequences can use the same seq numbers; a folder given
+    twice (same numbers, same scans) is refused, since its copies would fall on both sides of a split."""
+    import pytest
+
+    from graspkit.sim.container import SimConfig, simulate_dataset
+    from graspkit.verify.data import load_many
+
+    cfg = SimConfig(picks=(3, 3))
+    a, b = tmp_path / "a", tmp_path / "b"
+    simulate_dataset(a, 1, seed=1, cfg=cfg)
+    simulate_dataset(b, 1, seed=2, cfg=cfg)  # the same sequence numbers, other scans
+    grid = RangeGrid(width=16, height=12)
+    pairs, _ = load_many([a, b], grid)
+    one, _ = load_pairs(a, grid)
+    assert len(pairs) == 2 * len(one) and len(set(pairs.groups.tolist())) == 2
+    assert set(pairs.before_seq[: len(one)].tolist()) == set(pairs.before_seq[len(one):].tolist())
+    shutil.copytree(a, tmp_path / "a2")
+    with pytest.raises(ValueError, match="same scans"):
+        load_many([a, tmp_path / "a2"], grid)

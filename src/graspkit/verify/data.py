@@ -153,11 +153,16 @@ def load_many(folders, grid: RangeGrid, **kwargs) -> tuple[PairSet, LoadInfo]:
         return sets[0], infos[0]
     before = np.concatenate([p.before_seq for p in sets])
     after = np.concatenate([p.after_seq for p in sets])
-    keys = set()
-    for b, a in zip(before.tolist(), after.tolist()):
-        if (b, a) in keys:
-            raise ValueError(f"pair {b} -> {a} appears in two data folders; simulate with distinct --first-index")
-        keys.add((b, a))
+    # The same pair numbers in two folders are fine when the folders hold different recordings (a
+    # cell's own sequences beside simulated ones); the same pair with the same scans is one data set
+    # given twice, which would put copies on both sides of the split.
+    first: dict[tuple[int, int], tuple[int, int]] = {}
+    for k, ps in enumerate(sets):
+        for i, (b, a) in enumerate(zip(ps.before_seq.tolist(), ps.after_seq.tolist())):
+            seen = first.setdefault((b, a), (k, i))
+            if seen[0] != k and np.array_equal(sets[seen[0]].raw[seen[1]], ps.raw[i]):
+                raise ValueError(f"pair {b} -> {a} appears with the same scans in {folders[seen[0]]} and {folders[k]}: "
+                                 f"the same data given twice?")
     pairs = PairSet(np.concatenate([p.raw for p in sets]), np.concatenate([p.labels for p in sets]),
                     [m for p in sets for m in p.modes], np.concatenate([p.groups for p in sets]), before, after)
     total = LoadInfo()
