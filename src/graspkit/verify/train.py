@@ -262,7 +262,8 @@ def save_verifier(path: str | Path, outcome: TrainOutcome, hparams: dict, settin
         outputs={"p_failure": "sigmoid of the logit; label 1 = failure"}, classes=["success", "failure"],
         thresholds={"p_failure": outcome.threshold},
         metrics={"test": _scalars(outcome.test_metrics), "calibration_on_validation": outcome.calibration},
-        training={**asdict(settings), "best_epoch": outcome.fit.best_epoch, "split": outcome.split,
+        training={**asdict(settings), "best_epoch": outcome.fit.best_epoch,
+                  "best_validation": {k: float(v) for k, v in outcome.fit.best_metrics.items()}, "split": outcome.split,
                   **(extra_training or {})})
     if dist.is_main():  # under torchrun every process holds the same weights; one writes them
         save_bundle(path, outcome.model.cpu(), config, card)
