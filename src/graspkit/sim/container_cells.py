@@ -59,7 +59,7 @@ class CellRanges:
     shift_low: tuple[float, float] = (0.02, 0.05)
     shift_high: tuple[float, float] = (0.12, 0.35)
     p_drop_unseen: tuple[float, float] = (0.0, 0.4)
-    p_arm: tuple[float, float] = (0.02, 0.2)
+    p_arm: tuple[float, float] = (0.02, 0.18)  # as `verify simulate --cells randomised` draws it (--p-arm 0.06)
     p_rereflection: tuple[float, float] = (0.02, 0.2)
     p_shifted_neighbour: tuple[float, float] = (0.05, 0.35)
 
