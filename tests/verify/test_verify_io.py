@@ -138,6 +138,9 @@ def test_pick_labels_round_trip_and_errors():
     with pytest.raises(DataFormatError) as e:
         parse_pick_labels("before_seq,after_seq,mode\n", path="l.csv")
     assert e.value.field == "label"
+    with pytest.raises(DataFormatError, match="first on line 2") as e:  # one pick, two verdicts
+        parse_pick_labels("before_seq,after_seq,label,mode\n1,2,0,x\n2,3,1,y\n1,2,1,z\n", path="l.csv")
+    assert e.value.line == 4
 
 
 def test_fast_scan_reader_agrees_with_the_strict_one(monkeypatch):

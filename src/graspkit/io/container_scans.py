@@ -563,6 +563,7 @@ def parse_pick_labels(text: str, *, path: str | os.PathLike | None = None) -> li
                               field=missing[0])
     idx = {c: header.index(c) for c in LABEL_COLUMNS}
     out = []
+    first_line: dict[tuple[int, int], int] = {}
     for n, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
             continue
@@ -575,6 +576,10 @@ def parse_pick_labels(text: str, *, path: str | os.PathLike | None = None) -> li
         if lab not in ("", "0", "1"):
             raise DataFormatError(f"expected 0 (success), 1 (failure) or empty (not evaluable), found {lab!r}",
                                   path=path, line=n, field="label")
+        seen = first_line.setdefault((b, a), n)
+        if seen != n:  # a second verdict on one pick: contradictory, or one pair counted twice
+            raise DataFormatError(f"pair {b} -> {a} is labelled again (first on line {seen})", path=path, line=n,
+                                  field="before_seq")
         out.append(PickLabel(b, a, None if lab == "" else int(lab), row[idx["mode"]]))
     return out
 
