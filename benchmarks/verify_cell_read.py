@@ -58,8 +58,7 @@ def main() -> None:
         train, test = loaded[grid]
 
         def scores(part) -> np.ndarray:
-            x = v.transform.standardise(part.raw)
-            return np.concatenate([v.p_failure(x[i:i + 256]) for i in range(0, len(x), 256)]).astype(np.float64)
+            return v.p_failure(v.transform.standardise(part.raw))  # the engine batches; float64
 
         p = scores(test)
         threshold = float(v.threshold)

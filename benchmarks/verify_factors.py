@@ -101,13 +101,14 @@ def registration(folder: Path) -> dict:
 def projection_check(folder: Path, grid) -> dict:
     """Scans stored with one pitch per point: how far the pitches vary within a row, and in how many
     cells the k-d tree projection differs from the per-row (rectilinear) one."""
+    from graspkit.io.container_scans import read_state_table
     from graspkit.verify.data import find_tables
     from graspkit.verify.range_image import nearest_sample_map, rectilinear_sample_map
 
     scans = per_point = 0
     spread, differ, cells = [], 0, 0
     for path in find_tables(folder):
-        for s in read_tables(path):
+        for s in read_state_table(path):
             scans += 1
             if s.pitches.size == s.n_rows:
                 continue
@@ -132,12 +133,6 @@ def by_pitch_form(p: np.ndarray, test) -> dict:
     odd = np.array([int("".join(c for c in Path(g).stem if c.isdigit()) or 0) % 2 == 1 for g in test.groups])
     return {f"{name}_files": {"pairs": int(m.sum()), "auc": round(roc_auc(p[m], test.labels[m]), 4)}
             for name, m in (("odd", odd), ("even", ~odd)) if m.any() and len(np.unique(test.labels[m])) == 2}
-
-
-def read_tables(path):
-    from graspkit.io.container_scans import read_state_table
-
-    return read_state_table(path)
 
 
 def main() -> None:

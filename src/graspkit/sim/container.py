@@ -571,11 +571,11 @@ def simulate_dataset(out: str | Path, n_sequences: int, seed: int = 0, cfg: SimC
     out = Path(out)
     all_labels: list[PickLabel] = []
     drawn: list[dict] = []
+    if cells is not None:
+        from graspkit.sim.container_cells import cell_of_sequence, cell_summary
     for k in track(range(first_index, first_index + n_sequences), "simulating sequences", total=n_sequences):
         seq_cfg = cfg
         if cells is not None:
-            from graspkit.sim.container_cells import cell_of_sequence, cell_summary
-
             seq_cfg = cell_of_sequence(k, seed, cells, cfg)
             drawn.append({"sequence": k, **cell_summary(seq_cfg)})
         scans, labels = simulate_sequence(k, seed, seq_cfg)
