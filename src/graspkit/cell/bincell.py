@@ -25,7 +25,13 @@ BIN_WALL = 0.16  # m: deeper than the tabletop's, so that a bottle standing in i
 PLACE_SPOTS = ((-0.06, -0.06), (0.06, 0.06), (-0.06, 0.06), (0.06, -0.06), (0.0, 0.0))
 #: where the TCP holds a picked object for the classification camera (tool pointing down)
 SHOW_TCP = np.array([0.40, -0.22, 0.42])
-SHOW_CAMERA_DISTANCE = 0.32  # m from the held object, looking along +y
+SHOW_CAMERA_DISTANCE = 0.32  # m from the held object, looking along -y (towards the backdrop)
+#: the classification station's backdrop: a light-grey board behind the held object, as a sorting
+#: cell's camera station has one (paper 001 shows the object to a webcam; TrashNet's photos are on a
+#: white board); without it the camera saw the black void and the carton bin's brown wall
+BACKDROP_GAP = 0.23  # m behind the held object (its half side 0.3 m covers the 45-degree view there)
+BACKDROP_HALF = 0.30
+BACKDROP_RGBA = (0.86, 0.86, 0.84, 1.0)
 SHOW_DROP = 0.06  # m below the TCP where a held object's middle is expected (the camera's aim)
 CLASSIFY_SIZE = 160  # px side of the classification picture (the material network takes 150)
 FLOOR_DEPTH = 0.75  # m below the table top
@@ -85,8 +91,14 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
     # not in a bin) instead of falling for ever
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -FLOOR_DEPTH],
                             rgba=[0.3, 0.3, 0.32, 1])
-    look = SHOW_TCP - [0, SHOW_CAMERA_DISTANCE, SHOW_DROP]
-    spec.worldbody.add_camera(name="classify", pos=list(look), xyaxes=[1, 0, 0, 0, 0, 1], fovy=45)
+    aim = SHOW_TCP - [0, 0, SHOW_DROP]
+    # the camera stands on the pile's side of the held object and looks away from the bins (-y), so the
+    # board behind the object lies outside every path between the pile, the camera pose and the bins
+    spec.worldbody.add_camera(name="classify", pos=list(aim + [0, SHOW_CAMERA_DISTANCE, 0]),
+                              xyaxes=[-1, 0, 0, 0, 0, 1], fovy=45)
+    spec.worldbody.add_geom(name="classify_backdrop", type=mujoco.mjtGeom.mjGEOM_BOX,
+                            size=[BACKDROP_HALF, 0.005, BACKDROP_HALF], pos=list(aim - [0, BACKDROP_GAP, 0]),
+                            rgba=list(BACKDROP_RGBA))
     for i, obj in enumerate(objects):
         add_object(spec, obj, name=f"obj{i}", pos=[2.0 + 0.3 * i, 2.0, 0.2])
     model = spec.compile()
