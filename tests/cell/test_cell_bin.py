@@ -131,6 +131,14 @@ def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
     assert s["clearance"] == 1.0 and s["attempts_per_object"] == 1.0 and s["tool_changes"] == 2
     assert s["stops"]["clear"] == 1
     assert s["right_bin_rate"] == pytest.approx(sum(p["right_bin"] for p in picks.values()) / 2)
+    # every pick went to its object, so each has the camera's verdict: both left the pile, both are
+    # judged picked, and the summary's counts are those of the lines
+    for p in picks.values():
+        assert p["verified"] is True and p["left_pile"] is True and p["verify"]["removed_share"] >= 0.5, p
+    v = s["verification"]
+    assert v["picks"] == 2 and v["against_success"]["tn"] == 2 and v["against_success"]["fp_rate"] == 0.0
+    assert v["against_success"]["fn_rate"] is None and v["out_of_view_failures"] == 0
+    assert len(list((out / "images").glob("*verify.png"))) == 2
     html = (out / "index.html").read_text()
     frames = sorted((out / "images").glob("key-frames*.png"))
     assert "Key frames" in html and list((out / "images").glob("*classify.png"))

@@ -73,6 +73,7 @@ CAUSES = ("no_tool", "unreachable", "missed", "dropped")
 #: object left with a tool had failed at its goal before; the attempt limit
 STOPS = ("clear", "failures", "given_up", "attempts")
 RETRY_RADIUS = 0.03  # m: a goal this near one that failed with the same tool is passed over
+VERIFY_STREAM = 7  # the verification pictures' noise: np.random.default_rng([seed, run, attempt, 7])
 
 
 @dataclass
@@ -95,6 +96,9 @@ class Pick:
     right_bin: bool | None = None
     cause: str | None = None
     reason: str = ""
+    verified: bool | None = None  # the camera's verdict: the target left the pile (None: not judged)
+    verify: dict = field(default_factory=dict)  # its measures (graspkit.cell.pickcheck.PickVerdict)
+    left_pile: bool | None = None  # truth: the scored object no longer lies on the pile (None: not judged)
     lifted: list = field(default_factory=list)  # objects that rose with the pick
     other_object: str | None = None  # what was held instead of the target (then ``object``, ``material``)
     final: list = field(default_factory=list)  # where the held object lies at the end (m, world), truth
@@ -333,11 +337,13 @@ def _go(ex: Executor, planner: Planner, q_goal, attached=None) -> None:
 
 def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, attempt: int,
               rng: np.random.Generator, on_frame: Callable | None = None, previous: list | None = None,
-              failed: list | None = None) -> Pick | None:
+              failed: list | None = None, verify_rng: np.random.Generator | None = None) -> Pick | None:
     """One cycle (see the module); ``None`` when the scene job sees no object (the table is clear).
     ``previous``: the run's picks so far (where in its bin an object is let go); ``failed``: the
     goals and tools of the run's missed picks and of those refused without moving (passed over;
-    appended to)."""
+    appended to). ``verify_rng``: with it, every pick that moved the arm to its object is judged
+    from a second overhead picture taken when the arm is home (:mod:`.pickcheck`; the generator
+    draws that picture's sensor noise, apart from the run's)."""
     from graspkit.cell.tabletop import _check_env
     from graspkit.cell.toolchanger import change_tool
     from graspkit.io.pointcloud import cloud_from_depth
@@ -359,8 +365,13 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     if not plan.objects:
         return None
 
+    moved = False  # the arm went to the object: from then on the pile may have changed
+    scored: list = []  # the index of the object the pick is scored on
+
     def done(cause: str | None, reason: str = "") -> Pick:
         pick.cause, pick.reason = cause, reason
+        if moved and verify_rng is not None:
+            _verify(br, data, pick, picture, plan.segmentation.labels == chosen.cluster, scored, verify_rng, on_frame)
         pick.execution_s, pick.wall_s = data.time - sim0, time.perf_counter() - wall0
         return pick
 
@@ -433,6 +444,9 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         failed.append((np.asarray(chosen.choice.position, float), tool))
         return done("unreachable", "to the pre-grasp: " + exc.reason)
     planning += (time.perf_counter() - t0) * 1e3
+    moved = True
+    if k is not None:
+        scored.append(k)
     ex.follow(time_parameterise(to_pre))
     if tool == "gripper":
         ex.follow(time_parameterise(down, line=True))
@@ -452,6 +466,10 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
             planning += (time.perf_counter() - t0) * 1e3
             cup.vacuum = False
             ex.hold(0.3)
+            try:  # back home, so that the next picture (and the verdict's) does not show the arm
+                _go(ex, planner, HOME)
+            except Unreachable:
+                ex.follow(time_parameterise([ex.target, HOME]))
             pick.planning_ms = planning
             return done("unreachable", "the lift: " + exc.reason)
         planning += (time.perf_counter() - t0) * 1e3
@@ -464,6 +482,8 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     # and carries on with whatever it holds)
     held = k if k is not None and k in risen else (
         min(risen, key=lambda j: float(np.linalg.norm(data.xpos[cell.object_bodies[j]] - tcp_now))) if risen else None)
+    if held is not None:
+        scored[:] = [held]
     if held is not None and held != k:
         pick.other_object = cell.objects[held].name
         pick.object, pick.material = cell.objects[held].name, cell.objects[held].material
@@ -546,6 +566,29 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     return done(None)
 
 
+def on_pile(cell: BinCell, data, k: int) -> bool:
+    """Truth: object ``k``'s centre lies over the pick tray, below the height the lift takes it to."""
+    from graspkit.cell.bincell import TRAY_HALF
+
+    p = data.xpos[cell.object_bodies[k]]
+    return bool(abs(p[0] - PICK_CENTRE[0]) < TRAY_HALF[0] and abs(p[1] - PICK_CENTRE[1]) < TRAY_HALF[1]
+                and p[2] < LIFT)
+
+
+def _verify(br: BinRun, data, pick: Pick, before, target: np.ndarray, scored: list, rng, on_frame) -> None:
+    """The camera's verdict on the pick (:func:`graspkit.cell.pickcheck.judge_removal`) from a second
+    picture, and the truth it is scored against."""
+    from graspkit.cell.pickcheck import difference_picture, judge_removal
+
+    after = br.rig.render(data, rng)
+    mask = target.reshape(before.depth.shape)
+    verdict = judge_removal(before.depth, after.depth, mask)
+    pick.verified, pick.verify = verdict.picked, verdict.to_dict()
+    pick.left_pile = None if not scored else not on_pile(br.cell, data, scored[0])
+    if on_frame is not None:
+        on_frame("verify", difference_picture(before.depth, after.depth, mask), pick)
+
+
 def _attachment(cell: BinCell, data, k: int) -> Attachment:
     T_tcp, T_obj = np.eye(4), np.eye(4)
     T_tcp[:3, :3], T_tcp[:3, 3] = data.site_xmat[cell.tcp_site].reshape(3, 3), data.site_xpos[cell.tcp_site]
@@ -576,10 +619,13 @@ def pile_names(rng: np.random.Generator, n: int, pool: tuple[str, ...] = DEFAULT
 
 
 def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_objects: int = N_OBJECTS,
-            image_size: int = 320, on_frame: Callable | None = None, max_failures: int = MAX_FAILURES) -> Run:
+            image_size: int = 320, on_frame: Callable | None = None, max_failures: int = MAX_FAILURES,
+            verify: bool = True) -> Run:
     """One run: a pile of ``names`` (default: ``n_objects`` drawn from :data:`DEFAULT_BIN` by the
     seed) cleared by the cycle above. Run ``run`` with seed ``seed`` depends only on ``(seed, run)``,
-    the names and the order of OMPL's plans."""
+    the names and the order of OMPL's plans. ``verify``: judge each pick from the pictures before
+    and after it (:mod:`.pickcheck`; its pictures' noise has its own stream, so the run is the same
+    either way)."""
     wall0 = time.perf_counter()
     rng = np.random.default_rng([seed, run])
     names = list(names) if names else pile_names(rng, n_objects)
@@ -606,7 +652,8 @@ def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_obj
                 ex.on_frame = frames
             p = pick_once(br, data, ex, cfg, material, run, attempt, rng,
                           on_frame=None if on_frame is None else (lambda label, img, pk, a=attempt: on_frame(a, label, img, pk)),
-                          previous=picks, failed=failed)
+                          previous=picks, failed=failed,
+                          verify_rng=np.random.default_rng([seed, run, attempt, VERIFY_STREAM]) if verify else None)
             if p is None:
                 stop = "clear"
                 break
@@ -669,7 +716,22 @@ def summarise(runs: list[Run]) -> dict:
         "classify_ms": stats([p.classify_ms for p in picks if p.predicted is not None]),
         "render_ms": stats([p.render_ms for p in picks]),
         "planning_ms": stats([p.planning_ms for p in picks if p.planning_ms > 0]),
+        "verification": verification(picks),
     }
+
+
+def verification(picks: list[Pick]) -> dict:
+    """The camera's verdicts (:mod:`.pickcheck`) on the picks that moved the arm to their object,
+    scored against the pick's success (in the bin it was sent to) and against what the camera can
+    see (the object left the pile); a failure is the positive class, as in paper 000."""
+    from graspkit.cell.pickcheck import confusion
+
+    judged = [p for p in picks if p.verify]
+    known = [p for p in judged if p.left_pile is not None]
+    return {"picks": len(judged),
+            "against_success": confusion([p.verified for p in judged], [p.success for p in judged]),
+            "against_left_pile": confusion([p.verified for p in known], [p.left_pile for p in known]),
+            "out_of_view_failures": sum(p.left_pile is True and not p.success for p in judged)}
 
 
 def _per_object(runs: list[Run]) -> dict:

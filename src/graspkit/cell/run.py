@@ -272,6 +272,17 @@ def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
         f"{summary['perception_ms']['median']} ms, material job median {summary['classify_ms']['median']} ms; "
         f"{summary['tool_changes']} tool changes; simulation ran {summary['real_time_factor']}x real time.", "picks")
     s.table(["run ended", "runs"], [[c, n] for c, n in summary["stops"].items()])
+    v = summary["verification"]
+    s.text("Verification (graspkit.cell.pickcheck): the overhead camera's depth before and after each pick that "
+           "went to its object, on the target's pixels; a failure is the positive class (paper 000). The camera "
+           "sees the pile, not the bins: a pick that left the pile but did not reach its bin is a failure it "
+           f"cannot see ({v['out_of_view_failures']} here).")
+    s.table(["scored against", "judged", "not evaluable", "failures caught (tp)", "failures missed (fn)",
+             "successes doubted (fp)", "FN rate", "FP rate"],
+            [[what, c["judged"], c["not_evaluable"], c["tp"], c["fn"], c["fp"], percent(c["fn_rate"]),
+              percent(c["fp_rate"])]
+             for what, c in (("the pick's success (in its bin)", v["against_success"]),
+                             ("the object left the pile", v["against_left_pile"]))])
     o = rep.section("Per object")
     o.table(["object", "objects", "in a bin", "right bin", "picks", "successes"],
             [[n, e["objects"], e["in_a_bin"], e["right_bin"], e["picks"], e["successes"]]
@@ -283,12 +294,17 @@ def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
             what = f" - {pick.object or '?'} ({pick.material or '?'}), {pick.tool}"
             if label == "classify":
                 what += f", material job: {pick.predicted} ({pick.confidence:.2f})"
+            if label == "verify":
+                what += (f", camera: {'picked' if pick.verified else 'failed' if pick.verified is False else 'not evaluable'}"
+                         f" ({pick.verify.get('reason', '')}; red: farther after the pick, blue: nearer)")
         k.image(f"{i:03d}-{attempt}-{label}", image, caption=f"pick {attempt}, {label}{what}")
     t = rep.section("Picks")
-    t.table(["run", "pick", "object", "material", "tool (right)", "predicted", "bin", "success", "cause",
-             "scene ms", "classify ms", "cycle s (sim)"],
+    t.table(["run", "pick", "object", "material", "tool (right)", "predicted", "bin", "success", "camera says",
+             "cause", "scene ms", "classify ms", "cycle s (sim)"],
             [[p.run, p.attempt, p.object or "?", p.material or "?", f"{p.tool} ({p.right_tool or '?'})",
-              p.predicted or "", p.landed or "", p.success, (p.cause or "") + (f": {p.reason}" if p.reason else ""),
+              p.predicted or "", p.landed or "", p.success,
+              "" if not p.verify else {True: "picked", False: "failed", None: "not evaluable"}[p.verified],
+              (p.cause or "") + (f": {p.reason}" if p.reason else ""),
               round(p.perception_ms, 1), round(p.classify_ms, 1), round(p.execution_s, 1)]
              for r in runs for p in r.picks])
     return rep.write()
