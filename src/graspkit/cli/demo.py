@@ -1,6 +1,11 @@
 """``graspkit demo``: every capability end to end on simulated data, one HTML report.
 
-Each job contributes a step: a function ``run_demo(section, ctx) -> str`` in ``graspkit.<job>.demo``
+First the cell (issue 16, item 6): one bin cleared end to end in MuJoCo by the scene, material and
+verification steps together (:mod:`graspkit.cell.demo`). Then each job on its own, where a panel
+shows what the cell does not: the geometry of a grasp, the scene job's plan, the grasp network,
+grasp points on a conveyor, material images, container scans.
+
+Each step is a function ``run_demo(section, ctx) -> str`` in ``graspkit.<job>.demo``
 that fills its report section and returns a one-line result; the geometry core's step lives here. A job whose demo module does not exist
 yet is listed in the report as not built, never skipped silently.
 """
@@ -20,8 +25,9 @@ from graspkit.report import Report, Section
 
 log = logging.getLogger(__name__)
 
-#: (step name, "module:function" of the step), in the order of a pick cycle
+#: (step name, "module:function" of the step): the cell, then the jobs in the order of a pick cycle
 STEPS: list[tuple[str, str]] = [
+    ("cell", "graspkit.cell.demo:run_demo"),
     ("geometry", "graspkit.cli.demo:geometry_step"),
     ("scene", "graspkit.scene.demo:run_demo"),
     ("grasp", "graspkit.grasp.demo:run_demo"),
@@ -64,7 +70,7 @@ def run_demo(out: str | Path) -> dict:
 
     s = settings()
     ctx = DemoContext(out_dir=Path(out), seed=s.seed, device=s.device)
-    report = Report("graspkit demo: one pick cycle on simulated data", ctx.out_dir)
+    report = Report("graspkit demo: one bin cleared in the simulated cell, then each job on its own", ctx.out_dir)
     steps = []
 
     with progress():
