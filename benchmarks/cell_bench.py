@@ -16,6 +16,11 @@ grasp model's time per pick, on this CPU; or, with ``--scenario bin``, paper 001
    ``--no-rect`` leaves the judges out; ``--rect-gripper mu=0.8,...`` gives the judges another
    :class:`graspkit.sim.tabletop.Gripper` (the physics is the same trial for trial).
 
+``--scenario conveyor``: ``--trials`` runs of ``--pile`` parts through
+:func:`graspkit.cell.run.run_conveyor_scenario`: parts in the bin of their type, failures by cause,
+the points job's localisation (mm from the true grasp point) and type accuracy, parts per hour
+(simulated time), ms per picture, simulation speed.
+
 ``--scenario bin``: ``--trials`` runs of a ``--pile``-object pile through
 :func:`graspkit.cell.run.run_bin_scenario` (the command's code path): clearance, attempts per
 object, right tool, right bin, material-job accuracy, failures by cause, picks per hour (simulated
@@ -132,7 +137,7 @@ def bin_figures(trials: int, pile: int, seed: int, out: str) -> dict:
     s = run_bin_scenario(out, trials, seed, pile=pile, device="cpu")
     keys = ("trials", "objects", "picks", "clearance", "attempts_per_object", "right_tool_rate", "right_bin_rate",
             "material_accuracy", "tools", "tool_changes", "failures", "stops", "picks_per_hour_sim", "perception_ms",
-            "classify_ms", "render_ms", "planning_ms", "sim_time_s", "wall_s", "real_time_factor")
+            "classify_ms", "render_ms", "planning_ms", "sim_time_s", "wall_s", "real_time_factor", "verification")
     figures = {k: s[k] for k in keys}
     figures["targets"] = {
         "clearance >= 0.95": s["clearance"] >= 0.95,
@@ -145,10 +150,23 @@ def bin_figures(trials: int, pile: int, seed: int, out: str) -> dict:
     return {"bin": figures, "per_object": s["per_object"], "out": out}
 
 
+def conveyor_figures(trials: int, parts: int, seed: int, out: str) -> dict:
+    from graspkit.cell.run import run_conveyor_scenario
+
+    s = run_conveyor_scenario(out, trials, seed, parts=parts, device="cpu")
+    keys = ("trials", "parts", "successes", "success_rate", "attempts", "failures", "seen_rate", "localisation_mm",
+            "type_accuracy", "belt_speed_m_s", "picks_per_hour_sim", "pictures", "perception_ms", "sim_time_s",
+            "wall_s", "real_time_factor")
+    figures = {k: s[k] for k in keys}
+    figures["targets"] = {"perception median < 100 ms": s["perception_ms"]["median"] < 100,
+                          "simulation >= real time": s["real_time_factor"] >= 1.0}
+    return {"conveyor": figures, "per_object": s["per_object"], "out": out}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", choices=("tabletop", "bin"), default="tabletop")
-    ap.add_argument("--pile", type=int, default=6, help="bin: objects per pile")
+    ap.add_argument("--scenario", choices=("tabletop", "bin", "conveyor"), default="tabletop")
+    ap.add_argument("--pile", type=int, default=6, help="bin: objects per pile; conveyor: parts per run")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--objects", default="", help="comma-separated (default: the 22 of DEFAULT_TABLETOP)")
     ap.add_argument("--seed", type=int, default=0)
@@ -167,6 +185,9 @@ def main() -> None:
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
     if args.scenario == "bin":
         print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out), indent=2))
+        return
+    if args.scenario == "conveyor":
+        print(json.dumps(conveyor_figures(args.trials, args.pile, args.seed, out), indent=2))
         return
     objects = [o for o in args.objects.split(",") if o] or None
     s = run_tabletop(out, args.trials, args.seed, objects, device="cpu", rect=not args.no_rect,

@@ -43,6 +43,21 @@ def test_a_box_that_fell_back_in_view_is_not_picked():
     assert "fell back" in v.reason
 
 
+def test_a_neighbour_that_topples_is_not_a_new_object():
+    # a 10 x 10 px post 12 cm tall falls over: it now lies 40 x 10 px, 3 cm tall (the same 1200 px cm)
+    before = scene(BOX)
+    before[80:90, 100:110] = TABLE - 0.12
+    after = np.full_like(before, TABLE)
+    after[80:90, 100:140] = TABLE - 0.03
+    v = judge_removal(before, after, mask(*BOX))
+    assert v.picked is True and v.appeared_share == pytest.approx(0.0)
+    # the post still stands, and the box that left lies elsewhere turned (20 x 60 px, 5 cm: its volume)
+    after = scene((95, 60, 20, 60))
+    after[80:90, 100:110] = TABLE - 0.12
+    v = judge_removal(before, after, mask(*BOX))
+    assert v.picked is False and v.appeared_share == pytest.approx(1.0)
+
+
 def test_a_neighbour_that_slides_is_not_a_new_object():
     # the neighbour moves 12 px: 12 x 20 px nearer where it arrives, as many farther where it was
     before = scene(BOX, NEIGHBOUR)

@@ -98,7 +98,7 @@ class Pick:
     reason: str = ""
     verified: bool | None = None  # the camera's verdict: the target left the pile (None: not judged)
     verify: dict = field(default_factory=dict)  # its measures (graspkit.cell.pickcheck.PickVerdict)
-    left_pile: bool | None = None  # truth: the scored object no longer lies on the pile (None: not judged)
+    left_pile: bool | None = None  # truth: the scored object is gone from the camera's view of the pile
     lifted: list = field(default_factory=list)  # objects that rose with the pick
     other_object: str | None = None  # what was held instead of the target (then ``object``, ``material``)
     final: list = field(default_factory=list)  # where the held object lies at the end (m, world), truth
@@ -371,7 +371,8 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     def done(cause: str | None, reason: str = "") -> Pick:
         pick.cause, pick.reason = cause, reason
         if moved and verify_rng is not None:
-            _verify(br, data, pick, picture, plan.segmentation.labels == chosen.cluster, scored, verify_rng, on_frame)
+            _verify(br, data, pick, picture, plan.segmentation.labels == chosen.cluster, scored, verify_rng, on_frame,
+                    truth_seg)
         pick.execution_s, pick.wall_s = data.time - sim0, time.perf_counter() - wall0
         return pick
 
@@ -566,25 +567,25 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     return done(None)
 
 
-def on_pile(cell: BinCell, data, k: int) -> bool:
-    """Truth: object ``k``'s centre lies over the pick tray, below the height the lift takes it to."""
-    from graspkit.cell.bincell import TRAY_HALF
-
-    p = data.xpos[cell.object_bodies[k]]
-    return bool(abs(p[0] - PICK_CENTRE[0]) < TRAY_HALF[0] and abs(p[1] - PICK_CENTRE[1]) < TRAY_HALF[1]
-                and p[2] < LIFT)
+LEFT_SHARE = 0.1  # truth: an object showing in less than this share of its pixels before the pick has left the view
 
 
-def _verify(br: BinRun, data, pick: Pick, before, target: np.ndarray, scored: list, rng, on_frame) -> None:
+def _verify(br: BinRun, data, pick: Pick, before, target: np.ndarray, scored: list, rng, on_frame,
+            seg_before: np.ndarray) -> None:
     """The camera's verdict on the pick (:func:`graspkit.cell.pickcheck.judge_removal`) from a second
-    picture, and the truth it is scored against."""
+    picture, and the truth it is scored against: the scored object is gone from the overhead view
+    when MuJoCo's segmentation shows it in less than :data:`LEFT_SHARE` of the pixels it showed
+    before (what the camera is asked; an object that fell back onto the pile is still in view)."""
     from graspkit.cell.pickcheck import difference_picture, judge_removal
 
     after = br.rig.render(data, rng)
     mask = target.reshape(before.depth.shape)
     verdict = judge_removal(before.depth, after.depth, mask)
     pick.verified, pick.verify = verdict.picked, verdict.to_dict()
-    pick.left_pile = None if not scored else not on_pile(br.cell, data, scored[0])
+    if scored:
+        geoms = br.cell.geoms_of[scored[0]]
+        shown = int(np.isin(seg_before, geoms).sum())
+        pick.left_pile = bool(np.isin(br.rig.segmentation(data), geoms).sum() < LEFT_SHARE * shown) if shown else None
     if on_frame is not None:
         on_frame("verify", difference_picture(before.depth, after.depth, mask), pick)
 

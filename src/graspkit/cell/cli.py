@@ -20,19 +20,20 @@ def cell() -> None:
 
 @app.command()
 def run(
-    scenario: str = typer.Option("tabletop", "--scenario", help="tabletop (paper 004's protocol) or bin (paper "
-                                 "001's recycling cell); container and conveyor are not built yet."),
-    trials: int = typer.Option(5, "--trials", help="Trials per object (tabletop) or runs (bin)."),
+    scenario: str = typer.Option("tabletop", "--scenario", help="tabletop (paper 004's protocol), bin (paper "
+                                 "001's recycling cell) or conveyor (paper 002's cell); container is not built yet."),
+    trials: int = typer.Option(5, "--trials", help="Trials per object (tabletop) or runs (bin, conveyor)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the run (default: graspkit --seed)."),
     objects: Optional[list[str]] = typer.Option(None, "--objects", help="Objects, comma-separated or repeated: YCB "
                                                 "names (e.g. 005_tomato_soup_can) or carton / bottle; default: "
                                                 "22 YCB objects (tabletop); for bin, the pile of every run."),
     pile: int = typer.Option(6, "--pile", help="bin: objects per pile when --objects is not given (drawn by the "
-                             "seed from cartons, bottles and YCB boxes and bottles)."),
+                             "seed from cartons, bottles and YCB boxes and bottles); conveyor: parts per run."),
     out: Path = typer.Option(..., "--out", help="Folder for trials.jsonl (tabletop) or picks.jsonl and runs.jsonl "
                              "(bin), summary.json and the HTML report."),
-    model: Optional[str] = common.model_option("tabletop: the grasp model, a shipped name or a bundle folder "
-                                               "(default: grasp-default); bin uses none."),
+    model: Optional[str] = common.model_option("tabletop: the grasp model (default: grasp-default); conveyor: the "
+                                               "points model (default: points-conveyor); a shipped name or a bundle "
+                                               "folder; bin uses none."),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
     video: bool = typer.Option(False, "--video", help="Also write OUT/video.mp4: the report's key frames, "
                                "half a second each."),
@@ -53,6 +54,9 @@ def run(
             raise ValueError("--objects: no object given")
         from graspkit.cell.objects import check_object_names
 
+        if names and scenario == "conveyor":
+            raise ValueError("--objects: the conveyor draws its parts (flange, bracket, plate, clip) by the seed; "
+                             "give --pile for how many")
         if names:
             (check_bin_objects if scenario == "bin" else check_object_names)(names)
         if scenario == "bin" and model is not None:
@@ -61,7 +65,13 @@ def run(
 
     run_seed = common.settings().seed if seed is None else seed
     with common.user_errors(), common.progress():
-        if scenario == "bin":
+        if scenario == "conveyor":
+            from graspkit.cell.run import run_conveyor_scenario
+
+            summary = run_conveyor_scenario(out, trials, run_seed, parts=pile, model=model, device=common.device(device),
+                                            progress=lambda it, what, n: track(it, what, total=n),
+                                            command=common.command_line(), video=video)
+        elif scenario == "bin":
             from graspkit.cell.run import run_bin_scenario
 
             summary = run_bin_scenario(out, trials, run_seed, names, pile=pile, device=common.device(device),
@@ -73,6 +83,16 @@ def run(
             summary = run_tabletop(out, trials, run_seed, names, model=model, device=common.device(device),
                                    image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
                                    command=common.command_line(), video=video)
+    if scenario == "conveyor":
+        from graspkit.cell.run import percent as _pct
+
+        common.emit(summary, as_json, lambda: common.make_table(
+            f"cell conveyor: {summary['successes']}/{summary['parts']} parts in the bin of their type "
+            f"({_pct(summary['success_rate'])}), type right {_pct(summary['type_accuracy'])} -> {summary['report']}",
+            ["type", "parts", "in its bin", "rate"],
+            [[n, e["parts"], e["successes"], e["success_rate"]] for n, e in summary["per_object"].items()]
+            + [["failures", ", ".join(f"{c}: {k}" for c, k in summary["failures"].items() if k) or "none", "", ""]]))
+        return
     if scenario == "bin":
         from graspkit.cell.run import percent as _pct
 

@@ -72,7 +72,8 @@ class Executor:
 
         d = self.data
         d.ctrl[self.cell.arm_ctrl] = q if qdot is None else q + self._lead * qdot
-        d.ctrl[self.cell.grip_ctrl] = self.grip
+        if self.cell.grip_ctrl >= 0:  # a cell without a gripper (the conveyor's suction cup) has -1
+            d.ctrl[self.cell.grip_ctrl] = self.grip
         for f in self.before_step:
             f(d)
         mujoco.mj_step(self.cell.model, d)

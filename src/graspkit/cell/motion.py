@@ -360,9 +360,11 @@ def move_time(move: list[np.ndarray], max_velocity: float = MAX_VELOCITY,
     return max(1.875 * L / max_velocity, float(np.sqrt(5.7735 * L / max_acceleration)))
 
 
-def time_parameterise(waypoints: list[np.ndarray], line: bool = False) -> Trajectory:
+def time_parameterise(waypoints: list[np.ndarray], line: bool = False, max_velocity: float = MAX_VELOCITY,
+                      max_acceleration: float = MAX_ACCELERATION) -> Trajectory:
     """A trajectory through ``waypoints``: stopping at each (a planned path's corners), or, with
-    ``line``, one move along all of them (the IK steps of a straight Cartesian line)."""
+    ``line``, one move along all of them (the IK steps of a straight Cartesian line); within the
+    joint speed and acceleration limits given (default: the cell's)."""
     w = [np.asarray(q, float) for q in waypoints]
     moves = [w] if line else [[a, b] for a, b in zip(w, w[1:])]
-    return Trajectory(moves, [move_time(m) for m in moves])
+    return Trajectory(moves, [move_time(m, max_velocity, max_acceleration) for m in moves])

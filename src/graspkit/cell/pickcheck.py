@@ -3,17 +3,20 @@ on the target's pixels: paper 000's idea (the difference of the states before an
 applied to the bin cell's RGB-D camera.
 
 A pick that took its target leaves the target's pixels **farther** from the camera (the table or
-what lay below shows through), and nothing new **nearer** elsewhere in view. A miss leaves them as
+what lay below shows through), and no new volume **nearer** elsewhere in view. A miss leaves them as
 they were; an object that fell back onto the pile leaves the pixels it vacated farther *and* makes
-as many pixels nearer where it landed. A neighbour that rolls or slides when the target leaves
-makes pixels nearer where it arrives and as many farther where it was, so new objects are counted
-net of what left outside the target. The verdict:
+as much nearer where it landed. A neighbour that rolls, slides or topples when the target leaves
+makes the depth nearer where it arrives and farther where it was, by about the same volume, so what
+arrived is counted as **volume**, net of what left outside the target (a bottle that falls over
+covers three times the pixels it stood on, but not more volume). The verdict:
 
 - ``removed_share``: of the target's pixels with depth in both pictures, the share now at least
   :data:`CHANGE_M` farther;
-- ``appeared_share``: pixels outside the target, inside the watched region, at least
-  :data:`CHANGE_M` nearer, less those at least :data:`CHANGE_M` farther (a shifted neighbour), as a
-  share of the target's pixels (0 when negative);
+- ``appeared_share``: outside the target, inside the watched region, the volume under the depth
+  image that became nearer (pixels at least :data:`CHANGE_M` nearer, times how much), less the
+  volume that became farther (at least :data:`CHANGE_M`), as a share of the volume that left the
+  target's pixels (0 when negative; pixel areas taken as equal, the table being flat and the view
+  straight down);
 - **picked** when ``removed_share >= REMOVED_SHARE`` and ``appeared_share < APPEARED_SHARE``;
   not evaluable (``None``) when fewer than :data:`MIN_PIXELS` of the target's pixels have depth in
   both pictures.
@@ -77,13 +80,16 @@ def judge_removal(before: np.ndarray, after: np.ndarray, target: np.ndarray,
     diff = after - before
     removed = float((diff[seen] >= CHANGE_M).sum()) / n
     outside = both & watched & ~target
-    appeared = max(0.0, float((outside & (diff <= -CHANGE_M)).sum() - (outside & (diff >= CHANGE_M)).sum())) / n
+    came = float(np.where(outside & (diff <= -CHANGE_M), -diff, 0.0).sum())
+    went = float(np.where(outside & (diff >= CHANGE_M), diff, 0.0).sum())
+    left = float(np.where(seen & (diff >= CHANGE_M), diff, 0.0).sum())
+    appeared = max(0.0, came - went) / left if left > 0 else 0.0
     if removed < REMOVED_SHARE:
         return PickVerdict(False, removed, appeared, n, f"{removed:.0%} of the target's pixels farther "
                                                         f"(needs {REMOVED_SHARE:.0%}): it is still there")
     if appeared >= APPEARED_SHARE:
-        return PickVerdict(False, removed, appeared, n, f"the target left, but {appeared:.0%} of its size "
-                                                        f"appeared nearer elsewhere: it fell back in view")
+        return PickVerdict(False, removed, appeared, n, f"the target left, but {appeared:.0%} of its volume "
+                                                        f"appeared elsewhere: it fell back in view")
     return PickVerdict(True, removed, appeared, n, f"{removed:.0%} of the target's pixels farther, "
                                                    f"{appeared:.0%} new elsewhere")
 

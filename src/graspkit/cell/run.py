@@ -21,8 +21,8 @@ import numpy as np
 from graspkit.cell.objects import DEFAULT_TABLETOP, check_object_names
 from graspkit.io.atomic import write_json, write_text
 
-SCENARIOS = ("tabletop", "bin")
-NOT_YET = ("container", "conveyor")
+SCENARIOS = ("tabletop", "bin", "conveyor")
+NOT_YET = ("container",)
 
 
 def check_scenario(name: str) -> str:
@@ -307,4 +307,73 @@ def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
               (p.cause or "") + (f": {p.reason}" if p.reason else ""),
               round(p.perception_ms, 1), round(p.classify_ms, 1), round(p.execution_s, 1)]
              for r in runs for p in r.picks])
+    return rep.write()
+
+
+def run_conveyor_scenario(out: str | Path, trials: int, seed: int, parts: int = 6, model: str | None = None,
+                          device: str = "auto", progress=None, command: str = "", video: bool = False) -> dict:
+    """``trials`` runs of the conveyor scenario (:mod:`graspkit.cell.conveyor`), each ``parts`` parts
+    drawn by the seed; outputs in ``out`` (``parts.jsonl``, ``attempts.jsonl``, ``summary.json``,
+    ``index.html``; ``video``: ``video.mp4`` of run 0's key frames); returns the summary."""
+    from graspkit.cell.conveyor import run_conveyor, summarise
+    from graspkit.models.registry import load
+
+    if trials < 1:
+        raise ValueError(f"--trials: expected at least 1 run, got {trials}")
+    if not 1 <= parts <= 12:
+        raise ValueError(f"--pile: expected 1-12 parts per run, got {parts}")
+    out = Path(out)
+    predictor = load(model or "points-conveyor", device=device, threads=1)
+    runs, frames = [], []
+    wall0 = time.perf_counter()
+    it = progress(range(trials), "conveyor runs", trials) if progress else range(trials)
+    for r in it:
+        def on_frame(label, image, info, keep=r == 0):
+            if keep:
+                frames.append((label, image, info))
+
+        runs.append(run_conveyor(seed, r, predictor, n_parts=parts, on_frame=on_frame))
+        write_text(out / "parts.jsonl", "".join(json.dumps({"run": x.run, **p}) + "\n" for x in runs for p in x.parts))
+        write_text(out / "attempts.jsonl", "".join(json.dumps({"run": x.run, **a.to_dict()}) + "\n"
+                                                   for x in runs for a in x.attempts))
+    wall = time.perf_counter() - wall0
+    summary = summarise(runs)
+    summary.update({"seed": seed, "runs": trials, "parts_per_run": parts, "model": model or "points-conveyor",
+                    "wall_s": round(wall, 1),
+                    "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
+                    "out": str(out), "command": command})
+    if video:
+        summary["video"] = str(write_video(out / "video.mp4", [f[1] for f in frames], [f[0] for f in frames]))
+    write_json(out / "summary.json", summary)
+    summary["report"] = str(_conveyor_report(out, summary, runs, frames))
+    return summary
+
+
+def _conveyor_report(out: Path, summary: dict, runs, frames) -> Path:
+    loc = summary["localisation_mm"] or {"median": "n/a", "max": "n/a"}
+    rep, s = _summary_section(
+        "graspkit cell: conveyor (paper 002's cell in physics)", out, summary,
+        f"{summary['runs']} runs of {summary['parts_per_run']} parts on a belt at {summary['belt_speed_m_s']} m/s "
+        f"(seed {summary['seed']}): {percent(summary['success_rate'])} of {summary['parts']} parts in the bin of "
+        f"their type; seen {percent(summary['seen_rate'])}; points job: type right on "
+        f"{percent(summary['type_accuracy'])} of the parts seen, grasp point {loc['median']} mm from the truth "
+        f"(median of the parts' medians; max {loc['max']}), {summary['perception_ms']['median']} ms per picture "
+        f"(median); {summary['picks_per_hour_sim']} parts per hour (simulated time); simulation ran "
+        f"{summary['real_time_factor']}x real time.", "parts")
+    o = rep.section("Per type")
+    o.table(["type", "parts", "in its bin", "rate"],
+            [[n, e["parts"], e["successes"], e["success_rate"]] for n, e in summary["per_object"].items()])
+    k = rep.section("Key frames (run 0)")
+    for i, (label, image, info) in enumerate(frames):
+        k.image(f"{i:03d}-{label}", image, caption=f"{label} {info}")
+    t = rep.section("Parts")
+    t.table(["run", "part", "type", "bin", "success", "cause", "attempts", "points", "error mm (median)", "type right"],
+            [[r.run, p["part"], p["type"], p["bin"] or "", p["success"], p["cause"] or "", p["attempts"], p["points"],
+              p["error_mm_median"], p["type_right"]] for r in runs for p in r.parts])
+    a = rep.section("Attempts")
+    a.table(["run", "track", "named", "part (true type)", "met at (m)", "error mm", "seal", "bin", "cause",
+             "planning ms", "cycle s (sim)"],
+            [[r.run, x.track, x.type, f"{x.part} ({x.part_type})", x.intercept, x.error_mm, x.seal, x.bin or "",
+              (x.cause or "") + (f": {x.reason}" if x.reason else ""), round(x.planning_ms, 1), round(x.execution_s, 2)]
+             for r in runs for x in r.attempts])
     return rep.write()

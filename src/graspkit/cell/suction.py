@@ -56,18 +56,24 @@ TUBE = 0.09  # m from the plate to the cup's housing
 HOUSING = 0.015  # m, the cup's housing
 
 
-def holding_force(seal_fraction: float) -> float:
-    """The force (N) the cup holds with ``seal_fraction`` of its lip sealed (leak rule above)."""
+def force_limit(diameter: float = CUP_DIAMETER) -> float:
+    """The vacuum times the area inside a lip ring of ``diameter`` (m): the most a sealed cup holds (N)."""
+    return VACUUM_PA * np.pi * (float(diameter) / 2) ** 2
+
+
+def holding_force(seal_fraction: float, limit: float = FORCE_LIMIT) -> float:
+    """The force (N) the cup holds with ``seal_fraction`` of its lip sealed (leak rule above), for a
+    cup whose force limit is ``limit`` (N)."""
     s = float(seal_fraction)
     if s >= 1.0 - 1e-9:
-        return FORCE_LIMIT
-    return FORCE_LIMIT * float(np.clip((s - SEAL_MIN) / (1.0 - SEAL_MIN), 0.0, 1.0))
+        return limit
+    return limit * float(np.clip((s - SEAL_MIN) / (1.0 - SEAL_MIN), 0.0, 1.0))
 
 
-def suction_tool_spec(mass: float = 0.4):
+def suction_tool_spec(mass: float = 0.4, diameter: float = CUP_DIAMETER):
     """The suction tool as an MjSpec whose first body ``tool`` has its frame on the changer face
     (z along the tool, away from the flange); sites ``mount`` (the face) and ``tcp`` (the lip's
-    centre, the cup fully out)."""
+    centre, the cup fully out). ``diameter``: of the lip ring (the conveyor's small cup: 8 mm)."""
     import mujoco
 
     from graspkit.cell.world import _apply_contact
@@ -86,7 +92,7 @@ def suction_tool_spec(mass: float = 0.4):
     cup.add_joint(name="compliance", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
                   range=[-COMPLIANCE_STROKE, 0.0], stiffness=COMPLIANCE_STIFFNESS, springref=rest, damping=20.0,
                   armature=0.01)
-    r = CUP_DIAMETER / 2
+    r = diameter / 2
     cup.add_geom(name="housing", type=cyl, size=[0.012, HOUSING / 2, 0], pos=[0, 0, HOUSING / 2],
                  mass=0.15 * mass, rgba=[0.15, 0.15, 0.15, 1], contype=0, conaffinity=0)
     # the lip swivels about the centre of its ring (a swivel / bellows cup), up to SWIVEL_DEG
@@ -124,9 +130,10 @@ class SuctionCup:
     """The suction tool of a compiled model (names under ``prefix``): judges the seal from the
     contacts and applies the holding force each step while the vacuum is on.
 
-    ``objects``: body ids it may hold (the seal is judged only against these)."""
+    ``objects``: body ids it may hold (the seal is judged only against these); ``diameter``: of the
+    tool's lip ring (as built by :func:`suction_tool_spec`), which sets the force limit."""
 
-    def __init__(self, model, prefix: str, objects) -> None:
+    def __init__(self, model, prefix: str, objects, diameter: float = CUP_DIAMETER) -> None:
         import mujoco
 
         def gid(name):
@@ -144,6 +151,7 @@ class SuctionCup:
         jnt = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + "compliance")
         self._slide = int(model.jnt_qposadr[jnt])
         self.objects = set(int(b) for b in objects)
+        self.force_limit = force_limit(diameter)
         self.vacuum = False
         self.last = Seal(-1, 0.0, 0.0, np.zeros(LIP_SEGMENTS, bool))
         self._pushed: int = -1  # body carrying the force put on last step
@@ -178,7 +186,7 @@ class SuctionCup:
             return Seal(-1, 0.0, 0.0, np.zeros(LIP_SEGMENTS, bool))
         body, seg = max(per.items(), key=lambda kv: (int(kv[1].sum()), -kv[0]))
         frac = float(seg.mean())
-        return Seal(body, frac, holding_force(frac), seg)
+        return Seal(body, frac, holding_force(frac, self.force_limit), seg)
 
     def update(self, data) -> Seal:
         """Judge the seal and put the holding force on (vacuum on and sealed) or off; call before
