@@ -21,6 +21,10 @@ grasp model's time per pick, on this CPU; or, with ``--scenario bin``, paper 001
 the points job's localisation (mm from the true grasp point) and type accuracy, parts per hour
 (simulated time), ms per picture, simulation speed.
 
+``--scenario container``: ``--trials`` unloading sequences of up to ``--pile`` picks through
+:func:`graspkit.cell.run.run_container_scenario`: the physics' outcomes and the verify job's FN and
+FP against them (issue 16: FN <= 2 %, FP <= 1 %), ms per scan and per verdict, simulation speed.
+
 ``--scenario bin``: ``--trials`` runs of a ``--pile``-object pile through
 :func:`graspkit.cell.run.run_bin_scenario` (the command's code path): clearance, attempts per
 object, right tool, right bin, material-job accuracy, failures by cause, picks per hour (simulated
@@ -150,6 +154,20 @@ def bin_figures(trials: int, pile: int, seed: int, out: str) -> dict:
     return {"bin": figures, "per_object": s["per_object"], "out": out}
 
 
+def container_figures(trials: int, picks: int, seed: int, out: str) -> dict:
+    from graspkit.cell.run import run_container_scenario
+
+    s = run_container_scenario(out, trials, seed, picks=picks, device="cpu")
+    keys = ("trials", "picks", "successes", "success_rate", "outcomes", "verification", "picks_per_hour_sim",
+            "verify_ms", "scan_ms", "sim_time_s", "wall_s", "real_time_factor")
+    figures = {k: s[k] for k in keys}
+    v = s["verification"]
+    figures["targets"] = {"verify FN <= 2 %": v["fn_rate"] is not None and v["fn_rate"] <= 0.02,
+                          "verify FP <= 1 %": v["fp_rate"] is not None and v["fp_rate"] <= 0.01,
+                          "simulation >= real time": s["real_time_factor"] >= 1.0}
+    return {"container": figures, "per_object": s["per_object"], "out": out}
+
+
 def conveyor_figures(trials: int, parts: int, seed: int, out: str) -> dict:
     from graspkit.cell.run import run_conveyor_scenario
 
@@ -165,8 +183,9 @@ def conveyor_figures(trials: int, parts: int, seed: int, out: str) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", choices=("tabletop", "bin", "conveyor"), default="tabletop")
-    ap.add_argument("--pile", type=int, default=6, help="bin: objects per pile; conveyor: parts per run")
+    ap.add_argument("--scenario", choices=("tabletop", "bin", "container", "conveyor"), default="tabletop")
+    ap.add_argument("--pile", type=int, default=6, help="bin: objects per pile; conveyor: parts per run; "
+                    "container: picks per run")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--objects", default="", help="comma-separated (default: the 22 of DEFAULT_TABLETOP)")
     ap.add_argument("--seed", type=int, default=0)
@@ -185,6 +204,9 @@ def main() -> None:
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
     if args.scenario == "bin":
         print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out), indent=2))
+        return
+    if args.scenario == "container":
+        print(json.dumps(container_figures(args.trials, args.pile, args.seed, out), indent=2))
         return
     if args.scenario == "conveyor":
         print(json.dumps(conveyor_figures(args.trials, args.pile, args.seed, out), indent=2))

@@ -56,7 +56,7 @@ def test_cli_run_writes_trials_summary_and_report(tmp_path):
 @pytest.mark.parametrize("args,names", [
     (["--trials", "0"], ["--trials"]),
     (["--objects", "carton,no_such_object"], ["--objects", "no_such_object"]),
-    (["--scenario", "container"], ["--scenario", "not built yet"]),
+    (["--scenario", "container", "--objects", "carton"], ["--objects", "parcel wall"]),
     (["--scenario", "kitchen"], ["--scenario", "kitchen"]),
 ])
 def test_cli_refuses_bad_input_naming_the_option(tmp_path, args, names):

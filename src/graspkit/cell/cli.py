@@ -21,19 +21,21 @@ def cell() -> None:
 @app.command()
 def run(
     scenario: str = typer.Option("tabletop", "--scenario", help="tabletop (paper 004's protocol), bin (paper "
-                                 "001's recycling cell) or conveyor (paper 002's cell); container is not built yet."),
-    trials: int = typer.Option(5, "--trials", help="Trials per object (tabletop) or runs (bin, conveyor)."),
+                                 "001's recycling cell), container (paper 000's cell) or conveyor (paper 002's cell)."),
+    trials: int = typer.Option(5, "--trials", help="Trials per object (tabletop) or runs (bin, container, conveyor)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the run (default: graspkit --seed)."),
     objects: Optional[list[str]] = typer.Option(None, "--objects", help="Objects, comma-separated or repeated: YCB "
                                                 "names (e.g. 005_tomato_soup_can) or carton / bottle; default: "
                                                 "22 YCB objects (tabletop); for bin, the pile of every run."),
     pile: int = typer.Option(6, "--pile", help="bin: objects per pile when --objects is not given (drawn by the "
-                             "seed from cartons, bottles and YCB boxes and bottles); conveyor: parts per run."),
+                             "seed from cartons, bottles and YCB boxes and bottles); conveyor: parts per run; "
+                             "container: picks per run."),
     out: Path = typer.Option(..., "--out", help="Folder for trials.jsonl (tabletop) or picks.jsonl and runs.jsonl "
                              "(bin), summary.json and the HTML report."),
     model: Optional[str] = common.model_option("tabletop: the grasp model (default: grasp-default); conveyor: the "
-                                               "points model (default: points-conveyor); a shipped name or a bundle "
-                                               "folder; bin uses none."),
+                                               "points model (default: points-conveyor); container: the verify model "
+                                               "(default: verify-default); a shipped name or a bundle folder; bin "
+                                               "uses none."),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
     video: bool = typer.Option(False, "--video", help="Also write OUT/video.mp4: the report's key frames, "
                                "half a second each."),
@@ -57,6 +59,9 @@ def run(
         if names and scenario == "conveyor":
             raise ValueError("--objects: the conveyor draws its parts (flange, bracket, plate, clip) by the seed; "
                              "give --pile for how many")
+        if names and scenario == "container":
+            raise ValueError("--objects: the container's parcel wall is drawn by the seed; give --pile for the "
+                             "picks per run")
         if names:
             (check_bin_objects if scenario == "bin" else check_object_names)(names)
         if scenario == "bin" and model is not None:
@@ -65,7 +70,14 @@ def run(
 
     run_seed = common.settings().seed if seed is None else seed
     with common.user_errors(), common.progress():
-        if scenario == "conveyor":
+        if scenario == "container":
+            from graspkit.cell.run import run_container_scenario
+
+            summary = run_container_scenario(out, trials, run_seed, picks=pile, model=model,
+                                             device=common.device(device),
+                                             progress=lambda it, what, n: track(it, what, total=n),
+                                             command=common.command_line(), video=video)
+        elif scenario == "conveyor":
             from graspkit.cell.run import run_conveyor_scenario
 
             summary = run_conveyor_scenario(out, trials, run_seed, parts=pile, model=model, device=common.device(device),
@@ -83,6 +95,16 @@ def run(
             summary = run_tabletop(out, trials, run_seed, names, model=model, device=common.device(device),
                                    image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
                                    command=common.command_line(), video=video)
+    if scenario == "container":
+        from graspkit.cell.run import percent as _pct
+
+        v = summary["verification"]
+        common.emit(summary, as_json, lambda: common.make_table(
+            f"cell container: {summary['picks']} picks, {_pct(summary['success_rate'])} succeeded; verify job FN "
+            f"{_pct(v['fn_rate'])}, FP {_pct(v['fp_rate'])} -> {summary['report']}",
+            ["outcome (physics)", "picks", "judged failure"],
+            [[k, e["picks"], e["judged_failure"]] for k, e in summary["per_object"].items()]))
+        return
     if scenario == "conveyor":
         from graspkit.cell.run import percent as _pct
 

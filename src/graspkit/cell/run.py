@@ -21,8 +21,8 @@ import numpy as np
 from graspkit.cell.objects import DEFAULT_TABLETOP, check_object_names
 from graspkit.io.atomic import write_json, write_text
 
-SCENARIOS = ("tabletop", "bin", "conveyor")
-NOT_YET = ("container",)
+SCENARIOS = ("tabletop", "bin", "container", "conveyor")
+NOT_YET: tuple[str, ...] = ()
 
 
 def check_scenario(name: str) -> str:
@@ -376,4 +376,71 @@ def _conveyor_report(out: Path, summary: dict, runs, frames) -> Path:
             [[r.run, x.track, x.type, f"{x.part} ({x.part_type})", x.intercept, x.error_mm, x.seal, x.bin or "",
               (x.cause or "") + (f": {x.reason}" if x.reason else ""), round(x.planning_ms, 1), round(x.execution_s, 2)]
              for r in runs for x in r.attempts])
+    return rep.write()
+
+
+def run_container_scenario(out: str | Path, trials: int, seed: int, picks: int = 8, model: str | None = None,
+                           device: str = "auto", progress=None, command: str = "", video: bool = False) -> dict:
+    """``trials`` unloading sequences of the container scenario (:mod:`graspkit.cell.container`), up
+    to ``picks`` picks each, every pick judged by the verify job; outputs in ``out`` (``picks.jsonl``,
+    ``summary.json``, ``index.html``; ``video``: ``video.mp4`` of run 0's key frames)."""
+    from graspkit.cell.container import run_container, summarise
+    from graspkit.models.registry import load
+
+    if trials < 1:
+        raise ValueError(f"--trials: expected at least 1 run, got {trials}")
+    if not 1 <= picks <= 12:
+        raise ValueError(f"--pile: expected 1-12 picks per run, got {picks}")
+    out = Path(out)
+    verifier = load(model or "verify-default", device=device, threads=1)
+    runs, frames = [], []
+    wall0 = time.perf_counter()
+    it = progress(range(trials), "container runs", trials) if progress else range(trials)
+    for r in it:
+        def on_frame(n, label, image, pick, keep=r == 0):
+            if keep:
+                frames.append((n, label, image, pick))
+
+        runs.append(run_container(seed, r, verifier, picks=picks, on_frame=on_frame))
+        write_text(out / "picks.jsonl", "".join(json.dumps(p.to_dict()) + "\n" for x in runs for p in x.picks))
+    wall = time.perf_counter() - wall0
+    summary = summarise(runs)
+    summary.update({"seed": seed, "runs": trials, "picks_per_run": picks, "model": model or "verify-default",
+                    "wall_s": round(wall, 1),
+                    "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
+                    "out": str(out), "command": command})
+    if video:
+        summary["video"] = str(write_video(out / "video.mp4", [f[2] for f in frames],
+                                           [f"pick {f[0]} {f[1]}" for f in frames]))
+    write_json(out / "summary.json", summary)
+    summary["report"] = str(_container_report(out, summary, runs, frames))
+    return summary
+
+
+def _container_report(out: Path, summary: dict, runs, frames) -> Path:
+    v = summary["verification"]
+    rep, s = _summary_section(
+        "graspkit cell: container (paper 000's cell in physics)", out, summary,
+        f"{summary['runs']} unloading sequences (seed {summary['seed']}), {summary['picks']} picks: "
+        f"{percent(summary['success_rate'])} succeeded in the physics. The verify job ({summary['model']}) judged "
+        f"every pick from the laser scans before and after it: FN {percent(v['fn_rate'])} ({v['fn']} of "
+        f"{v['tp'] + v['fn']} failures judged successes), FP {percent(v['fp_rate'])} ({v['fp']} of "
+        f"{v['fp'] + v['tn']} successes judged failures), {v['unknown']} unknown; "
+        f"{summary['verify_ms']['median'] if summary['verify_ms'] else 'n/a'} ms per pair (median). "
+        f"Simulation ran {summary['real_time_factor']}x real time.", "picks")
+    o = rep.section("Outcomes (physics) and the verify job's verdicts")
+    o.table(["outcome", "picks", "judged failure"],
+            [[k, e["picks"], e["judged_failure"]] for k, e in summary["per_object"].items()])
+    k = rep.section("Key frames (run 0)")
+    for i, (n, label, image, pick) in enumerate(frames):
+        what = f" - {pick.outcome}, verify job: {pick.verdict} (p_failure {pick.p_failure:.3f})" \
+            if pick is not None and pick.p_failure is not None else ""
+        k.image(f"{i:03d}-{n}-{label}", image, caption=f"pick {n}, {label}{what}" +
+                (" (range images before, after, and the difference: red farther, blue nearer)" if label == "scans" else ""))
+    t = rep.section("Picks")
+    t.table(["run", "pick", "parcel", "size (m)", "kg", "pressed mm", "seal", "outcome", "moved", "p_failure",
+             "verdict", "cycle s (sim)"],
+            [[p.run, p.pick, p.target, p.size, p.mass, p.pressed_mm, p.seal, p.outcome, p.moved,
+              None if p.p_failure is None else round(p.p_failure, 4), p.verdict, round(p.execution_s, 1)]
+             for r in runs for p in r.picks])
     return rep.write()

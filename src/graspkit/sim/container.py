@@ -187,6 +187,9 @@ class World:
     rereflection: bool = False
     pitch_start: float = -25.0  # the scanner's nodding pattern (degrees), fixed within a sequence
     pitch_step: float = 0.5
+    #: more surfaces in view, as (vertices, triangles) meshes: the parcels of a physics engine's state
+    #: (graspkit.cell's container scene), whatever their pose
+    meshes: list[tuple[np.ndarray, np.ndarray]] | None = None
 
 
 # ----------------------------------------------------------------------------- building the wall
@@ -337,7 +340,7 @@ def scan_world(world: World, rng: np.random.Generator, scanner: ScannerModel, se
         metal.append(scene.add(*oriented_box_mesh(c, s, np.eye(3))))
     for b in world.boxes:
         scene.add(*b.mesh())
-    for v, f in world.arm or []:
+    for v, f in [*(world.arm or []), *(world.meshes or [])]:
         scene.add(v, f)
 
     yaws = scanner.yaws
