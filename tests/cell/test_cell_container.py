@@ -90,8 +90,9 @@ def test_cli_container_sequence_judged_by_the_verify_job(tmp_path):
         assert p["outcome"] in ct.OUTCOMES and p["success"] == (p["outcome"] == "success")
         assert p["verdict"] in ("success", "failure") and 0.0 <= p["p_failure"] <= 1.0
         assert p["seal"] == 1.0  # both parcels of this wall are reached and sealed on
-    judged = [p for p in picks if p["verdict"] != "unknown"]
+    judged = [p for p in picks if p["verdict"] != "unknown" and p["outcome"] != "untouched"]
     c = confusion([p["verdict"] == "success" for p in judged], [p["success"] for p in judged])
     assert {k: s["verification"][k] for k in c} == c
+    assert s["verification"]["not_evaluated"] == sum(p["outcome"] == "untouched" for p in picks)
     assert s["outcomes"] == {o: sum(p["outcome"] == o for p in picks) for o in ct.OUTCOMES}
     assert "Key frames" in (out / "index.html").read_text()

@@ -30,8 +30,9 @@ def run(
     pile: int = typer.Option(6, "--pile", help="bin: objects per pile when --objects is not given (drawn by the "
                              "seed from cartons, bottles and YCB boxes and bottles); conveyor: parts per run; "
                              "container: picks per run."),
-    out: Path = typer.Option(..., "--out", help="Folder for trials.jsonl (tabletop) or picks.jsonl and runs.jsonl "
-                             "(bin), summary.json and the HTML report."),
+    out: Path = typer.Option(..., "--out", help="Folder for the per-trial lines (tabletop: trials.jsonl; bin: "
+                             "picks.jsonl, runs.jsonl; container: picks.jsonl; conveyor: parts.jsonl, "
+                             "attempts.jsonl), summary.json and the HTML report."),
     model: Optional[str] = common.model_option("tabletop: the grasp model (default: grasp-default); conveyor: the "
                                                "points model (default: points-conveyor); container: the verify model "
                                                "(default: verify-default); a shipped name or a bundle folder; bin "

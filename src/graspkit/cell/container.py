@@ -32,7 +32,9 @@ verdicts are scored against what the physics did.
 - **Truth** (scoring only): the pick **succeeded** when the target has left the scanner's view and
   no other parcel moved more than :data:`MOVED` (paper 000's labels: a neighbour pulled down is a
   failure); otherwise ``shifted`` (the target still in its stack, moved), ``dropped`` (it lies on the
-  floor or elsewhere in view), ``neighbour`` (it left, another moved), ``untouched`` (nothing moved).
+  floor or elsewhere in view), ``neighbour`` (it left, another moved), ``untouched`` (nothing moved:
+  the pad reached no parcel; such pairs are not evaluated, as paper 000 leaves the pairs where only
+  the robot moved unlabelled).
 """
 
 from __future__ import annotations
@@ -312,9 +314,12 @@ def _in_view(cell: ContainerCell, data, k: int) -> bool:
     return bool(data.xpos[cell.parcel_bodies[k]][0] > cell.scanner[0] + 0.2)
 
 
-def choose_target(cell: ContainerCell, data, rng: np.random.Generator, gone: set) -> int | None:
+def choose_target(cell: ContainerCell, data, rng: np.random.Generator, gone: set,
+                  skip: set = frozenset()) -> int | None:
     """The verify simulator's robot's choice, on the physics' state: a parcel in view with nothing on
-    top or in front (:func:`graspkit.sim.container.reachable`), seen by the scanner, high ones first."""
+    top or in front (:func:`graspkit.sim.container.reachable`), seen by the scanner, high ones first;
+    ``gone``: parcels taken out of the world; ``skip``: parcels still there (they block others) that
+    are not to be chosen."""
     from graspkit.sim.container import Box, SimConfig, reachable, visible_counts
 
     cfg = SimConfig()
@@ -331,7 +336,7 @@ def choose_target(cell: ContainerCell, data, rng: np.random.Generator, gone: set
     if not boxes:
         return None
     seen = visible_counts(boxes, cell.scanner, cfg.scanner)
-    can = [i for i in reachable(boxes) if seen[i] >= cfg.min_visible_rays]
+    can = [i for i in reachable(boxes) if seen[i] >= cfg.min_visible_rays and index[i] not in skip]
     if not can:
         return None
     tops = np.array([boxes[i].top for i in can])
@@ -475,8 +480,9 @@ def run_container(seed: int, run: int, verifier, picks: int = 8, on_frame: Calla
         t0 = time.perf_counter()
         before = scan(cell, data, scan_rng, run * 1000)
         scan_ms = (time.perf_counter() - t0) * 1e3
+        unreached: set[int] = set()  # parcels the pad did not reach: the unloader does not try them again
         for n in range(picks):
-            k = choose_target(cell, data, rng, gone)
+            k = choose_target(cell, data, rng, gone, skip=unreached)
             if k is None:
                 break
             w0 = time.perf_counter()
@@ -492,6 +498,8 @@ def run_container(seed: int, run: int, verifier, picks: int = 8, on_frame: Calla
             if rig is not None:
                 on_frame(n, "scans", scan_picture(before, after), pick)
             out.append(pick)
+            if pick.seal is None:
+                unreached.add(k)
             for j in range(len(cell.boxes)):  # what left the view is carried off (the target, or parcels it pulled)
                 if j not in gone and not _in_view(cell, data, j):
                     take_away(cell, data, j, len(gone))
@@ -506,12 +514,17 @@ def run_container(seed: int, run: int, verifier, picks: int = 8, on_frame: Calla
 
 
 def summarise(runs: list[ContainerRun]) -> dict:
-    """The verify job's verdicts against the physics (a failure is the positive class, paper 000)."""
+    """The verify job's verdicts against the physics (a failure is the positive class, paper 000).
+    Picks where nothing moved (``untouched``: the pad reached no parcel) are not evaluated, as paper
+    000 leaves unlabelled the pairs where only the robot moved; they are counted apart, with how
+    many of them the verify job called failures."""
     from graspkit.cell.pickcheck import confusion
 
     picks = [p for r in runs for p in r.picks]
-    judged = [p for p in picks if p.verdict in ("success", "failure")]
+    evaluable = [p for p in picks if p.outcome != "untouched"]
+    judged = [p for p in evaluable if p.verdict in ("success", "failure")]
     c = confusion([p.verdict == "success" for p in judged], [p.success for p in judged])
+    still = [p for p in picks if p.outcome == "untouched"]
     sim = sum(r.sim_s for r in runs)
     ok = sum(p.success for p in picks)
 
@@ -527,7 +540,8 @@ def summarise(runs: list[ContainerRun]) -> dict:
         "success_rate": round(ok / len(picks), 4) if picks else 0.0,
         "outcomes": {o: sum(p.outcome == o for p in picks) for o in OUTCOMES},
         "failures": {o: sum(p.outcome == o for p in picks) for o in OUTCOMES if o != "success"},
-        "verification": {**c, "unknown": len(picks) - len(judged)},
+        "verification": {**c, "unknown": len(evaluable) - len(judged), "not_evaluated": len(still),
+                         "not_evaluated_called_failure": sum(p.verdict == "failure" for p in still)},
         "per_object": {o: {"picks": sum(p.outcome == o for p in picks),
                            "judged_failure": sum(p.outcome == o and p.verdict == "failure" for p in picks)}
                        for o in OUTCOMES},

@@ -8,6 +8,12 @@ object's first trial (the camera's picture with the executed grasp, the grasp, t
 (each run's objects and where they ended), ``OUT/summary.json`` and ``OUT/index.html`` with key
 frames of the first run's picks (the camera with the target, the tool change, the grasp, the
 classification picture, the place).
+
+``container``: ``OUT/picks.jsonl`` (one pick per line, with the verify job's verdict and the
+physics' outcome), ``OUT/summary.json``, ``OUT/index.html`` (run 0's key frames and scans).
+
+``conveyor``: ``OUT/parts.jsonl`` (each part's fate), ``OUT/attempts.jsonl`` (each pick),
+``OUT/summary.json``, ``OUT/index.html``.
 """
 
 from __future__ import annotations
@@ -425,7 +431,8 @@ def _container_report(out: Path, summary: dict, runs, frames) -> Path:
         f"{percent(summary['success_rate'])} succeeded in the physics. The verify job ({summary['model']}) judged "
         f"every pick from the laser scans before and after it: FN {percent(v['fn_rate'])} ({v['fn']} of "
         f"{v['tp'] + v['fn']} failures judged successes), FP {percent(v['fp_rate'])} ({v['fp']} of "
-        f"{v['fp'] + v['tn']} successes judged failures), {v['unknown']} unknown; "
+        f"{v['fp'] + v['tn']} successes judged failures), {v['unknown']} unknown; {v['not_evaluated']} picks "
+        f"moved nothing and are not evaluated (paper 000), {v['not_evaluated_called_failure']} of them called failures; "
         f"{summary['verify_ms']['median'] if summary['verify_ms'] else 'n/a'} ms per pair (median). "
         f"Simulation ran {summary['real_time_factor']}x real time.", "picks")
     o = rep.section("Outcomes (physics) and the verify job's verdicts")
