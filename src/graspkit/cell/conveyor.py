@@ -21,7 +21,7 @@ The cell (:func:`build_conveyor_cell`):
   view chosen so that one pixel is 1 mm on the belt (the points job's scale);
 - **tool**: the suction tool of :mod:`.suction` (spring-loaded cup, swivelling lip ring, seal and
   leak rule, force limit) with an 8 mm lip ring (:data:`CUP`): the bracket's arm is 16 mm wide, so a
-  larger ring would hang over its edges; its force limit is 3.0 N, ten times the heaviest part's
+  larger ring would hang over its edges; its force limit is 3.0 N, five times the heaviest part's
   weight;
 - four **bins**, one per type, beside the robot.
 
