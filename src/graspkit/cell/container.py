@@ -164,6 +164,12 @@ def build_container_cell(seed: int, run: int):
                  rgba=[0.85, 0.55, 0.1, 1])
     tool_frame = arm.add_frame(pos=[-0.12, 0, 0], quat=[np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0])
     tool_frame.attach_body(suction_tool_spec(mass=1.0, diameter=PAD).worldbody.first_body(), "pt_", "")
+    # the pad holds up to 471 N, ten times the small cups': with the default soft limits its spring's
+    # end stop and its swivel's gave way 25 mm under a parcel that resisted, and the lip peeled off
+    # (seed 2); stiffer limits, at the time constant of the changer's welds
+    for j in spec.joints:
+        if j.name in ("pt_compliance", "pt_swivel"):
+            j.solref_limit = [0.004, 1.0]
     # position servos (stiffness, damping): the carriage carries ~30 kg and a parcel, the reach ~3 kg; the
     # servos' damping is integrated implicitly (explicit Euler went unstable on the light reach)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
