@@ -229,18 +229,9 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
         raise ValueError(f"--pile: expected 1-12 objects, got {pile}")
     out = Path(out)
     material = load("material-default", device=device, threads=1)
-    runs, frames = [], []
-    wall0 = time.perf_counter()
-    it = progress(range(trials), "bin runs", trials) if progress else range(trials)
-    for run in it:
-        def on_frame(attempt, label, image, pick, keep=run == 0):
-            if keep:
-                frames.append((attempt, label, image, pick))
-
-        runs.append(run_bin(seed, run, material, names=objects, n_objects=pile, image_size=image_size,
-                            on_frame=on_frame))
-        _write_bin(out, runs)
-    wall = time.perf_counter() - wall0
+    runs, frames, wall = _runs(trials, progress, "bin runs", lambda r, on_frame: run_bin(
+        seed, r, material, names=objects, n_objects=pile, image_size=image_size, on_frame=on_frame),
+        lambda runs: _write_bin(out, runs))
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "pile": len(objects) if objects else pile,
                     "objects_given": list(objects) if objects else None, "wall_s": round(wall, 1),
@@ -253,6 +244,20 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     write_json(out / "summary.json", summary)
     summary["report"] = str(_bin_report(out, summary, runs, frames))
     return summary
+
+
+def _runs(trials: int, progress, label: str, one, write) -> tuple[list, list, float]:
+    """Run ``one(r, on_frame)`` for ``r`` in ``range(trials)`` under ``progress``, calling
+    ``write(runs so far)`` after each (so a stopped command keeps what it finished); key frames
+    (``on_frame``'s arguments, as tuples) are kept of run 0 only, the later runs get no callback.
+    Returns the runs, run 0's frames and the wall seconds."""
+    runs: list = []
+    frames: list = []
+    wall0 = time.perf_counter()
+    for r in (progress(range(trials), label, trials) if progress else range(trials)):
+        runs.append(one(r, (lambda *args: frames.append(args)) if r == 0 else None))
+        write(runs)
+    return runs, frames, time.perf_counter() - wall0
 
 
 def _write_bin(out: Path, runs) -> None:
@@ -330,19 +335,14 @@ def run_conveyor_scenario(out: str | Path, trials: int, seed: int, parts: int = 
         raise ValueError(f"--pile: expected 1-12 parts per run, got {parts}")
     out = Path(out)
     predictor = load(model or "points-conveyor", device=device, threads=1)
-    runs, frames = [], []
-    wall0 = time.perf_counter()
-    it = progress(range(trials), "conveyor runs", trials) if progress else range(trials)
-    for r in it:
-        def on_frame(label, image, info, keep=r == 0):
-            if keep:
-                frames.append((label, image, info))
-
-        runs.append(run_conveyor(seed, r, predictor, n_parts=parts, on_frame=on_frame))
+    def write(runs):
         write_text(out / "parts.jsonl", "".join(json.dumps({"run": x.run, **p}) + "\n" for x in runs for p in x.parts))
         write_text(out / "attempts.jsonl", "".join(json.dumps({"run": x.run, **a.to_dict()}) + "\n"
                                                    for x in runs for a in x.attempts))
-    wall = time.perf_counter() - wall0
+
+    runs, frames, wall = _runs(trials, progress, "conveyor runs",
+                               lambda r, on_frame: run_conveyor(seed, r, predictor, n_parts=parts, on_frame=on_frame),
+                               write)
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "parts_per_run": parts, "model": model or "points-conveyor",
                     "wall_s": round(wall, 1),
@@ -399,17 +399,11 @@ def run_container_scenario(out: str | Path, trials: int, seed: int, picks: int =
         raise ValueError(f"--pile: expected 1-12 picks per run, got {picks}")
     out = Path(out)
     verifier = load(model or "verify-default", device=device, threads=1)
-    runs, frames = [], []
-    wall0 = time.perf_counter()
-    it = progress(range(trials), "container runs", trials) if progress else range(trials)
-    for r in it:
-        def on_frame(n, label, image, pick, keep=r == 0):
-            if keep:
-                frames.append((n, label, image, pick))
-
-        runs.append(run_container(seed, r, verifier, picks=picks, on_frame=on_frame))
-        write_text(out / "picks.jsonl", "".join(json.dumps(p.to_dict()) + "\n" for x in runs for p in x.picks))
-    wall = time.perf_counter() - wall0
+    runs, frames, wall = _runs(
+        trials, progress, "container runs",
+        lambda r, on_frame: run_container(seed, r, verifier, picks=picks, on_frame=on_frame),
+        lambda runs: write_text(out / "picks.jsonl", "".join(json.dumps(p.to_dict()) + "\n"
+                                                             for x in runs for p in x.picks)))
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "picks_per_run": picks, "model": model or "verify-default",
                     "wall_s": round(wall, 1),
