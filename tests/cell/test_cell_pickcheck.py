@@ -104,3 +104,12 @@ def test_confusion_counts_failures_as_positives():
     assert c["judged"] == 5 and c["not_evaluable"] == 1
     assert c["fn_rate"] == 0.5 and c["fp_rate"] == pytest.approx(1 / 3, abs=1e-4) and c["agreement"] == 0.6
     assert confusion([], [])["fn_rate"] is None
+
+
+def test_median_max_summarises_and_says_when_there_is_nothing():
+    from graspkit.cell.pickcheck import median_max
+
+    assert median_max([3.0, 1.0, 2.04]) == {"median": 2.0, "max": 3.0}
+    assert median_max([1.234, 5.678], digits=2) == {"median": 3.46, "max": 5.68}
+    assert median_max([]) is None and median_max([], empty={"median": 0.0, "max": 0.0}) == {"median": 0.0, "max": 0.0}
+    assert median_max(x for x in (4.0,)) == {"median": 4.0, "max": 4.0}  # any iterable

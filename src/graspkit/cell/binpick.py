@@ -689,9 +689,10 @@ def summarise(runs: list[Run]) -> dict:
     sim = sum(r.sim_s for r in runs)
     ok = sum(p.success for p in picks)
 
+    from graspkit.cell.pickcheck import median_max
+
     def stats(values):
-        v = np.array(values, float)
-        return {"median": round(float(np.median(v)), 1), "max": round(float(v.max()), 1)} if len(v) else {"median": 0.0, "max": 0.0}
+        return median_max(values, empty={"median": 0.0, "max": 0.0})
 
     return {
         "scenario": "bin",

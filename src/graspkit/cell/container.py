@@ -91,6 +91,8 @@ class ContainerCell:
     scanner: np.ndarray
     pitch_start: float
     pitch_step: float
+    park: np.ndarray  # the unloader's slides while it waits for a scan (behind the scanner)
+    scan_geoms: list  # what the scanner can see besides the container: parcels, the load behind, the unloader
 
 
 def build_container_cell(seed: int, run: int):
@@ -142,7 +144,6 @@ def build_container_cell(seed: int, run: int):
                       mass=mass, rgba=[0.62 * shade, 0.47 * shade, 0.3 * shade, 1],
                       friction=[PARCEL_FRICTION, 0.01, 0.0001])
     # the unloader: three slides, the pad facing +x, the nose plate under it
-    park = _park(scanner, W)
     # the carriage: its origin at the nose plate's front edge, PAD_ABOVE_PLATE above the plate's top
     g = w.add_body(name="gantry", pos=[0, 0, 0])
     for name, axis in zip(SLIDES[:3], ([1, 0, 0], [0, 1, 0], [0, 0, 1])):
@@ -191,25 +192,28 @@ def build_container_cell(seed: int, run: int):
 
     jids = [idn(mujoco.mjtObj.mjOBJ_JOINT, n) for n in SLIDES]
     bodies = np.array([idn(mujoco.mjtObj.mjOBJ_BODY, f"parcel{k}") for k in range(len(free))], int)
+    parcel_bodies = set(bodies.tolist())
     collide = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
     gantry_bodies = {b for b in range(model.nbody) if model.body(b).name in ("gantry", "pad_arm")
                      or model.body(b).name.startswith("pt_")}
+    object_geoms = np.array([g_ for g_ in range(model.ngeom) if model.geom_bodyid[g_] in parcel_bodies])
+    robot_geoms = np.array([g_ for g_ in range(model.ngeom) if model.geom_bodyid[g_] in gantry_bodies and collide[g_]])
     cell = ContainerCell(
         model=model, arm_qpos=np.array([model.jnt_qposadr[j] for j in jids]),
         arm_dof=np.array([model.jnt_dofadr[j] for j in jids]),
         arm_ctrl=np.array([idn(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in SLIDES]), grip_ctrl=-1,
         tcp_site=idn(mujoco.mjtObj.mjOBJ_SITE, "pt_tcp"), parcel_bodies=bodies,
         parcel_qpos=np.array([model.jnt_qposadr[model.body_jntadr[b]] for b in bodies], int),
-        object_geoms=np.array([g_ for g_ in range(model.ngeom) if model.geom_bodyid[g_] in set(bodies.tolist())]),
-        robot_geoms=np.array([g_ for g_ in range(model.ngeom) if model.geom_bodyid[g_] in gantry_bodies and collide[g_]]),
+        object_geoms=object_geoms, robot_geoms=robot_geoms,
         pad_geoms=np.zeros(0, int), table_geom=idn(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
         bin_geoms=np.zeros(0, int), boxes=free, static=static, length=L, width=W, height=H, scanner=scanner,
-        pitch_start=pitch_start, pitch_step=pitch_step)
-    cell.park = park
+        pitch_start=pitch_start, pitch_step=pitch_step, park=_park(scanner),
+        scan_geoms=[*object_geoms.tolist(), *robot_geoms.tolist(),
+                    *(idn(mujoco.mjtObj.mjOBJ_GEOM, f"bulk{i}") for i in range(len(static)))])
     return cell, rng
 
 
-def _park(scanner: np.ndarray, width: float) -> np.ndarray:
+def _park(scanner: np.ndarray) -> np.ndarray:
     """The unloader's slides where it waits while the scanner scans: behind the scanner, low, the pad
     drawn back over the plate."""
     return np.array([scanner[0] - PARK_BEHIND, 0.0, PAD_ABOVE_PLATE + 0.15, REACH_IN])
@@ -247,16 +251,10 @@ def _box_meshes(model, data, geoms) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def scan(cell: ContainerCell, data, rng: np.random.Generator, seq_num: int):
     """One laser scan of the current state (a :class:`graspkit.io.container_scans.ContainerScan`)."""
-    import mujoco
-
     from graspkit.sim.container import ScannerModel, World, scan_world
 
-    m = cell.model
-    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in set(cell.parcel_bodies.tolist())
-             or g in set(cell.robot_geoms.tolist())]
-    geoms += [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"bulk{i}") for i in range(len(cell.static))]
     world = World(cell.length, cell.width, cell.height, [], cell.scanner.copy(), None, False, cell.pitch_start,
-                  cell.pitch_step, meshes=_box_meshes(m, data, geoms))
+                  cell.pitch_step, meshes=_box_meshes(cell.model, data, cell.scan_geoms))
     return scan_world(world, rng, ScannerModel(), seq_num)
 
 
@@ -524,7 +522,7 @@ def summarise(runs: list[ContainerRun]) -> dict:
     Picks where nothing moved (``untouched``: the pad reached no parcel) are not evaluated, as paper
     000 leaves unlabelled the pairs where only the robot moved; they are counted apart, with how
     many of them the verify job called failures."""
-    from graspkit.cell.pickcheck import confusion
+    from graspkit.cell.pickcheck import confusion, median_max
 
     picks = [p for r in runs for p in r.picks]
     evaluable = [p for p in picks if p.outcome != "untouched"]
@@ -533,10 +531,6 @@ def summarise(runs: list[ContainerRun]) -> dict:
     still = [p for p in picks if p.outcome == "untouched"]
     sim = sum(r.sim_s for r in runs)
     ok = sum(p.success for p in picks)
-
-    def stats(v):
-        v = np.asarray(v, float)
-        return {"median": round(float(np.median(v)), 1), "max": round(float(v.max()), 1)} if v.size else None
 
     return {
         "scenario": "container",
@@ -553,6 +547,6 @@ def summarise(runs: list[ContainerRun]) -> dict:
                        for o in OUTCOMES},
         "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
         "sim_time_s": round(sim, 2),
-        "verify_ms": stats([p.verify_ms for p in picks]),
-        "scan_ms": stats([p.scan_ms for p in picks]),
+        "verify_ms": median_max(p.verify_ms for p in picks),
+        "scan_ms": median_max(p.scan_ms for p in picks),
     }

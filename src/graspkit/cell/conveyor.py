@@ -705,6 +705,8 @@ def _mark_points(rgb: np.ndarray, points) -> np.ndarray:
 
 
 def summarise(runs: list[ConveyorRun]) -> dict:
+    from graspkit.cell.pickcheck import median_max
+
     parts = [p for r in runs for p in r.parts]
     attempts = [a for r in runs for a in r.attempts]
     ms = [m for r in runs for m in r.points_ms]
@@ -729,13 +731,11 @@ def summarise(runs: list[ConveyorRun]) -> dict:
         "failures": {c: sum(p["cause"] == c for p in parts) for c in CAUSES},
         "per_object": per,
         "seen_rate": round(sum(p["points"] > 0 for p in parts) / len(parts), 4) if parts else 0.0,
-        "localisation_mm": {"median": round(float(np.median(errs)), 2), "max": round(float(np.max(errs)), 2)}
-        if errs else None,
+        "localisation_mm": median_max(errs, digits=2),
         "type_accuracy": round(sum(typed) / len(typed), 4) if typed else None,
         "belt_speed_m_s": BELT_SPEED,
         "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
         "sim_time_s": round(sim, 2),
         "pictures": sum(r.pictures for r in runs),
-        "perception_ms": {"median": round(float(np.median(ms)), 1), "max": round(float(np.max(ms)), 1)}
-        if ms else {"median": 0.0, "max": 0.0},
+        "perception_ms": median_max(ms, empty={"median": 0.0, "max": 0.0}),
     }

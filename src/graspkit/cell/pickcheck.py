@@ -113,6 +113,15 @@ def difference_picture(before: np.ndarray, after: np.ndarray, target: np.ndarray
     return img
 
 
+def median_max(values, digits: int = 1, empty=None) -> dict | None:
+    """``{"median": ..., "max": ...}`` of ``values``, rounded to ``digits``; ``empty`` when there are
+    none (the scenarios' timings and distances)."""
+    v = np.asarray(list(values), float)
+    if not v.size:
+        return empty
+    return {"median": round(float(np.median(v)), digits), "max": round(float(v.max()), digits)}
+
+
 def confusion(verdicts: list[bool | None], truths: list[bool]) -> dict:
     """Paper 000's convention: a **failure** is the positive class. ``fn``: failures judged picked,
     ``fp``: picks judged failures; ``fn_rate`` = fn / failures, ``fp_rate`` = fp / successes (``None``

@@ -150,6 +150,7 @@ def summary_block(trials, gripper=None) -> dict:
     judge passes the model's best grasp over all trials judged, and the judges' ``gripper``."""
     from dataclasses import asdict
 
+    from graspkit.cell.pickcheck import median_max
     from graspkit.sim.tabletop import Gripper
 
     done = [t for t in trials if t.rank is not None and t.rectangle_ok is not None]
@@ -166,7 +167,7 @@ def summary_block(trials, gripper=None) -> dict:
         "top1_holds_rate": round(float(np.mean([t.rect["holds"][0] for t in judged])), 4) if judged else None,
         "labels_median": float(np.median([t.rect["labels"] for t in trials if t.rect])) if any(t.rect for t in trials) else None,
         # wall clock of labelling and judging, inside each trial's wall_s (not perception)
-        "judge_ms": {"median": round(float(np.median(ms)), 1), "max": round(float(np.max(ms)), 1)} if ms else None,
+        "judge_ms": median_max(ms),
     }
 
 

@@ -221,12 +221,11 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     from graspkit.cell.binpick import run_bin, summarise
     from graspkit.models.registry import load
 
-    if trials < 1:
-        raise ValueError(f"--trials: expected at least 1 run, got {trials}")
     if objects:
+        _check_runs(trials)
         check_bin_objects(list(objects))
-    elif not 1 <= pile <= 12:
-        raise ValueError(f"--pile: expected 1-12 objects, got {pile}")
+    else:
+        _check_runs(trials, pile, "objects")
     out = Path(out)
     material = load("material-default", device=device, threads=1)
     runs, frames, wall = _runs(trials, progress, "bin runs", lambda r, on_frame: run_bin(
@@ -244,6 +243,14 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     write_json(out / "summary.json", summary)
     summary["report"] = str(_bin_report(out, summary, runs, frames))
     return summary
+
+
+def _check_runs(trials: int, pile: int | None = None, what: str = "") -> None:
+    """``--trials`` (at least one run) and ``--pile`` (1-12 ``what``) of the bin, container and conveyor runs."""
+    if trials < 1:
+        raise ValueError(f"--trials: expected at least 1 run, got {trials}")
+    if pile is not None and not 1 <= pile <= 12:
+        raise ValueError(f"--pile: expected 1-12 {what}, got {pile}")
 
 
 def _runs(trials: int, progress, label: str, one, write) -> tuple[list, list, float]:
@@ -329,10 +336,7 @@ def run_conveyor_scenario(out: str | Path, trials: int, seed: int, parts: int = 
     from graspkit.cell.conveyor import run_conveyor, summarise
     from graspkit.models.registry import load
 
-    if trials < 1:
-        raise ValueError(f"--trials: expected at least 1 run, got {trials}")
-    if not 1 <= parts <= 12:
-        raise ValueError(f"--pile: expected 1-12 parts per run, got {parts}")
+    _check_runs(trials, parts, "parts per run")
     out = Path(out)
     predictor = load(model or "points-conveyor", device=device, threads=1)
     def write(runs):
@@ -393,10 +397,7 @@ def run_container_scenario(out: str | Path, trials: int, seed: int, picks: int =
     from graspkit.cell.container import run_container, summarise
     from graspkit.models.registry import load
 
-    if trials < 1:
-        raise ValueError(f"--trials: expected at least 1 run, got {trials}")
-    if not 1 <= picks <= 12:
-        raise ValueError(f"--pile: expected 1-12 picks per run, got {picks}")
+    _check_runs(trials, picks, "picks per run")
     out = Path(out)
     verifier = load(model or "verify-default", device=device, threads=1)
     runs, frames, wall = _runs(
