@@ -43,3 +43,15 @@ def test_unknown_material_and_dataset_layout(tmp_path):
     write_material_dataset(tmp_path, 4, seed=1)
     assert sorted(p.name for p in (tmp_path / "plastic").iterdir()) == ["plastic_00001.png", "plastic_00003.png"]
     assert (tmp_path / "index.csv").read_text().splitlines()[0] == "file,class,kind"
+
+
+def test_workers_write_the_same_files(tmp_path):
+    """Two drawing processes write byte for byte what one writes (picture i depends on (seed, i) only)."""
+    one, two = tmp_path / "one", tmp_path / "two"
+    write_material_dataset(one, 6, seed=3, style="photo")
+    write_material_dataset(two, 6, seed=3, style="photo", workers=2)
+    files = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
+    assert len(files) == 6 + 2  # six pictures, index.csv, dataset.json
+    assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
+    for rel in files:
+        assert (one / rel).read_bytes() == (two / rel).read_bytes(), rel

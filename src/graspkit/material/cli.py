@@ -28,6 +28,8 @@ def simulate(
     classes: str = typer.Option("carton,plastic", help="Comma-separated materials to draw (simulated: carton, plastic)."),
     style: str = typer.Option("photo", help="photo: real waste on a platform (docs/material.md); studio: the first "
                                             "simulator (one palette for both classes, dark walls)."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Processes drawing the pictures (the pictures are the "
+                                                           "same whatever their number)."),
     as_json: bool = common.json_option(),
 ) -> None:
     """Simulate images of picked objects in front of the classification camera."""
@@ -43,7 +45,8 @@ def simulate(
     with user_errors(), progress():
         mats = tuple(_classes(classes) or ())
         path = write_material_dataset(out, n, settings().seed, mats,
-                                      progress=lambda it: track(it, "material images", total=n), style=style)
+                                      progress=lambda it: track(it, "material images", total=n), style=style,
+                                      workers=workers)
     emit({"out": str(path), "n": n, "classes": list(mats), "style": style, "seed": settings().seed}, as_json)
 
 

@@ -412,22 +412,44 @@ def material_samples(n: int, seed: int, materials: tuple[str, ...] = MATERIALS,
         yield render(materials[i % len(materials)], np.random.default_rng([seed, i]), size)
 
 
+def _write_one(job: tuple[Path, int, int, tuple[str, ...], str]) -> list[str]:
+    """Draw picture ``i`` and write it (atomically); its ``index.csv`` row. A pure function of the job,
+    so that any number of processes write the same files."""
+    out, i, seed, materials, style = job
+    s = _renderer(style)(materials[i % len(materials)], np.random.default_rng([seed, i]), IMAGE_SIZE)
+    rel = Path(s.material) / f"{s.material}_{i:05d}.png"
+    with atomic_path(out / rel) as tmp:
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(s.image, cv2.COLOR_RGB2BGR)):
+            raise OSError(f"cannot write {out / rel}")
+    return [rel.as_posix(), s.material, s.kind]
+
+
 def write_material_dataset(out_dir: str | Path, n: int, seed: int, materials: tuple[str, ...] = MATERIALS,
-                           progress: Callable[[Iterator], Iterator] | None = None, style: str = "studio") -> Path:
+                           progress: Callable[[Iterator], Iterator] | None = None, style: str = "studio",
+                           workers: int = 1) -> Path:
     """Write ``n`` images as ``out_dir/<material>/<material>_<i>.png`` plus ``index.csv`` (file, class,
     kind) and ``dataset.json`` (simulator, style, n, seed).
 
-    The folder-per-class layout is what :func:`graspkit.material.data.load_image_folder` reads.
+    ``workers`` > 1 draws in that many processes; the files are the same whatever their number
+    (picture ``i`` depends only on ``(seed, i)``). The folder-per-class layout is what
+    :func:`graspkit.material.data.load_image_folder` reads.
     """
     out = Path(out_dir)
-    rows = []
-    samples = material_samples(n, seed, materials, style=style)
-    for i, s in enumerate(progress(samples) if progress else samples):
-        rel = Path(s.material) / f"{s.material}_{i:05d}.png"
-        with atomic_path(out / rel) as tmp:
-            if not cv2.imwrite(str(tmp), cv2.cvtColor(s.image, cv2.COLOR_RGB2BGR)):
-                raise OSError(f"cannot write {out / rel}")
-        rows.append([rel.as_posix(), s.material, s.kind])
+    _renderer(style)  # an unknown style fails here, before any process starts
+    if workers < 1:
+        raise ValueError(f"workers: expected at least 1, got {workers}")
+    jobs = ((out, i, seed, tuple(materials), style) for i in range(n))
+    if workers == 1:
+        rows_it: Iterator[list[str]] = map(_write_one, jobs)
+        rows = list(progress(rows_it) if progress else rows_it)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # fork: the workers inherit the imported simulator instead of importing it again
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            rows_it = pool.map(_write_one, jobs, chunksize=16)
+            rows = list(progress(rows_it) if progress else rows_it)
     lines = ["file,class,kind"] + [",".join(r) for r in rows]
     write_text(out / "index.csv", "\n".join(lines) + "\n")
     write_json(out / "dataset.json", {"simulator": "graspkit.sim.material_images", "style": style, "n": n, "seed": seed,
