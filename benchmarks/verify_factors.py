@@ -19,7 +19,8 @@ variant changes one thing:
   learning curve, repeated here so every factor sits in one table);
 - ``pool-head``: the baseline's convolutions with a global average + max pooling head instead of the
   flatten (``head: pool``, graspkit's addition to the paper's family: 113 k instead of 623 k
-  parameters, position-independent);
+  parameters, position-independent); ``pool-long``: the same for 30 epochs (training length on the
+  best of the one-factor variants);
 - ``searched``: the member ``--hparams FILE`` names (the best of the Hyperband search on the same
   training part, ``benchmarks/verify_search_cellb.sh``), on the paper's 3 channels as searched.
 
@@ -62,6 +63,7 @@ VARIANTS = {
     "long": ({}, {"epochs": 30}),
     "init": ({}, {"init": "verify-default"}),
     "pool-head": ({}, {}),
+    "pool-long": ({}, {"epochs": 30}),
     "searched": ({}, {"context": False}),
 }
 
@@ -175,7 +177,7 @@ def main() -> None:
         settings = replace(TrainSettings(epochs=12, seed=0, context=True, test_fraction=0.05), **settings_change)
         t = time.perf_counter()
         torch.manual_seed(0)
-        member = read_hparams(args.hparams) if name == "searched" else {**hp, "head": "pool"} if name == "pool-head" else hp
+        member = read_hparams(args.hparams) if name == "searched" else {**hp, "head": "pool"} if name in ("pool-head", "pool-long") else hp
         out = train_verifier(train, grid, None if init else member, settings, device="cpu", init=init)
         p = predict_scores(out.model, out.transform.standardise(test.raw)).astype(np.float64)
         row = score(name, p, test.labels, test.groups, out.threshold, f"{grid.width} x {grid.height} cells, pitch "
