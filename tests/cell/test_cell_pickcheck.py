@@ -113,3 +113,16 @@ def test_median_max_summarises_and_says_when_there_is_nothing():
     assert median_max([1.234, 5.678], digits=2) == {"median": 3.46, "max": 5.68}
     assert median_max([]) is None and median_max([], empty={"median": 0.0, "max": 0.0}) == {"median": 0.0, "max": 0.0}
     assert median_max(x for x in (4.0,)) == {"median": 4.0, "max": 4.0}  # any iterable
+
+
+def test_material_sure_splits_the_answers_by_the_unsure_flag():
+    from graspkit.cell.binpick import Pick, material_sure
+
+    def pick(material, predicted, unsure):
+        return Pick(run=0, attempt=0, material=material, predicted=predicted, unsure=unsure)
+
+    picks = [pick("carton", "carton", False), pick("plastic", "carton", False), pick("plastic", "plastic", False),
+             pick("plastic", "carton", True), pick("carton", "carton", True), pick("carton", "plastic", None)]
+    # sure: 3 answers, 2 right; unsure: 2, 1 right; one bundle without a threshold
+    assert material_sure(picks) == {"sure": 3, "sure_right": 2, "unsure": 2, "unsure_right": 1, "no_threshold": 1}
+    assert material_sure([]) == {"sure": 0, "sure_right": 0, "unsure": 0, "unsure_right": 0, "no_threshold": 0}

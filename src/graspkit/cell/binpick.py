@@ -707,6 +707,7 @@ def summarise(runs: list[Run]) -> dict:
         "right_bin_rate": round(sum(o["bin"] == o["material"] for o in placed) / len(placed), 4) if placed else None,
         "material_accuracy": round(sum(p.predicted == p.material for p in classified) / len(classified), 4)
         if classified else None,
+        "material_sure": material_sure(classified),
         "tools": {t: sum(p.tool == t for p in picks) for t in ("gripper", "suction", "none")},
         "tool_changes": sum(p.tool_change for p in picks),
         "failures": {c: sum(p.cause == c for p in picks) for c in CAUSES},
@@ -720,6 +721,17 @@ def summarise(runs: list[Run]) -> dict:
         "planning_ms": stats([p.planning_ms for p in picks if p.planning_ms > 0]),
         "verification": verification(picks),
     }
+
+
+def material_sure(classified: list[Pick]) -> dict:
+    """The material job's answers split by its bundle's "unsure" flag: how many were sure and how
+    many of those right, how many unsure and how many of those right. What a manual-sort bin for the
+    unsure answers would buy (this cell has two bins and places every object by the best guess)."""
+    sure = [p for p in classified if p.unsure is False]
+    unsure = [p for p in classified if p.unsure is True]
+    return {"sure": len(sure), "sure_right": sum(p.predicted == p.material for p in sure),
+            "unsure": len(unsure), "unsure_right": sum(p.predicted == p.material for p in unsure),
+            "no_threshold": len(classified) - len(sure) - len(unsure)}
 
 
 def verification(picks: list[Pick]) -> dict:
