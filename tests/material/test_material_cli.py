@@ -82,7 +82,7 @@ def test_shipped_default_model_sorts_fresh_simulated_images():
     assert clf.classes == ["carton", "plastic"]
     samples = list(material_samples(60, seed=987_654, style="photo"))  # a seed the training set did not use
     pred = [r["material"] for r in clf.classify([s.image for s in samples])]
-    assert np.mean([p == s.material for p, s in zip(pred, samples)]) >= 0.85  # 0.969 on 1,000 (RESULTS.md)
+    assert np.mean([p == s.material for p, s in zip(pred, samples)]) >= 0.85  # 0.977 on 1,000 (RESULTS.md)
 
 
 def test_eval_on_onnxruntime_gives_the_same_report_and_export_writes_onnx(trained, tmp_path):
