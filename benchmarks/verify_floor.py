@@ -18,6 +18,12 @@ has a 95 % interval from 1,000 bootstrap resamples of whole test sequences. The 
 of each floor is calibrated on out-of-fold scores of its training part (5 folds by sequence), as
 ``verify train`` calibrates on validation scores; FN / FP are then read at it on the test part.
 
+``--blend FILE`` (a ``verify_factors.py`` JSON, whose rows keep their test-part scores) also scores
+a fixed blend of the feature floor with each of those CNNs: the mean of the two test scores' ranks,
+equal weights, nothing fitted; its threshold is the blend's quantile at the training part's share
+of successes (the prevalence, not a fit on the test). Whether the CNN and the hand counts see
+different things.
+
     tar xzf ../shared/cell-b/cell-b.tgz -C /tmp/cellb
     .venv/bin/python benchmarks/verify_floor.py /tmp/cellb/cell-b --json runs/verify_floor_cellb.json
 """
@@ -165,6 +171,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="the split's seed (verify train's default is 0)")
     ap.add_argument("--sheet", type=Path, help="PNG: a random sample of the feature floor's test errors")
     ap.add_argument("--sheet-n", type=int, default=16)
+    ap.add_argument("--blend", type=Path, action="append", default=[],
+                    help="a verify_factors.py JSON: blend the feature floor with each of its CNNs (ranks)")
     args = ap.parse_args()
     os.environ.setdefault("COLUMNS", "160")
 
@@ -195,11 +203,28 @@ def main() -> None:
         rows.append(score(f"floor: boosting on {name}", s_te, y[te], pairs.groups[te], cal.threshold,
                           "trained on the train part; threshold from its out-of-fold scores",
                           [pairs.modes[i] for i in te]))
+        rows[-1]["scores"] = [round(float(v), 5) for v in s_te]
+        if name == "features":
+            floor_scores = s_te
         if name == "features" and args.sheet:  # a random sample of the floor's errors, to judge by eye
             wrong = np.flatnonzero((s_te >= cal.threshold) != (y[te] == 1))
             pick = np.sort(np.random.default_rng(0).choice(wrong, min(args.sheet_n, len(wrong)), replace=False))
             contact_sheet(pairs, te[pick], s_te[pick], cal.threshold, args.sheet)
             console.print(f"wrote {args.sheet}: {len(pick)} of the floor's {len(wrong)} test errors, at random")
+    from scipy.stats import rankdata
+
+    for path in args.blend:
+        for other in json.loads(path.read_text())["rows"]:
+            if "scores" not in other:
+                continue
+            if other.get("groups") != pairs.groups[te].tolist():
+                raise SystemExit(f"{path}: {other['model']} was scored on another test part (its groups differ)")
+            cnn = np.asarray(other["scores"], float)
+            blend = (rankdata(floor_scores) + rankdata(cnn)) / (2 * len(cnn))
+            threshold = float(np.quantile(blend, 1 - y[tr].mean()))
+            rows.append(score(f"blend: floor + {other['model']}", blend, y[te], pairs.groups[te], threshold,
+                              f"mean of the two ranks ({path.name}); threshold at the training prevalence",
+                              [pairs.modes[i] for i in te]))
     p = default.p_failure(default.transform.standardise(pairs.raw[te]))
     rows.append(score("verify-default (not trained on this cell)", p, y[te], pairs.groups[te], default.threshold,
                       "its own calibrated threshold", [pairs.modes[i] for i in te]))
