@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 import graspkit.cell  # noqa: F401  (headless OpenGL before MuJoCo)
 from graspkit.cell import container as ct
-from graspkit.cell.pickcheck import confusion
+from graspkit.cell.pickcheck import failure_confusion
 from graspkit.cli.main import app
 
 mujoco = pytest.importorskip("mujoco")
@@ -91,7 +91,7 @@ def test_cli_container_sequence_judged_by_the_verify_job(tmp_path):
         assert p["verdict"] in ("success", "failure") and 0.0 <= p["p_failure"] <= 1.0
         assert p["seal"] == 1.0  # both parcels of this wall are reached and sealed on
     judged = [p for p in picks if p["verdict"] != "unknown" and p["outcome"] != "untouched"]
-    c = confusion([p["verdict"] == "success" for p in judged], [p["success"] for p in judged])
+    c = failure_confusion([p["verdict"] == "success" for p in judged], [p["success"] for p in judged])
     assert {k: s["verification"][k] for k in c} == c
     assert s["verification"]["not_evaluated"] == sum(p["outcome"] == "untouched" for p in picks)
     assert s["outcomes"] == {o: sum(p["outcome"] == o for p in picks) for o in ct.OUTCOMES}

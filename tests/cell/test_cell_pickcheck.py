@@ -4,7 +4,7 @@ hand: a flat table 0.62 m from the camera with 5 cm boxes on it."""
 import numpy as np
 import pytest
 
-from graspkit.cell.pickcheck import CHANGE_M, MIN_PIXELS, confusion, difference_picture, judge_removal
+from graspkit.cell.pickcheck import CHANGE_M, MIN_PIXELS, difference_picture, failure_confusion, judge_removal
 
 TABLE = 0.62
 
@@ -99,11 +99,11 @@ def test_confusion_counts_failures_as_positives():
     # verdict picked?   truth success?
     v = [True, True, False, False, True, None]
     t = [True, False, False, True, True, False]
-    c = confusion(v, t)
+    c = failure_confusion(v, t)
     assert (c["tp"], c["fn"], c["fp"], c["tn"]) == (1, 1, 1, 2)
     assert c["judged"] == 5 and c["not_evaluable"] == 1
     assert c["fn_rate"] == 0.5 and c["fp_rate"] == pytest.approx(1 / 3, abs=1e-4) and c["agreement"] == 0.6
-    assert confusion([], [])["fn_rate"] is None
+    assert failure_confusion([], [])["fn_rate"] is None
 
 
 def test_median_max_summarises_and_says_when_there_is_nothing():

@@ -738,13 +738,13 @@ def verification(picks: list[Pick]) -> dict:
     """The camera's verdicts (:mod:`.pickcheck`) on the picks that moved the arm to their object,
     scored against the pick's success (in the bin it was sent to) and against what the camera can
     see (the object left the pile); a failure is the positive class, as in paper 000."""
-    from graspkit.cell.pickcheck import confusion
+    from graspkit.cell.pickcheck import failure_confusion
 
     judged = [p for p in picks if p.verify]
     known = [p for p in judged if p.left_pile is not None]
     return {"picks": len(judged),
-            "against_success": confusion([p.verified for p in judged], [p.success for p in judged]),
-            "against_left_pile": confusion([p.verified for p in known], [p.left_pile for p in known]),
+            "against_success": failure_confusion([p.verified for p in judged], [p.success for p in judged]),
+            "against_left_pile": failure_confusion([p.verified for p in known], [p.left_pile for p in known]),
             "out_of_view_failures": sum(p.left_pile is True and not p.success for p in judged)}
 
 

@@ -522,12 +522,12 @@ def summarise(runs: list[ContainerRun]) -> dict:
     Picks where nothing moved (``untouched``: the pad reached no parcel) are not evaluated, as paper
     000 leaves unlabelled the pairs where only the robot moved; they are counted apart, with how
     many of them the verify job called failures."""
-    from graspkit.cell.pickcheck import confusion, median_max
+    from graspkit.cell.pickcheck import failure_confusion, median_max
 
     picks = [p for r in runs for p in r.picks]
     evaluable = [p for p in picks if p.outcome != "untouched"]
     judged = [p for p in evaluable if p.verdict in ("success", "failure")]
-    c = confusion([p.verdict == "success" for p in judged], [p.success for p in judged])
+    c = failure_confusion([p.verdict == "success" for p in judged], [p.success for p in judged])
     still = [p for p in picks if p.outcome == "untouched"]
     sim = sum(r.sim_s for r in runs)
     ok = sum(p.success for p in picks)

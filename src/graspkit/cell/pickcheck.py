@@ -122,7 +122,7 @@ def median_max(values, digits: int = 1, empty=None) -> dict | None:
     return {"median": round(float(np.median(v)), digits), "max": round(float(v.max()), digits)}
 
 
-def confusion(verdicts: list[bool | None], truths: list[bool]) -> dict:
+def failure_confusion(verdicts: list[bool | None], truths: list[bool]) -> dict:
     """Paper 000's convention: a **failure** is the positive class. ``fn``: failures judged picked,
     ``fp``: picks judged failures; ``fn_rate`` = fn / failures, ``fp_rate`` = fp / successes (``None``
     when there is none); verdicts ``None`` (not evaluable) are counted apart."""
