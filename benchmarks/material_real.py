@@ -34,46 +34,10 @@ def real_set(root: Path, classes: list[str]) -> tuple[np.ndarray, np.ndarray, li
     return np.stack(images), np.array(labels), files
 
 
-def calibration(confidence: np.ndarray, correct: np.ndarray, bins: int = 10) -> dict:
-    """Expected calibration error over equal-width confidence bins (Guo et al. 2017) and the bins."""
-    edges = np.linspace(0.5, 1.0, bins + 1)  # two classes: the top confidence is >= 0.5
-    which = np.clip(np.digitize(confidence, edges[1:-1]), 0, bins - 1)
-    rows, ece = [], 0.0
-    for b in range(bins):
-        m = which == b
-        if m.any():
-            gap = abs(confidence[m].mean() - correct[m].mean())
-            ece += m.mean() * gap
-            rows.append({"bin": [float(edges[b]), float(edges[b + 1])], "n": int(m.sum()),
-                         "confidence": float(confidence[m].mean()), "accuracy": float(correct[m].mean())})
-    return {"ece": float(ece), "bins": rows}
-
-
-def reliability_figure(cal: dict, title: str, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
-    ax.plot([0.5, 1], [0.5, 1], "k--", lw=1, label="calibrated")
-    conf = [r["confidence"] for r in cal["bins"]]
-    acc = [r["accuracy"] for r in cal["bins"]]
-    ax.scatter(conf, acc, s=[12 * r["n"] for r in cal["bins"]], alpha=0.6, label="bins (area = photos)")
-    ax.plot(conf, acc, "-", alpha=0.6)
-    ax.set_xlim(0.45, 1.02)
-    ax.set_ylim(0, 1.02)
-    ax.set_xlabel("confidence")
-    ax.set_ylabel("accuracy")
-    ax.set_title(f"{title}\nECE {cal['ece']:.3f}", fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-
-
 def main() -> None:
+    from graspkit.material.evaluate import calibration, reliability_figure
     from graspkit.material.predict import MaterialClassifier
+    from graspkit.report.html import save_figure
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", default=None, help="bundle folder or shipped name (default: material-default)")
@@ -104,7 +68,8 @@ def main() -> None:
                              for t in (0.5, 0.6, 0.7, 0.8, 0.9, 0.95)]
     out["errors"] = [{"file": f, "true": clf.classes[t], "p": float(c)} for f, t, c, ok in zip(files, labels, conf, correct) if not ok]
     if args.png:
-        reliability_figure(cal, f"{out['label'] or out['model']} on {out['n']} real photos", args.png)
+        args.png.parent.mkdir(parents=True, exist_ok=True)
+        save_figure(reliability_figure(cal, f"{out['label'] or out['model']} on {out['n']} real photos"), args.png)
     if args.json:
         print(json.dumps(out, indent=1))
         return

@@ -69,6 +69,7 @@ OUTPUTS = [
     (["material", "train", "data", "--out", "m"], "--checkpoint-dir", "dir", []),
     (["material", "eval", "data"], "--out", "file", []),
     (["material", "eval", "data"], "--png", "file", []),
+    (["material", "eval", "data"], "--reliability", "file", []),
     (["material", "export"], "--out", "file", []),
     (["grasp", "simulate", "--n", "1"], "--out", "dir", []),
     (["grasp", "train", "data"], "--out", "dir", []),

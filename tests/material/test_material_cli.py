@@ -49,6 +49,45 @@ def test_eval_reports_per_class_confusion_json_and_png(trained, tmp_path):
     assert len(json.loads((tmp_path / "r.json").read_text())["errors"]) == rep["n_errors"]
 
 
+def test_eval_reports_calibration_and_the_unsure_threshold(trained, tmp_path):
+    """The eval report's ECE and "unsure" figures equal those recomputed from predict's own answers."""
+    root, _ = trained
+    r = runner.invoke(app, ["material", "eval", str(root / "data"), "--model", str(root / "model"),
+                            "--reliability", str(tmp_path / "rel.png"), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.stdout)
+    files = sorted((root / "data").glob("*/*.png"))
+    r = runner.invoke(app, ["material", "predict", *map(str, files), "--model", str(root / "model"), "--json"])
+    answers = json.loads(r.stdout)["results"]
+    conf = np.array([a["confidence"] for a in answers])
+    right = np.array([a["material"] == f.parent.name for a, f in zip(answers, files)])
+    sure = ~np.array([a["unsure"] for a in answers])
+    assert rep["unsure"]["unsure_below"] == 0.8 and rep["unsure"]["answered"] == pytest.approx(sure.mean())
+    if sure.any():
+        assert rep["unsure"]["answered_accuracy"] == pytest.approx(right[sure].mean())
+    assert sum(b["n"] for b in rep["calibration"]["bins"]) == len(files)
+    ece = sum(b["n"] / len(files) * abs(b["confidence"] - b["accuracy"]) for b in rep["calibration"]["bins"])
+    assert rep["calibration"]["ece"] == pytest.approx(ece, abs=1e-6) and 0 <= ece <= 1
+    assert abs(np.mean(conf) - np.mean([b["confidence"] for b in rep["calibration"]["bins"]
+                                        for _ in range(b["n"])])) < 1e-4
+    assert (tmp_path / "rel.png").stat().st_size > 5000
+
+
+def test_calibration_by_hand():
+    from graspkit.material.evaluate import calibration, confidence_report
+
+    # bins of 0.05 from 0.5: 0.55 -> [0.55, 0.6), 0.65 -> [0.65, 0.7), 0.95 -> [0.95, 1]
+    cal = calibration(np.array([0.55, 0.65, 0.95, 0.95]), np.array([1, 0, 1, 0]))
+    # ECE = 1/4 |0.55 - 1| + 1/4 |0.65 - 0| + 2/4 |0.95 - 0.5| = 0.1125 + 0.1625 + 0.225
+    assert cal["ece"] == pytest.approx(0.5)
+    assert [b["n"] for b in cal["bins"]] == [1, 1, 2] and cal["bins"][2]["accuracy"] == 0.5
+    p = np.array([[0.9, 0.1], [0.3, 0.7], [0.85, 0.15], [0.4, 0.6]])
+    rep = confidence_report(p, np.array([0, 0, 0, 1]), unsure_below=0.8)
+    # sure: rows 0 and 2 (0.9, 0.85), both right; unsure: rows 1 (0.7, wrong) and 3 (0.6, right)
+    assert rep["unsure"] == {"unsure_below": 0.8, "answered": 0.5, "answered_accuracy": 1.0}
+    assert confidence_report(p, np.array([0, 0, 0, 1]), None)["unsure"] is None
+
+
 def test_predict_any_size_image(trained, tmp_path):
     root, _ = trained
     cv2.imwrite(str(tmp_path / "x.png"), np.random.default_rng(0).integers(0, 255, (90, 120, 3), dtype=np.uint8))

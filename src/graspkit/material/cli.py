@@ -122,6 +122,8 @@ def evaluate(
     model: Optional[str] = common.model_option(),
     split: str = typer.Option("all", help="all | train | val | test: the bundle's own 60/20/20 split of DATA, or all of it."),
     png: Optional[Path] = typer.Option(None, help="Write the confusion matrix as a PNG here."),
+    reliability: Optional[Path] = typer.Option(None, "--reliability", help="Write the reliability diagram "
+                                                                           "(confidence against accuracy) as a PNG here."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the full report (with misclassified files) as "
                                                            "JSON here."),
     device: Optional[str] = common.device_option(),
@@ -129,11 +131,12 @@ def evaluate(
     as_json: bool = common.json_option("Print the report as JSON."),
     data_alias: Optional[Path] = common.data_alias_option(),
 ) -> None:
-    """Accuracy per class and the confusion matrix on un-augmented images."""
+    """Accuracy per class, the confusion matrix, calibration (ECE) and what the bundle's "unsure" threshold
+    does, on un-augmented images."""
     from graspkit.console import emit, fail, make_table, user_errors
     from graspkit.io.atomic import write_json
     from graspkit.material.data import load_image_folder, split_indices
-    from graspkit.material.evaluate import confusion_figure, evaluate_predictor
+    from graspkit.material.evaluate import confusion_figure, evaluate_predictor, reliability_figure
     from graspkit.material.predict import MaterialClassifier
     from graspkit.report.html import save_figure
 
@@ -141,6 +144,7 @@ def evaluate(
     if split not in ("all", "train", "val", "test"):
         fail(f"--split must be all, train, val or test, got {split!r}")
     common.check_out_file(png, "--png")
+    common.check_out_file(reliability, "--reliability")
     common.check_out_file(out, "--out")
     with user_errors():
         clf = MaterialClassifier.load(model, device=common.device(device), backend=common.backend(backend))
@@ -153,6 +157,10 @@ def evaluate(
         if png:
             save_figure(confusion_figure(report), png)
             report["png"] = str(png)
+        if reliability and report["calibration"]["bins"]:
+            save_figure(reliability_figure(report["calibration"], f"material eval ({split}, {report['n']} images)",
+                                           low=1.0 / len(report["classes"])), reliability)
+            report["reliability_png"] = str(reliability)
         if out:
             write_json(out, report)
     summary = {k: v for k, v in report.items() if k != "errors"}
@@ -160,7 +168,11 @@ def evaluate(
 
     def table():
         cm = report["confusion"]
-        return make_table(f"material eval ({split}, {report['n']} images, accuracy {report['accuracy']:.4f})",
+        u, ece = report["unsure"], report["calibration"]["ece"]
+        sure = "" if not u or u["answered_accuracy"] is None else (
+            f"; unsure below {u['unsure_below']:g}: {u['answered']:.0%} answered, {u['answered_accuracy']:.4f} of those right")
+        return make_table(f"material eval ({split}, {report['n']} images, accuracy {report['accuracy']:.4f}, "
+                          f"ECE {ece:.3f}{sure})",
                           ["true \\ predicted", *report["classes"], "recall", "precision"],
                           [[c, *cm[i], report["per_class"][c]["recall"], report["per_class"][c]["precision"]]
                            for i, c in enumerate(report["classes"])])

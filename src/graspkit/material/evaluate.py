@@ -71,10 +71,69 @@ def evaluate_classifier(model: "torch.nn.Module", transform: MaterialTransform, 
 
 def evaluate_predictor(classifier: Any, data: MaterialDataset) -> dict[str, Any]:
     """:func:`evaluate_classifier` through a loaded :class:`~graspkit.material.predict.MaterialClassifier`,
-    so that it runs whichever backend the classifier does (torch or onnxruntime); the same report."""
+    so that it runs whichever backend the classifier does (torch or onnxruntime); the same report,
+    plus the calibration of its (temperature-scaled) confidences and what its ``unsure_below``
+    threshold does (:func:`confidence_report`)."""
     t0 = time.perf_counter()
     p = classifier.probabilities(data.images) if len(data) else np.zeros((0, len(data.classes)), np.float32)
-    return score_probabilities(p, data, time.perf_counter() - t0)
+    report = score_probabilities(p, data, time.perf_counter() - t0)
+    report.update(confidence_report(p, data.labels, getattr(classifier, "unsure_below", None)))
+    return report
+
+
+def calibration(confidence: np.ndarray, correct: np.ndarray, bins: int = 10, low: float = 0.5) -> dict[str, Any]:
+    """Expected calibration error (Guo et al. 2017) over ``bins`` equal-width bins of the top-class
+    confidence from ``low`` (1 / classes: the least a top confidence can be) to 1, and the bins that
+    hold any picture (``n``, mean ``confidence``, ``accuracy``)."""
+    confidence, correct = np.asarray(confidence, float), np.asarray(correct, float)
+    edges = np.linspace(low, 1.0, bins + 1)
+    which = np.clip(np.digitize(confidence, edges[1:-1]), 0, bins - 1)
+    rows, ece = [], 0.0
+    for b in range(bins):
+        m = which == b
+        if m.any():
+            ece += m.mean() * abs(confidence[m].mean() - correct[m].mean())
+            rows.append({"bin": [float(edges[b]), float(edges[b + 1])], "n": int(m.sum()),
+                         "confidence": float(confidence[m].mean()), "accuracy": float(correct[m].mean())})
+    return {"ece": float(ece), "bins": rows}
+
+
+def confidence_report(p: np.ndarray, labels: np.ndarray, unsure_below: float | None) -> dict[str, Any]:
+    """``calibration`` of the top-class probabilities ``p`` ``(N, C)`` against ``labels``, and
+    ``unsure``: at the threshold, the share answered (confidence >= it) and their accuracy (``None``
+    without a threshold or without pictures)."""
+    if not len(p):
+        return {"calibration": {"ece": None, "bins": []}, "unsure": None}
+    conf, correct = p.max(axis=1), (p.argmax(axis=1) == labels)
+    out: dict[str, Any] = {"calibration": calibration(conf, correct, low=1.0 / p.shape[1]), "unsure": None}
+    if unsure_below is not None:
+        sure = conf >= unsure_below
+        out["unsure"] = {"unsure_below": float(unsure_below), "answered": float(sure.mean()),
+                         "answered_accuracy": float(correct[sure].mean()) if sure.any() else None}
+    return out
+
+
+def reliability_figure(cal: dict[str, Any], title: str, low: float = 0.5):
+    """A matplotlib figure of :func:`calibration`'s bins against the diagonal (a calibrated model)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    ax.plot([low, 1], [low, 1], "k--", lw=1, label="calibrated")
+    conf = [r["confidence"] for r in cal["bins"]]
+    acc = [r["accuracy"] for r in cal["bins"]]
+    ax.scatter(conf, acc, s=[12 * r["n"] for r in cal["bins"]], alpha=0.6, label="bins (area = pictures)")
+    ax.plot(conf, acc, "-", alpha=0.6)
+    ax.set_xlim(low - 0.05, 1.02)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("confidence")
+    ax.set_ylabel("accuracy")
+    ax.set_title(f"{title}\nECE {cal['ece']:.3f}", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return fig
 
 
 def score_probabilities(p: np.ndarray, data: MaterialDataset, seconds: float) -> dict[str, Any]:
