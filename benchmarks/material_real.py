@@ -35,7 +35,7 @@ def real_set(root: Path, classes: list[str]) -> tuple[np.ndarray, np.ndarray, li
 
 
 def main() -> None:
-    from graspkit.material.evaluate import calibration, reliability_figure
+    from graspkit.material.evaluate import confidence_report, reliability_figure
     from graspkit.material.predict import MaterialClassifier
     from graspkit.report.html import save_figure
 
@@ -53,16 +53,16 @@ def main() -> None:
     correct = (pred == labels).astype(float)
     conf = p.max(1)
     per_class = {c: float(correct[labels == k].mean()) for k, c in enumerate(clf.classes)}
-    cal = calibration(conf, correct)
+    rep = confidence_report(p, labels, clf.unsure_below)  # what `graspkit material eval` reports
+    cal = rep["calibration"]
     out = {"model": args.model or "material-default", "label": args.label, "n": int(len(labels)),
            "accuracy": float(correct.mean()), "interval_95": interval(correct), "recall": per_class,
            "majority_baseline": float(max(np.mean(labels == k) for k in range(len(clf.classes)))),
            "temperature": clf.temperature, "ece": cal["ece"], "reliability": cal["bins"]}
-    if clf.unsure_below is not None:
-        sure = conf >= clf.unsure_below
-        out["unsure_below"] = clf.unsure_below
-        out["sure_share"] = float(sure.mean())
-        out["sure_accuracy"] = float(correct[sure].mean()) if sure.any() else None
+    if rep["unsure"] is not None:
+        out["unsure_below"] = rep["unsure"]["unsure_below"]
+        out["sure_share"] = rep["unsure"]["answered"]
+        out["sure_accuracy"] = rep["unsure"]["answered_accuracy"]
     out["coverage_curve"] = [{"unsure_below": t, "sure_share": float((conf >= t).mean()),
                               "sure_accuracy": float(correct[conf >= t].mean()) if (conf >= t).any() else None}
                              for t in (0.5, 0.6, 0.7, 0.8, 0.9, 0.95)]

@@ -100,8 +100,7 @@ def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | N
         cell.close()
     wall = time.perf_counter() - wall0
     summary = summarise(results, rect_gripper=rect_gripper)
-    summary.update({"seed": seed, "trials_per_object": trials, "objects": names, "wall_s": round(wall, 1),
-                    "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
+    summary.update({"seed": seed, "trials_per_object": trials, "objects": names, **_timing(summary, wall),
                     "model": model or "grasp-default", "out": str(out), "command": command})
     _write_trials(out, results)
     if video:
@@ -233,8 +232,7 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
         lambda runs: _write_bin(out, runs))
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "pile": len(objects) if objects else pile,
-                    "objects_given": list(objects) if objects else None, "wall_s": round(wall, 1),
-                    "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
+                    "objects_given": list(objects) if objects else None, **_timing(summary, wall),
                     "material_model": "material-default", "out": str(out), "command": command})
     if video:
         summary["video"] = str(write_video(out / "video.mp4", [f[2] for f in frames],
@@ -251,6 +249,12 @@ def _check_runs(trials: int, pile: int | None = None, what: str = "") -> None:
         raise ValueError(f"--trials: expected at least 1 run, got {trials}")
     if pile is not None and not 1 <= pile <= 12:
         raise ValueError(f"--pile: expected 1-12 {what}, got {pile}")
+
+
+def _timing(summary: dict, wall: float) -> dict:
+    """A run's ``wall_s`` and ``real_time_factor`` (simulated seconds per wall second; 0 for no wall time)."""
+    return {"wall_s": round(wall, 1),
+            "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0}
 
 
 def _runs(trials: int, progress, label: str, one, write) -> tuple[list, list, float]:
@@ -339,6 +343,7 @@ def run_conveyor_scenario(out: str | Path, trials: int, seed: int, parts: int = 
     _check_runs(trials, parts, "parts per run")
     out = Path(out)
     predictor = load(model or "points-conveyor", device=device, threads=1)
+
     def write(runs):
         write_text(out / "parts.jsonl", "".join(json.dumps({"run": x.run, **p}) + "\n" for x in runs for p in x.parts))
         write_text(out / "attempts.jsonl", "".join(json.dumps({"run": x.run, **a.to_dict()}) + "\n"
@@ -349,8 +354,7 @@ def run_conveyor_scenario(out: str | Path, trials: int, seed: int, parts: int = 
                                write)
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "parts_per_run": parts, "model": model or "points-conveyor",
-                    "wall_s": round(wall, 1),
-                    "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
+                    **_timing(summary, wall),
                     "out": str(out), "command": command})
     if video:
         summary["video"] = str(write_video(out / "video.mp4", [f[1] for f in frames], [f[0] for f in frames]))
@@ -407,8 +411,7 @@ def run_container_scenario(out: str | Path, trials: int, seed: int, picks: int =
                                                              for x in runs for p in x.picks)))
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "picks_per_run": picks, "model": model or "verify-default",
-                    "wall_s": round(wall, 1),
-                    "real_time_factor": round(summary["sim_time_s"] / wall, 2) if wall > 0 else 0.0,
+                    **_timing(summary, wall),
                     "out": str(out), "command": command})
     if video:
         summary["video"] = str(write_video(out / "video.mp4", [f[2] for f in frames],
