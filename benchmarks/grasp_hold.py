@@ -37,19 +37,28 @@ from grasp_variants import seen_by_bundle
 
 
 def split_part(models: dict[str, str], folder: Path, part: str, depth: str) -> list:
-    """The views of ``folder`` in ``part`` of the split the models were all trained on."""
-    from graspkit.grasp.sample import split_folders
+    """The views of ``folder`` in ``part`` of the split the models were all trained on: read from each
+    bundle's ``split.json`` (a fine-tuned model keeps its base's objects in their parts, so its split
+    cannot be made again from its folders alone), else made again from the folders its config names."""
+    from graspkit.grasp.sample import find_samples, read_split_record, split_folders
     from graspkit.nn.bundle import read_config
 
-    keys = {}
+    keys, ids = {}, {}
     for name, d in models.items():
         t = read_config(d)["training"]
-        keys[name] = (tuple(str(Path(f).resolve()) for f in t["data"]), t["format"], t["split_by"], t["seed"])
-    if len(set(keys.values())) != 1:
+        record = read_split_record(d)
+        data = tuple(str(Path(f).resolve()) for f in (record or t)["folders" if record else "data"])
+        keys[name] = (data, t["format"], t["split_by"], t["seed"])
+        if record is not None:
+            ids[name] = frozenset(record["objects"][part])
+    if len(set(keys.values())) != 1 or (ids and (len(ids) != len(models) or len(set(ids.values())) != 1)):
         raise SystemExit(f"--part {part}: the models were trained on different splits: {keys}")
     data, fmt, kind, seed = next(iter(keys.values()))
     if str(folder.resolve()) not in data:
         raise SystemExit(f"--part {part}: {folder} is not one of the models' training folders {list(data)}")
+    if ids:
+        members = next(iter(ids.values()))
+        return [r for r in find_samples(folder, fmt, depth=depth) if r.object_id in members]
     parts = split_folders(data, fmt, depth, kind, seed)
     return [r for r in parts[part] if r.files.folder.resolve().is_relative_to(folder.resolve())]
 

@@ -96,6 +96,40 @@ def test_bundle_keeps_its_split_and_says_what_it_saw(tiny_model, sim_dir, tmp_pa
         bundle_seen_objects(other)
 
 
+def test_fine_tuning_keeps_its_base_objects_in_their_parts(sim_dir, tmp_path):
+    from graspkit.grasp.sample import bundle_seen_objects
+    from graspkit.sim.tabletop import SceneConfig, write_scenes
+
+    r = _run("--seed", "2", "grasp", "train", str(sim_dir), "--out", str(tmp_path / "base"), "--epochs", "1", *TINY)
+    assert r.exit_code == 0, r.output
+    more = tmp_path / "more"
+    write_scenes(more, 6, seed=4, config=SceneConfig(size=96))
+    tune = ["--epochs", "1", "--lr", "0", "--threads", "1"]
+    r = _run("--seed", "5", "grasp", "train", str(sim_dir), str(more), "--out", str(tmp_path / "ft"),
+             "--init", str(tmp_path / "base"), *tune)
+    assert r.exit_code == 0, r.output
+    base = json.loads((tmp_path / "base" / "split.json").read_text())
+    ft = json.loads((tmp_path / "ft" / "split.json").read_text())
+    part_of = {o: part for part, ids in ft["objects"].items() for o in ids}
+    for part, ids in base["objects"].items():
+        assert ids and all(part_of[o] == part for o in ids)  # every base object where it was
+    new = set(part_of) - {o for ids in base["objects"].values() for o in ids}
+    assert new and all("-s4-" in o for o in new if not o.startswith("ycb"))
+    seen = bundle_seen_objects(tmp_path / "base")
+    assert ft["seen_before"] == sorted(seen) and seen <= bundle_seen_objects(tmp_path / "ft")
+    assert not set(base["objects"]["test"]) & bundle_seen_objects(tmp_path / "ft")
+    # --new-split: the union is split afresh by the seed, as before the option, and nothing is inherited
+    r = _run("--seed", "5", "grasp", "train", str(sim_dir), str(more), "--out", str(tmp_path / "fresh"),
+             "--init", str(tmp_path / "base"), "--new-split", *tune)
+    assert r.exit_code == 0, r.output
+    from graspkit.grasp.sample import split_folders
+
+    fresh = json.loads((tmp_path / "fresh" / "split.json").read_text())
+    again = split_folders([sim_dir, more], "jacquard", "stereo", "object", 5)
+    assert "seen_before" not in fresh
+    assert fresh["objects"] == {k: sorted({r.object_id for r in v}) for k, v in again.items()}
+
+
 def test_eval_json_and_vis(tiny_model, sim_dir, tmp_path):
     folder, _ = tiny_model
     r = _run("grasp", "eval", str(sim_dir), "--format", "jacquard", "--split", "test", "--split-by", "image",

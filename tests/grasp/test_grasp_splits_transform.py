@@ -33,6 +33,27 @@ def test_object_split_holds_out_whole_objects_8_1_1():
     assert sum(len(v) for v in parts.values()) == len(ITEMS)
 
 
+def test_kept_split_leaves_named_objects_in_their_parts_and_splits_the_rest_by_the_rule():
+    base = split(ITEMS, "object", seed=1)
+    keep = {it.object_id: part for part, members in base.items() for it in members}
+    # every object named: the kept split is the base split itself, whatever the seed
+    assert split(ITEMS, "object", seed=7, keep=keep) == base
+    # ten new objects: the old ones stay put, the new ones are split among themselves as alone
+    new = [Item(f"{v}_{o}", f"new{o:02d}") for o in range(10) for v in range(2)]
+    both = split(ITEMS + new, "object", seed=3, keep=keep)
+    alone = split(new, "object", seed=3)
+    for part in ("train", "val", "test"):
+        assert [it for it in both[part] if it.object_id.startswith("obj")] == base[part]
+        assert [it for it in both[part] if it.object_id.startswith("new")] == alone[part]
+    # without it, one more object reshuffles the old ones: what the option guards against
+    fresh = split(ITEMS + new, "object", seed=1)
+    assert {it.object_id for it in fresh["train"]} & {it.object_id for it in base["test"]}
+    with pytest.raises(ValueError, match="object-wise"):
+        split(ITEMS, "image", keep=keep)
+    with pytest.raises(ValueError, match="parts must be"):
+        split(ITEMS, "object", keep={"obj00": "holdout"})
+
+
 def test_image_split_mixes_objects_and_is_reproducible():
     a, b, c = split(ITEMS, "image", seed=5), split(ITEMS, "image", seed=5), split(ITEMS, "image", seed=6)
     assert a == b and a != c

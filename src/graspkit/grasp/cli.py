@@ -80,6 +80,10 @@ def train(
     init: Optional[str] = typer.Option(None, "--init", help="Fine-tune: start from this bundle (folder or shipped "
                                        "model name), keeping its network, preprocessing and extraction; --inputs "
                                        "may drop channels it reads."),
+    keep_split: bool = typer.Option(True, "--keep-split/--new-split",
+                                    help="With --init: the bundle's objects stay in the parts of its stored split "
+                                    "(none of its test objects reaches training; new objects are split by the "
+                                    "seed); --new-split splits everything afresh, as before the option."),
     checkpoints: Optional[Path] = typer.Option(None, help="Checkpoint folder (default: OUT/checkpoints)."),
     resume: bool = typer.Option(False, help="Continue from the last checkpoint."),
     threads: Optional[int] = typer.Option(None, min=1, help="Torch CPU threads."),
@@ -104,7 +108,8 @@ def train(
                           variant=variant or "lean", channels=channels, epochs=epochs, batch_size=batch_size, lr=lr,
                           schedule=schedule, input_size=input_size or 224, max_train=max_train, quality_jaw=quality_jaw,
                           quality_profile=quality_profile, device=common.device(device),
-                          augmentation=Augmentation(train_size=train_size), inputs=None if inputs is None else parse_inputs(inputs), init=init)
+                          augmentation=Augmentation(train_size=train_size), inputs=None if inputs is None else parse_inputs(inputs), init=init,
+                          keep_split=keep_split)
     if init is not None:
         given = [name for name, v in (("--variant", variant), ("--channels", channels), ("--input-size", input_size))
                  if v is not None]

@@ -8,7 +8,7 @@ of a test object is unseen. The paper splits Jacquard 8:1:1 both ways.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TypeVar
 
 import numpy as np
@@ -40,14 +40,29 @@ def _cut(n: int, fractions: Sequence[float]) -> list[int]:
 
 
 def split(items: Sequence[T], kind: str, seed: int = 0, fractions: Sequence[float] = DEFAULT_FRACTIONS,
-          key=lambda item: item.object_id) -> dict[str, list[T]]:
+          key=lambda item: item.object_id, keep: Mapping[str, str] | None = None) -> dict[str, list[T]]:
     """Split ``items`` into ``train``/``val``/``test`` by ``kind`` (``image`` or ``object``).
 
     ``key(item)`` gives the object id for object-wise splits. Items keep their input order inside
     each part; the same ``(items, kind, seed, fractions)`` always gives the same split.
+
+    ``keep`` (object-wise only) maps object ids to the part they must stay in: the split of a model
+    being fine-tuned, so that none of its test objects reaches training. The objects it does not
+    name are split among themselves by the rule above; with every object named, the result is that
+    split itself.
     """
     if kind not in SPLIT_KINDS:
         raise ValueError(f"split kind must be one of {SPLIT_KINDS}, got {kind!r}")
+    if keep:
+        if kind != "object":
+            raise ValueError("a kept split (keep=...) is object-wise only")
+        bad = sorted({p for p in keep.values() if p not in PARTS})
+        if bad:
+            raise ValueError(f"kept split: parts must be {', '.join(PARTS)}, got {bad}")
+        new = [it for it in items if key(it) not in keep]
+        parts = split(new, kind, seed, fractions, key) if new else {name: [] for name in PARTS}
+        part_of = {id(it): name for name, members in parts.items() for it in members}
+        return {name: [it for it in items if keep.get(key(it), part_of.get(id(it))) == name] for name in PARTS}
     rng = np.random.default_rng(seed)
     if kind == "image":
         order = rng.permutation(len(items))

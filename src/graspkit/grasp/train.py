@@ -52,6 +52,8 @@ class TrainConfig:
     # fine-tuning: a bundle folder or a shipped model's name whose weights, preprocessing and
     # extraction start the training (variant, channels and input size then come from it)
     init: str | None = None
+    # with ``init``: its objects stay in the parts of its stored object-wise split (sample.kept_split)
+    keep_split: bool = True
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -220,7 +222,19 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     dist.per_process_batch(cfg.batch_size)  # under torchrun the batch is shared by the processes
     seed_everything(cfg.seed)
     device = dist.process_device(resolve_device(cfg.device))
-    parts = split_folders(cfg.data, cfg.format, cfg.depth, cfg.split_by, cfg.seed)
+    keep, seen_before = {}, set()
+    if cfg.init is not None and cfg.split_by == "object" and cfg.keep_split:
+        from graspkit.grasp.sample import kept_split
+        from graspkit.nn.contract import resolve_bundle
+
+        # the base model's objects stay in their parts: none of its test objects reaches training,
+        # and what it saw stays seen (split.json's seen_before) for every "unseen" figure after
+        keep, seen_before = kept_split(resolve_bundle(cfg.init, cfg.init))
+    parts = split_folders(cfg.data, cfg.format, cfg.depth, cfg.split_by, cfg.seed, keep=keep)
+    if keep:
+        ids = {r.object_id for refs in parts.values() for r in refs}
+        log.info("split: %d objects kept in the parts of %s's split, %d new ones split by seed %d",
+                 len(ids & keep.keys()), cfg.init, len(ids - keep.keys()), cfg.seed)
     train_refs, val_refs = parts["train"], parts["val"]
     if cfg.max_train:
         train_refs = train_refs[:cfg.max_train]
@@ -281,7 +295,8 @@ def train(cfg: TrainConfig, out: str | Path, checkpoint_dir: str | Path | None =
     bundle = Path(out)
     if dist.is_main():  # under torchrun every process holds the same weights; one writes them
         bundle = save_bundle(out, model, config, card,
-                             extras={SPLIT_FILE: split_record(parts, cfg.split_by, cfg.seed, cfg.data)})
+                             extras={SPLIT_FILE: split_record(parts, cfg.split_by, cfg.seed, cfg.data,
+                                                               seen_before=seen_before)})
     dist.barrier()
     return TrainResult(bundle=bundle, best_epoch=result.best_epoch, metrics=metrics, parameters=n_params,
                        seconds=seconds, history=result.history)
