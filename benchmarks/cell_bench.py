@@ -28,7 +28,9 @@ FP against them (issue 16: FN <= 2 %, FP <= 1 %), ms per scan and per verdict, s
 ``--scenario bin``: ``--trials`` runs of a ``--pile``-object pile through
 :func:`graspkit.cell.run.run_bin_scenario` (the command's code path): clearance, attempts per
 object, right tool, right bin, material-job accuracy, failures by cause, picks per hour (simulated
-time), the scene job's and the material job's ms, simulation speed; against issue 16's targets
+time), the scene job's and the material job's ms, simulation speed; with the manual-sort bin
+(default; ``--no-manual-bin``: every object by its best guess) the objects set aside and the share of
+all objects in their right bin beside the right bin of those sorted; against issue 16's targets
 (clearance >= 95 % within 1.5 attempts per object; right tool and right bin >= 95 %; perception
 < 100 ms per pick).
 
@@ -135,12 +137,12 @@ def rect_table(out: str) -> list[str]:
             f"rank {r['rank']}, cause {r['cause']}" for r in rows]
 
 
-def bin_figures(trials: int, pile: int, seed: int, out: str) -> dict:
+def bin_figures(trials: int, pile: int, seed: int, out: str, manual_sort: bool = True) -> dict:
     from graspkit.cell.run import run_bin_scenario
 
-    s = run_bin_scenario(out, trials, seed, pile=pile, device="cpu")
+    s = run_bin_scenario(out, trials, seed, pile=pile, device="cpu", manual_sort=manual_sort)
     keys = ("trials", "objects", "picks", "clearance", "attempts_per_object", "right_tool_rate", "right_bin_rate",
-            "material_accuracy", "tools", "tool_changes", "failures", "stops", "picks_per_hour_sim", "perception_ms",
+            "manual_sort", "set_aside", "set_aside_rate", "sorted_right_rate", "material_accuracy", "material_sure", "tools", "tool_changes", "failures", "stops", "picks_per_hour_sim", "perception_ms",
             "classify_ms", "render_ms", "planning_ms", "sim_time_s", "wall_s", "real_time_factor", "verification")
     figures = {k: s[k] for k in keys}
     figures["targets"] = {
@@ -191,6 +193,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--out", default="")
+    ap.add_argument("--no-manual-bin", action="store_true",
+                    help="bin: every object to the bin of its best guess (no manual-sort bin for unsure answers)")
     ap.add_argument("--rect-only", action="store_true", help="tabletop: the trials and rect_vs_physics alone")
     ap.add_argument("--no-rect", action="store_true", help="tabletop: without the rectangle / holds judges")
     ap.add_argument("--rect-gripper", default="",
@@ -203,7 +207,8 @@ def main() -> None:
 
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
     if args.scenario == "bin":
-        print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out), indent=2))
+        print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out, manual_sort=not args.no_manual_bin),
+                         indent=2))
         return
     if args.scenario == "container":
         print(json.dumps(container_figures(args.trials, args.pile, args.seed, out), indent=2))

@@ -19,7 +19,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from faultcheck import refused  # noqa: E402
 from graspkit.cell import binpick  # noqa: E402
-from graspkit.cell.bincell import BIN_WALL, BINS, build_bin_cell, in_bin  # noqa: E402
+from graspkit.cell.bincell import BIN_WALL, BINS, MANUAL_BIN, MANUAL_INNER, build_bin_cell, in_bin  # noqa: E402
 from graspkit.cell.objects import object_spec  # noqa: E402
 from graspkit.cli.main import app  # noqa: E402
 from graspkit.scene.config import ToolConfig  # noqa: E402
@@ -83,6 +83,33 @@ def test_in_a_bin_means_inside_its_walls_and_below_their_top():
     d.qpos[q:q + 3] = [0.0, 0.5, 0.01]  # on the table
     mujoco.mj_forward(cell.model, d)
     assert in_bin(cell, d, 0) is None
+    mx, my = MANUAL_BIN  # the manual-sort bin: inside its (smaller) walls, not a step beyond them
+    for dx, z, expected in ((0.0, 0.01, "manual"), (MANUAL_INNER + 0.01, 0.01, None), (0.0, -0.5, None)):
+        d.qpos[q:q + 3] = [mx + dx, my, z]  # the last: under it, fallen through to the floor
+        mujoco.mj_forward(cell.model, d)
+        assert in_bin(cell, d, 0) == expected
+
+
+@pytest.mark.slow
+def test_an_unsure_answer_is_set_aside_in_the_manual_bin():
+    from types import SimpleNamespace
+
+    class Unsure:  # a material job that is never sure: every object must go to the manual-sort bin
+        def predict(self, image):
+            assert image.ndim == 3 and image.shape[2] == 3
+            return SimpleNamespace(material="carton", confidence=0.55, unsure=True)
+
+    run = binpick.run_bin(0, 0, Unsure(), names=["carton"], image_size=96, verify=False)
+    (p,) = [p for p in run.picks if p.predicted is not None]
+    assert p.destination == p.landed == "manual" and p.success and p.right_bin is None, p
+    assert run.objects[0]["bin"] == "manual"
+    s = binpick.summarise([run])
+    assert s["clearance"] == 1.0 and s["set_aside"] == 1 and s["set_aside_rate"] == 1.0
+    assert s["right_bin_rate"] is None and s["sorted_right_rate"] == 0.0
+    # without manual sorting the same answer is placed by its guess, the carton bin
+    run = binpick.run_bin(0, 0, Unsure(), names=["carton"], image_size=96, verify=False, manual_sort=False)
+    (p,) = [p for p in run.picks if p.predicted is not None]
+    assert p.destination == p.landed == "carton" and p.right_bin is True
 
 
 def test_a_drawn_pile_is_half_carton_half_plastic_on_average():
@@ -124,13 +151,17 @@ def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
     assert box["tool"] == box["right_tool"] == "suction" and box["grasp"]["seal"] == 1.0
     assert bottle["tool"] == bottle["right_tool"] == "gripper"
     assert box["material"] == "carton" and bottle["material"] == "plastic"
-    for p in picks.values():  # each lies in the bin the material job named; right bin = named its true material
-        assert p["success"] and p["landed"] == p["destination"] == p["predicted"], p
-        assert p["right_bin"] == (p["predicted"] == p["material"])
+    for p in picks.values():  # each lies in the bin the material job named, or the manual one when it was unsure;
+        # right bin = named its true material (None when set aside)
+        assert p["success"] and p["landed"] == p["destination"] == ("manual" if p["unsure"] else p["predicted"]), p
+        assert p["right_bin"] == (None if p["unsure"] else p["predicted"] == p["material"])
         assert p["perception_ms"] > 0 and p["classify_ms"] > 0 and p["execution_s"] > 5
     assert s["clearance"] == 1.0 and s["attempts_per_object"] == 1.0 and s["tool_changes"] == 2
     assert s["stops"]["clear"] == 1
-    assert s["right_bin_rate"] == pytest.approx(sum(p["right_bin"] for p in picks.values()) / 2)
+    sorted_ = [p for p in picks.values() if p["right_bin"] is not None]
+    assert s["set_aside"] == 2 - len(sorted_)
+    assert s["right_bin_rate"] == (pytest.approx(sum(p["right_bin"] for p in sorted_) / len(sorted_)) if sorted_
+                                   else None)
     # every pick went to its object, so each has the camera's verdict: both left the pile, both are
     # judged picked, and the summary's counts are those of the lines
     for p in picks.values():

@@ -26,10 +26,10 @@ def test_cell_demo_step_is_the_bin_run_of_its_seed(tmp_path, monkeypatch):
     report = Report("t", tmp_path / "demo")
     section = report.section("cell")
     result = demo.run_demo(section, DemoContext(out_dir=Path(tmp_path / "demo"), seed=3, device="cpu"))
-    m = re.match(r"bin cell: (\d+)/(\d+) objects in a bin, (\d+) in the right one, (\d+) picks, "
+    m = re.match(r"bin cell: (\d+)/(\d+) objects in a bin, (\d+) in the right one, (\d+) set aside, (\d+) picks, "
                  r"camera check FN (\d+) FP (\d+)", result)
     assert m, result
-    placed, total, right, picks, fn, fp = map(int, m.groups())
+    placed, total, right, aside, picks, fn, fp = map(int, m.groups())
     html = report.write().read_text()
     assert "--pile 2 --seed 3" in html
 
@@ -40,7 +40,9 @@ def test_cell_demo_step_is_the_bin_run_of_its_seed(tmp_path, monkeypatch):
     s = json.loads(r.stdout)
     assert total == s["objects"] == 2 and picks == s["picks"]
     assert placed == round(s["clearance"] * s["objects"])
-    assert right == round(s["right_bin_rate"] * placed) if placed else right == 0
+    assert aside == s["set_aside"] and s["manual_sort"] is True
+    assert right == round(s["right_bin_rate"] * (placed - aside)) if placed > aside else right == 0
+    assert right == round(s["sorted_right_rate"] * total)
     v = s["verification"]["against_success"]
     assert (fn, fp) == (v["fn"], v["fp"])
     lines = [json.loads(x) for x in (out / "picks.jsonl").read_text().splitlines()]

@@ -20,6 +20,17 @@ from graspkit.cell.world import ARM_JOINTS, _has_ancestor, add_bin, add_object, 
 BINS = {"carton": (0.47, 0.25), "plastic": (-0.47, 0.25)}
 MATERIALS = tuple(BINS)
 BIN_INNER = 0.13  # m, half side of each bin's floor (the tabletop's bin)
+#: the manual-sort bin, on the table between the carton bin and the camera station (below the
+#: classification camera's view and outside the overhead camera's): where an object goes when the
+#: material job is unsure of it (its bundle's threshold), for a person to sort, instead of a guess
+#: into a material bin (``run_bin(manual_sort=True)``). Placed by trial: behind the robot there is
+#: no table (an object let go there fell to the floor), and nearer the base or the rack the tool
+#: changer's poses collide with its walls.
+MANUAL = "manual"
+MANUAL_BIN = (0.47, -0.05)
+MANUAL_INNER = 0.09  # m: smaller than the material bins, to leave a gap to the carton bin
+#: every bin an object can be placed in, with its centre and floor half side
+ALL_BINS = {**{m: (c, BIN_INNER) for m, c in BINS.items()}, MANUAL: (MANUAL_BIN, MANUAL_INNER)}
 BIN_WALL = 0.16  # m: deeper than the tabletop's, so that a bottle standing in it stays below the rim
 #: where the n-th object sent to a bin is let go, around its centre (so they do not stack)
 PLACE_SPOTS = ((-0.06, -0.06), (0.06, 0.06), (-0.06, 0.06), (0.06, -0.06), (0.0, 0.0))
@@ -83,8 +94,9 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
     for body in spec.bodies:
         body.gravcomp = 1.0
     add_scenery(spec, image_size, camera_height=CAMERA_HEIGHT)
-    walls = {m: add_bin(spec.worldbody, c, prefix=f"bin_{m}_wall", rgba=rgba, inner=BIN_INNER, wall=BIN_WALL)
-             for (m, c), rgba in zip(BINS.items(), [(0.55, 0.4, 0.2, 1), (0.2, 0.35, 0.6, 1)])}
+    colours = {"carton": (0.55, 0.4, 0.2, 1), "plastic": (0.2, 0.35, 0.6, 1), MANUAL: (0.45, 0.45, 0.45, 1)}
+    walls = {m: add_bin(spec.worldbody, c, prefix=f"bin_{m}_wall", rgba=colours[m], inner=inner, wall=BIN_WALL)
+             for m, (c, inner) in ALL_BINS.items()}
     add_rack(spec)
     _add_tray(spec.worldbody)
     # the floor, 75 cm below the table top: an object that falls off the table lies there (off the table,
@@ -173,11 +185,12 @@ def _add_tray(w) -> list[str]:
 
 
 def in_bin(cell: BinCell, data, k: int) -> str | None:
-    """The material whose bin object ``k`` lies in, or ``None``: its centre inside the walls and its
-    lowest point below their top (an object lying on the rim, or on others above it, is not in)."""
+    """The bin object ``k`` lies in (a material's, or :data:`MANUAL`), or ``None``: its centre inside
+    the walls and its lowest point below their top (an object lying on the rim, or on others above
+    it, is not in)."""
     p = data.xpos[cell.object_bodies[k]]
     low = float(object_points(cell, data, k)[:, 2].min())
-    for material, c in BINS.items():
-        if np.all(np.abs(p[:2] - np.asarray(c)) < BIN_INNER) and low < BIN_WALL:
-            return material
+    for name, (c, inner) in ALL_BINS.items():  # the bins' floor is the table top (z = 0): not on the floor below
+        if np.all(np.abs(p[:2] - np.asarray(c)) < inner) and -0.02 < low < BIN_WALL:
+            return name
     return None

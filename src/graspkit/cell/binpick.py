@@ -50,8 +50,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from graspkit.cell.bincell import (BIN_WALL, BINS, CLASSIFY_SIZE, PLACE_SPOTS, SHOW_TCP, BinCell, build_bin_cell, in_bin,
-                                   object_points)
+from graspkit.cell.bincell import (ALL_BINS, BIN_INNER, BIN_WALL, BINS, CLASSIFY_SIZE, MANUAL, PLACE_SPOTS, SHOW_TCP,
+                                   BinCell, build_bin_cell, in_bin, object_points)
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor
 from graspkit.cell.motion import Attachment, Kinematics, Planner, Unreachable, time_parameterise, top_down_rotation
@@ -88,12 +88,12 @@ class Pick:
     grasp: dict = field(default_factory=dict)
     predicted: str | None = None  # the material job's answer
     confidence: float | None = None
-    unsure: bool | None = None  # the material job's "unsure" (below its bundle's threshold): a real cell
-    # would send it to manual sorting; this cell has two bins and places it by the best guess
-    destination: str | None = None  # the bin it was sent to
+    unsure: bool | None = None  # the material job's "unsure" (below its bundle's threshold): sent to the
+    # manual-sort bin when the run sorts manually (the default), else placed by the best guess
+    destination: str | None = None  # the bin it was sent to (a material's or "manual")
     landed: str | None = None  # the bin it lies in afterwards
     success: bool = False
-    right_bin: bool | None = None
+    right_bin: bool | None = None  # in its material's bin (None: in no bin, or set aside in the manual one)
     cause: str | None = None
     reason: str = ""
     verified: bool | None = None  # the camera's verdict: the target left the pile (None: not judged)
@@ -175,12 +175,13 @@ def target_object(cell: BinCell, segmentation: np.ndarray, labels: np.ndarray, c
 class BinRun:
     """One run's cell: the model with its objects, the cameras, the planner, the tool changer."""
 
-    def __init__(self, names: list[str], seed: int, run: int, image_size: int = 320) -> None:
+    def __init__(self, names: list[str], seed: int, run: int, image_size: int = 320, manual_sort: bool = True) -> None:
         from graspkit.cell.suction import SuctionCup
         from graspkit.cell.toolchanger import PREFIX, TOOLS, ToolChanger
 
         rng = np.random.default_rng([seed, run, 9999])
         self.names = names
+        self.manual_sort = manual_sort  # unsure answers go to the manual-sort bin
         self.cell = build_bin_cell([object_spec(n, rng, material_look=True) for n in names], image_size=image_size)
         self.rig = CameraRig(self.cell.model, self.cell.camera, size=image_size)
         self.classify_rig = CameraRig(self.cell.model, self.cell.classify_camera, size=CLASSIFY_SIZE)
@@ -535,10 +536,13 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     pick.destination = result.material if result.material in BINS else None
     if pick.destination is None:
         return abort("dropped", f"the material job said {result.material!r}, which has no bin")
+    if br.manual_sort and result.unsure:
+        pick.destination = MANUAL  # not sure enough to sort it: a person will
     t0 = time.perf_counter()
     sent = sum(q.destination == pick.destination for q in previous)
-    dx, dy = PLACE_SPOTS[sent % len(PLACE_SPOTS)]
-    cx, cy = BINS[pick.destination][0] + dx, BINS[pick.destination][1] + dy
+    (bx, by), inner = ALL_BINS[pick.destination]
+    dx, dy = np.asarray(PLACE_SPOTS[sent % len(PLACE_SPOTS)]) * (inner / BIN_INNER)
+    cx, cy = bx + dx, by + dy
     hang = float(data.site_xpos[cell.tcp_site][2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
     try:
@@ -561,7 +565,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     pick.landed = in_bin(cell, data, held)
     pick.final = np.round(data.xpos[cell.object_bodies[held]], 3).tolist()
     pick.success = pick.landed is not None and pick.landed == pick.destination
-    pick.right_bin = None if pick.landed is None else pick.landed == pick.material
+    pick.right_bin = None if pick.landed in (None, MANUAL) else pick.landed == pick.material
     if not pick.success:
         return done("dropped", "lies in no bin" if pick.landed is None else f"fell into the {pick.landed} bin")
     return done(None)
@@ -621,16 +625,17 @@ def pile_names(rng: np.random.Generator, n: int, pool: tuple[str, ...] = DEFAULT
 
 def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_objects: int = N_OBJECTS,
             image_size: int = 320, on_frame: Callable | None = None, max_failures: int = MAX_FAILURES,
-            verify: bool = True) -> Run:
+            verify: bool = True, manual_sort: bool = True) -> Run:
     """One run: a pile of ``names`` (default: ``n_objects`` drawn from :data:`DEFAULT_BIN` by the
     seed) cleared by the cycle above. Run ``run`` with seed ``seed`` depends only on ``(seed, run)``,
     the names and the order of OMPL's plans. ``verify``: judge each pick from the pictures before
     and after it (:mod:`.pickcheck`; its pictures' noise has its own stream, so the run is the same
-    either way)."""
+    either way). ``manual_sort``: an object the material job is unsure of goes to the manual-sort bin
+    (:data:`~graspkit.cell.bincell.MANUAL`); ``False``: every object to the bin of its best guess."""
     wall0 = time.perf_counter()
     rng = np.random.default_rng([seed, run])
     names = list(names) if names else pile_names(rng, n_objects)
-    br = BinRun(names, seed, run, image_size=image_size)
+    br = BinRun(names, seed, run, image_size=image_size, manual_sort=manual_sort)
     try:
         cell = br.cell
         data = cell.new_data()
@@ -683,7 +688,8 @@ def summarise(runs: list[Run]) -> dict:
     picks = [p for r in runs for p in r.picks]
     objects = [o for r in runs for o in r.objects]
     n_obj = len(objects)
-    placed = [o for o in objects if o["bin"] is not None]
+    placed = [o for o in objects if o["bin"] is not None]  # cleared from the pile, the manual bin included
+    sorted_ = [o for o in placed if o["bin"] != MANUAL]
     judged = [p for p in picks if p.tool_ok is not None]
     classified = [p for p in picks if p.predicted is not None and p.material is not None]
     sim = sum(r.sim_s for r in runs)
@@ -704,7 +710,10 @@ def summarise(runs: list[Run]) -> dict:
         "clearance": round(len(placed) / n_obj, 4) if n_obj else 0.0,
         "attempts_per_object": round(len(picks) / n_obj, 3) if n_obj else 0.0,
         "right_tool_rate": round(sum(p.tool_ok for p in judged) / len(judged), 4) if judged else None,
-        "right_bin_rate": round(sum(o["bin"] == o["material"] for o in placed) / len(placed), 4) if placed else None,
+        "right_bin_rate": round(sum(o["bin"] == o["material"] for o in sorted_) / len(sorted_), 4) if sorted_ else None,
+        "set_aside": len(placed) - len(sorted_),
+        "set_aside_rate": round((len(placed) - len(sorted_)) / len(placed), 4) if placed else 0.0,
+        "sorted_right_rate": round(sum(o["bin"] == o["material"] for o in sorted_) / n_obj, 4) if n_obj else 0.0,
         "material_accuracy": round(sum(p.predicted == p.material for p in classified) / len(classified), 4)
         if classified else None,
         "material_sure": material_sure(classified),
@@ -725,8 +734,8 @@ def summarise(runs: list[Run]) -> dict:
 
 def material_sure(classified: list[Pick]) -> dict:
     """The material job's answers split by its bundle's "unsure" flag: how many were sure and how
-    many of those right, how many unsure and how many of those right. What a manual-sort bin for the
-    unsure answers would buy (this cell has two bins and places every object by the best guess)."""
+    many of those right, how many unsure and how many of those right (with manual sorting, the unsure
+    ones are those set aside)."""
     sure = [p for p in classified if p.unsure is False]
     unsure = [p for p in classified if p.unsure is True]
     return {"sure": len(sure), "sure_right": sum(p.predicted == p.material for p in sure),
@@ -748,17 +757,21 @@ def verification(picks: list[Pick]) -> dict:
             "out_of_view_failures": sum(p.left_pile is True and not p.success for p in judged)}
 
 
+PER_OBJECT_COUNTS = ("objects", "in_a_bin", "right_bin", "set_aside", "picks", "successes")
+
+
 def _per_object(runs: list[Run]) -> dict:
     per: dict[str, dict] = {}
     for r in runs:
         for o in r.objects:
-            e = per.setdefault(o["name"], {"objects": 0, "in_a_bin": 0, "right_bin": 0, "picks": 0, "successes": 0})
+            e = per.setdefault(o["name"], dict.fromkeys(PER_OBJECT_COUNTS, 0))
             e["objects"] += 1
             e["in_a_bin"] += int(o["bin"] is not None)
+            e["set_aside"] += int(o["bin"] == MANUAL)
             e["right_bin"] += int(o["bin"] is not None and o["bin"] == o["material"])
         for p in r.picks:
             if p.object is not None:
-                e = per.setdefault(p.object, {"objects": 0, "in_a_bin": 0, "right_bin": 0, "picks": 0, "successes": 0})
+                e = per.setdefault(p.object, dict.fromkeys(PER_OBJECT_COUNTS, 0))
                 e["picks"] += 1
                 e["successes"] += int(p.success)
     for e in per.values():

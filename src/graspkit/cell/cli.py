@@ -38,6 +38,10 @@ def run(
                                                "(default: verify-default); a shipped name or a bundle folder; bin "
                                                "uses none."),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
+    manual_bin: bool = typer.Option(True, "--manual-bin/--no-manual-bin",
+                                    help="bin: an object the material job is unsure of goes to the manual-sort "
+                                    "bin for a person (--no-manual-bin: every object to the bin of its best "
+                                    "guess, as paper 001's two-bin cell)."),
     video: bool = typer.Option(False, "--video", help="Also write OUT/video.mp4: the report's key frames, "
                                "half a second each."),
     device: Optional[str] = common.device_option(),
@@ -65,6 +69,8 @@ def run(
                              "picks per run")
         if names:
             (check_bin_objects if scenario == "bin" else check_object_names)(names)
+        if scenario != "bin" and not manual_bin:
+            raise ValueError("--no-manual-bin: only the bin scenario sorts by material")
         if scenario == "bin" and model is not None:
             raise ValueError("--model: the bin scenario uses no grasp model (the scene job plans its picks)")
     from graspkit.runtime import track
@@ -89,7 +95,7 @@ def run(
 
             summary = run_bin_scenario(out, trials, run_seed, names, pile=pile, device=common.device(device),
                                        image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
-                                       command=common.command_line(), video=video)
+                                       command=common.command_line(), video=video, manual_sort=manual_bin)
         else:
             from graspkit.cell.run import run_tabletop
 
@@ -122,10 +128,13 @@ def run(
         common.emit(summary, as_json, lambda: common.make_table(
             f"cell bin: clearance {summary['clearance']:.1%} of {summary['objects']} objects, "
             f"{summary['attempts_per_object']} attempts per object, right tool "
-            f"{_pct(summary['right_tool_rate'])}, right bin {_pct(summary['right_bin_rate'])} -> {summary['report']}",
-            ["object", "objects", "in a bin", "right bin", "picks"],
-            [[n, e["objects"], e["in_a_bin"], e["right_bin"], e["picks"]] for n, e in summary["per_object"].items()]
-            + [["failures", ", ".join(f"{c}: {k}" for c, k in summary["failures"].items() if k) or "none", "", "", ""]]))
+            f"{_pct(summary['right_tool_rate'])}, right bin {_pct(summary['right_bin_rate'])} of those sorted, "
+            f"{summary['set_aside']} set aside for manual sorting -> {summary['report']}",
+            ["object", "objects", "in a bin", "right bin", "set aside", "picks"],
+            [[n, e["objects"], e["in_a_bin"], e["right_bin"], e["set_aside"], e["picks"]]
+             for n, e in summary["per_object"].items()]
+            + [["failures", ", ".join(f"{c}: {k}" for c, k in summary["failures"].items() if k) or "none",
+                "", "", "", ""]]))
         return
     common.emit(summary, as_json, lambda: common.make_table(
         f"cell {scenario}: {summary['successes']}/{summary['trials']} picks ({summary['success_rate']:.1%}) -> "

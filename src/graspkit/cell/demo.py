@@ -38,15 +38,18 @@ def run_demo(section, ctx) -> str:
     v = s["verification"]["against_success"]
     placed = sum(o["bin"] is not None for o in run.objects)
     right = sum(o["bin"] is not None and o["bin"] == o["material"] for o in run.objects)
+    aside = s["set_aside"]
     section.text(
         f"Paper 001's recycling cell in MuJoCo physics, driven by graspkit's own jobs: a pile of {len(run.objects)} "
         f"objects ({', '.join(o['name'] for o in run.objects)}) drawn by the seed ({ctx.seed}). Each cycle the "
         "overhead RGB-D camera (stereo sensor model) is read by the scene job (support plane, clusters, PCA, "
         "paper 001's tool choice: suction when the object is wider than the gripper); the tool changer swaps "
         "tools; the UR5e plans with mink (IK) and OMPL (paths); the material job classifies the held object in "
-        "front of the camera station; the arm places it in that material's bin; the overhead depth before and "
-        "after judges whether the object left the pile. "
-        f"Result: {placed} of {len(run.objects)} objects in a bin ({right} in the bin of their true material) "
+        "front of the camera station; the arm places it in that material's bin, or, when the material job is "
+        "unsure (below its bundle's threshold), in the grey manual-sort bin behind the robot; the overhead "
+        "depth before and after judges whether the object left the pile. "
+        f"Result: {placed} of {len(run.objects)} objects in a bin ({right} in the bin of their true material, "
+        f"{aside} set aside for manual sorting) "
         f"in {s['picks']} picks; the run ended: {run.stop}; {run.sim_s:.0f} s simulated in {run.wall_s:.0f} s wall. "
         f"Same run: graspkit cell run --scenario bin --trials 1 --pile {DEMO_PILE} --seed {ctx.seed}.")
     section.table(
@@ -58,7 +61,8 @@ def run_demo(section, ctx) -> str:
           (p.cause or "") + (f": {p.reason}" if p.reason else "")] for p in run.picks])
     section.table(["figure", "value"], [
         ["objects in a bin (clearance)", f"{placed} / {len(run.objects)}"],
-        ["in the bin of their material", f"{right} / {placed}" if placed else "none placed"],
+        ["in the bin of their material", f"{right} / {placed - aside}" if placed - aside else "none sorted"],
+        ["set aside for manual sorting (material job unsure)", f"{aside} / {placed}" if placed else "none placed"],
         ["right tool (paper 001's rule on the true geometry)", _pct(s["right_tool_rate"])],
         ["camera check vs physics: failures caught / missed, successes doubted", f"{v['tp']} / {v['fn']}, {v['fp']}"],
         ["scene job per pick (median)", f"{s['perception_ms']['median']} ms"],
@@ -74,7 +78,8 @@ def run_demo(section, ctx) -> str:
                           caption=f"pick {p.attempt}: {p.object or '?'} by {p.tool}; material job: "
                                   f"{p.predicted or 'not asked'}; {'in the ' + p.landed + ' bin' if p.landed else 'in no bin'}; "
                                   f"camera check: {_checked(p) or 'none'} (red: farther after the pick, blue: nearer)")
-    return (f"bin cell: {placed}/{len(run.objects)} objects in a bin, {right} in the right one, {s['picks']} picks, "
+    return (f"bin cell: {placed}/{len(run.objects)} objects in a bin, {right} in the right one, {aside} set aside, "
+            f"{s['picks']} picks, "
             f"camera check FN {v['fn']} FP {v['fp']}")
 
 

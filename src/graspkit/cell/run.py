@@ -213,10 +213,11 @@ def check_bin_objects(names: list[str]) -> list[str]:
 
 def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str] | None = None,
                      pile: int = 6, device: str = "auto", image_size: int = 320, progress=None,
-                     command: str = "", video: bool = False) -> dict:
+                     command: str = "", video: bool = False, manual_sort: bool = True) -> dict:
     """``trials`` runs of the bin scenario (:mod:`graspkit.cell.binpick`), each a pile of ``objects``
     (default: ``pile`` objects drawn by the seed); outputs in ``out``; returns the summary.
-    ``video``: also ``out/video.mp4``, the key frames of run 0."""
+    ``video``: also ``out/video.mp4``, the key frames of run 0. ``manual_sort``: unsure answers to the
+    manual-sort bin."""
     from graspkit.cell.binpick import run_bin, summarise
     from graspkit.models.registry import load
 
@@ -228,12 +229,14 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     out = Path(out)
     material = load("material-default", device=device, threads=1)
     runs, frames, wall = _runs(trials, progress, "bin runs", lambda r, on_frame: run_bin(
-        seed, r, material, names=objects, n_objects=pile, image_size=image_size, on_frame=on_frame),
+        seed, r, material, names=objects, n_objects=pile, image_size=image_size, on_frame=on_frame,
+        manual_sort=manual_sort),
         lambda runs: _write_bin(out, runs))
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "pile": len(objects) if objects else pile,
                     "objects_given": list(objects) if objects else None, **_timing(summary, wall),
-                    "material_model": "material-default", "out": str(out), "command": command})
+                    "material_model": "material-default", "manual_sort": manual_sort, "out": str(out),
+                    "command": command})
     if video:
         summary["video"] = str(write_video(out / "video.mp4", [f[2] for f in frames],
                                            [f"pick {a} {label}" + (f" {p.object or ''}" if p else "")
@@ -289,7 +292,9 @@ def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
         f"{percent(summary['clearance'])} of {summary['objects']} objects in a bin, "
         f"{summary['attempts_per_object']} attempts per object, right tool {percent(summary['right_tool_rate'])} "
         f"(paper 001's rule on the true geometry), right bin {percent(summary['right_bin_rate'])} of the objects "
-        f"in a bin, material job correct on {percent(summary['material_accuracy'])} of the classified picks. "
+        f"in a material bin, {summary['set_aside']} set aside in the manual-sort bin "
+        f"({'unsure answers' if summary['manual_sort'] else 'manual sorting off'}), "
+        f"{percent(summary['sorted_right_rate'])} of all objects in their right bin, material job correct on {percent(summary['material_accuracy'])} of the classified picks. "
         f"{summary['picks_per_hour_sim']} picks per hour (simulated time); scene job median "
         f"{summary['perception_ms']['median']} ms, material job median {summary['classify_ms']['median']} ms; "
         f"{summary['tool_changes']} tool changes; simulation ran {summary['real_time_factor']}x real time.", "picks")
@@ -306,8 +311,8 @@ def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
              for what, c in (("the pick's success (in its bin)", v["against_success"]),
                              ("the object left the pile", v["against_left_pile"]))])
     o = rep.section("Per object")
-    o.table(["object", "objects", "in a bin", "right bin", "picks", "successes"],
-            [[n, e["objects"], e["in_a_bin"], e["right_bin"], e["picks"], e["successes"]]
+    o.table(["object", "objects", "in a bin", "right bin", "set aside", "picks", "successes"],
+            [[n, e["objects"], e["in_a_bin"], e["right_bin"], e["set_aside"], e["picks"], e["successes"]]
              for n, e in summary["per_object"].items()])
     k = rep.section("Key frames (run 0)")
     for i, (attempt, label, image, pick) in enumerate(frames):
