@@ -1,5 +1,5 @@
 """The recycling cell of paper 001 in MuJoCo: a pile of objects on the table, two bins (carton,
-plastic), the tool rack (:mod:`.toolchanger`) with the 2F-85 and the suction tool, the overhead
+plastic) and a manual-sort bin for what the material job is unsure of, the tool rack (:mod:`.toolchanger`) with the 2F-85 and the suction tool, the overhead
 RGB-D camera and a classification camera in front of which the arm holds each picked object (paper
 001 shows it to a webcam).
 
@@ -76,7 +76,7 @@ class BinCell:
     robot_geoms: np.ndarray  # arm and both tools (the executor's monitor)
     pad_geoms: np.ndarray
     table_geom: int
-    bin_geoms: np.ndarray  # the walls of both bins and of the pick tray (what the straight moves may not touch)
+    bin_geoms: np.ndarray  # the walls of every bin and of the pick tray (what the straight moves may not touch)
     bin_walls: dict[str, np.ndarray] = field(default_factory=dict)
 
     def new_data(self):
