@@ -1,7 +1,8 @@
 """The recycling cell of paper 001 in MuJoCo: a pile of objects on the table, two bins (carton,
 plastic) and a manual-sort bin for what the material job is unsure of, the tool rack
-(:mod:`.toolchanger`) with the 2F-85 and the suction tool, the overhead RGB-D camera and a classification camera in front of which the arm holds each picked object (paper
-001 shows it to a webcam).
+(:mod:`.toolchanger`) with the 2F-85 and the suction tool, the overhead RGB-D camera and a
+classification camera in front of which the arm holds each picked object (paper 001 shows it to a
+webcam).
 
 World frame as the tabletop cell (:mod:`.world`): table top ``z = 0``, the robot's base at the
 origin, the pile around :data:`~graspkit.cell.world.PICK_CENTRE`.
