@@ -46,7 +46,7 @@ def run_demo(section, ctx) -> str:
         "paper 001's tool choice: suction when the object is wider than the gripper); the tool changer swaps "
         "tools; the UR5e plans with mink (IK) and OMPL (paths); the material job classifies the held object in "
         "front of the camera station; the arm places it in that material's bin, or, when the material job is "
-        "unsure (below its bundle's threshold), in the grey manual-sort bin behind the robot; the overhead "
+        "unsure (below its bundle's threshold), in the grey manual-sort bin beside the carton bin; the overhead "
         "depth before and after judges whether the object left the pile. "
         f"Result: {placed} of {len(run.objects)} objects in a bin ({right} in the bin of their true material, "
         f"{aside} set aside for manual sorting) "

@@ -294,7 +294,8 @@ def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
         f"(paper 001's rule on the true geometry), right bin {percent(summary['right_bin_rate'])} of the objects "
         f"in a material bin, {summary['set_aside']} set aside in the manual-sort bin "
         f"({'unsure answers' if summary['manual_sort'] else 'manual sorting off'}), "
-        f"{percent(summary['sorted_right_rate'])} of all objects in their right bin, material job correct on {percent(summary['material_accuracy'])} of the classified picks. "
+        f"{percent(summary['sorted_right_rate'])} of all objects in their right bin, material job correct on "
+        f"{percent(summary['material_accuracy'])} of the classified picks. "
         f"{summary['picks_per_hour_sim']} picks per hour (simulated time); scene job median "
         f"{summary['perception_ms']['median']} ms, material job median {summary['classify_ms']['median']} ms; "
         f"{summary['tool_changes']} tool changes; simulation ran {summary['real_time_factor']}x real time.", "picks")
