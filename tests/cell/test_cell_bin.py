@@ -112,6 +112,19 @@ def test_an_unsure_answer_is_set_aside_in_the_manual_bin():
     assert p.destination == p.landed == "carton" and p.right_bin is True
 
 
+def test_the_station_lamp_exposes_the_backdrop_at_its_albedo():
+    from graspkit.cell.bincell import BACKDROP_RGBA
+
+    br = binpick.BinRun(["carton"], seed=0, run=0, image_size=64)
+    try:
+        img = br.classify_rig.view(br.cell.new_data(), br.cell.classify_camera)
+    finally:
+        br.close()
+    middle = img[40:120, 40:120].reshape(-1, 3).mean(axis=0)
+    # the arm is at home, out of the picture: the middle is the board, lit to its albedo (0.86 -> 219)
+    assert np.allclose(middle, np.array(BACKDROP_RGBA[:3]) * 255, atol=12), middle
+
+
 def test_a_drawn_pile_is_half_carton_half_plastic_on_average():
     from graspkit.cell.objects import MATERIAL
 

@@ -45,6 +45,11 @@ BACKDROP_GAP = 0.23  # m behind the held object (its half side 0.3 m covers the 
 BACKDROP_HALF = 0.30
 BACKDROP_RGBA = (0.86, 0.86, 0.84, 1.0)
 SHOW_DROP = 0.06  # m below the TCP where a held object's middle is expected (the camera's aim)
+#: the station lamp's diffuse intensity: the one at which the 0.86 board renders at its albedo
+#: (222 / 255 in the picture's middle; 0.35 gave 212, 0.5 gave 236), set from the picture alone,
+#: before any material answer was read with it
+LAMP = 0.4
+LAMP_RISE = 0.15  # m above the classification camera
 CLASSIFY_SIZE = 160  # px side of the classification picture (the material network takes 150)
 FLOOR_DEPTH = 0.75  # m below the table top
 #: the pick tray around the pile (paper 001's objects lie in a box): inner half sides (m), just
@@ -112,6 +117,13 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
     spec.worldbody.add_geom(name="classify_backdrop", type=mujoco.mjtGeom.mjGEOM_BOX,
                             size=[BACKDROP_HALF, 0.005, BACKDROP_HALF], pos=list(aim - [0, BACKDROP_GAP, 0]),
                             rgba=list(BACKDROP_RGBA))
+    # the station's lamp, 15 cm above the camera, aimed at the held object: without it the station was
+    # lit by the headlight alone and the 0.86 board came out at 135 / 255 (underexposed; a sorting
+    # station's photos, like TrashNet's on a white board, are lit for the camera)
+    lamp = aim + [0, SHOW_CAMERA_DISTANCE, LAMP_RISE]
+    to_aim = (aim - lamp) / np.linalg.norm(aim - lamp)
+    spec.worldbody.add_light(name="classify_lamp", pos=list(lamp), dir=list(to_aim), diffuse=[LAMP] * 3,
+                             specular=[0.2] * 3, cutoff=60, exponent=1, castshadow=False)
     for i, obj in enumerate(objects):
         add_object(spec, obj, name=f"obj{i}", pos=[2.0 + 0.3 * i, 2.0, 0.2])
     model = spec.compile()
