@@ -34,6 +34,22 @@ def tiny_model(sim_dir, tmp_path_factory):
     return out / "m", json.loads(r.stdout)
 
 
+def test_simulate_labels_for_the_given_stroke_and_renders_it_again(tmp_path):
+    from graspkit.grasp.sample import find_samples
+    from graspkit.sim.tabletop import view_scene
+
+    r = _run("--seed", "2", "grasp", "simulate", "--n", "2", "--size", "64", "--max-opening", "0.085",
+             "--out", str(tmp_path), "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "simulation.json").read_text())["max_opening"] == 0.085
+    ref = find_samples(tmp_path, "jacquard")[0]
+    sample = ref.load()
+    scene = view_scene(ref.files.folder, sample.name, sample.rgb)  # the run's gripper, from simulation.json
+    assert scene.gripper.max_opening == 0.085
+    r = _run("grasp", "simulate", "--n", "1", "--max-opening", "5", "--out", str(tmp_path / "bad"))
+    assert r.exit_code != 0 and "--max-opening" in r.output and "Traceback" not in r.output
+
+
 def test_simulate_writes_jacquard_files(tmp_path):
     r = _run("--seed", "2", "grasp", "simulate", "--n", "2", "--size", "64", "--out", str(tmp_path), "--json")
     assert r.exit_code == 0, r.output

@@ -84,6 +84,21 @@ def test_antipodal_grasps_of_a_box_close_across_its_faces():
     assert np.all(np.abs(w["centre"][:, 0]) <= 0.02 + 1e-3) and np.all(np.abs(w["centre"][:, 1]) <= 0.05 + 1e-3)
 
 
+def test_a_narrower_gripper_gets_no_label_across_the_10_cm_side():
+    import dataclasses
+
+    from graspkit.sim.tabletop import Gripper, antipodal_grasps
+
+    scene, obj, v = _box_scene()  # 4 x 10 x 5 cm
+    cone = np.arctan(Gripper().mu)
+    for stroke, across_long in ((0.12, True), (0.085, False)):
+        g = dataclasses.replace(Gripper(), max_opening=stroke)
+        w = antipodal_grasps(scene, obj, v, g, np.random.default_rng(0))
+        assert len(w["opening"]) > 20 and np.all(w["opening"] <= stroke + 1e-9)
+        # closing along y (the 10 cm side needs 10 cm + clearance): only the wide gripper has such labels
+        assert bool(np.any(np.abs(w["direction"][:, 1]) > np.cos(cone))) is across_long
+
+
 def _ring_scene(R=0.05, r=0.01):
     from graspkit._deps import open3d
     from graspkit.sim.raycast import MeshScene

@@ -34,6 +34,9 @@ def simulate(
                                "dark, shiny and see-through surfaces, disparity steps, Cornell's inpainting)."),
     rgb: str = typer.Option("plain", help="Colour camera: plain (the first simulator's) or varied (printed "
                             "textures, coloured and second lights, vignetting, shot and read noise)."),
+    max_opening: Optional[float] = typer.Option(None, "--max-opening", help="Stroke of the labelled gripper in "
+                                                "metres (default 0.12): only grasps whose opening fits it are "
+                                                "labels, e.g. 0.085 for a Robotiq 2F-85."),
     as_json: bool = common.json_option("Print a JSON summary."),
 ) -> None:
     """Render RGB-D tabletop scenes (YCB + procedural objects) with antipodal ground-truth grasps."""
@@ -41,14 +44,17 @@ def simulate(
 
     s = common.settings()
     common.check_out_dir(out)
+    if max_opening is not None:
+        common.check_range(max_opening, "--max-opening", low=0.02, high=0.3)
     with common.user_errors(), common.progress():
-        config = scene_config(size, dressing, shape_set(shapes), sensor=sensor, rgb=rgb)
+        config = scene_config(size, dressing, shape_set(shapes), sensor=sensor, rgb=rgb, max_opening=max_opening)
         files = write_scenes(out, n, seed=s.seed, config=config, start=start)
         from graspkit.io.atomic import write_json
 
         write_json(out / SIMULATION_FILE, {"command": common.command_line(), "seed": s.seed, "scenes": n,
                                            "start": start, "size": size, "dressing": dressing,
-                                           "shapes": list(config.shapes), "sensor": sensor, "rgb": rgb})
+                                           "shapes": list(config.shapes), "sensor": sensor, "rgb": rgb,
+                                           **({} if max_opening is None else {"max_opening": max_opening})})
     summary = {"scenes": len(files), "out": str(out), "seed": s.seed, "format": "jacquard"}
     common.emit(summary, as_json, lambda: common.make_table("simulated scenes", ["key", "value"],
                                                              [[k, v] for k, v in summary.items()]))

@@ -646,9 +646,15 @@ def shape_set(spec: str) -> tuple[str, ...]:
 
 
 def scene_config(size: int, dressing: bool, shapes: tuple[str, ...] = PROCEDURAL, sensor: str = "stereo",
-                 rgb: str = "plain") -> SceneConfig:
-    """The configuration `grasp simulate` renders with (and :func:`view_scene` renders again)."""
-    config = SceneConfig(size=size, shapes=shapes, sensor=sensor, rgb=rgb)
+                 rgb: str = "plain", max_opening: float | None = None) -> SceneConfig:
+    """The configuration `grasp simulate` renders with (and :func:`view_scene` renders again).
+    ``max_opening``: the labelled gripper's stroke in metres (default :class:`Gripper`'s 12 cm): a
+    grasp is a label only if its opening fits it, so a cell's gripper (a 2F-85: 85 mm) gets labels it
+    can execute; the scene's boards and clutter keep beyond that gripper's reach."""
+    import dataclasses
+
+    gripper = Gripper() if max_opening is None else dataclasses.replace(Gripper(), max_opening=float(max_opening))
+    config = SceneConfig(size=size, shapes=shapes, sensor=sensor, rgb=rgb, gripper=gripper)
     return config if dressing else config.undressed()
 
 
@@ -677,7 +683,7 @@ def view_scene(folder: str | Path, name: str, rgb: np.ndarray) -> Scene:
         sim = json.loads(read_text(sim_file))
         seed, size, dressing = int(sim["seed"]), int(sim["size"]), bool(sim["dressing"])
         config = scene_config(size, dressing, tuple(sim.get("shapes", PROCEDURAL)),  # older runs: the eight
-                              sim.get("sensor", "stereo"), sim.get("rgb", "plain"))
+                              sim.get("sensor", "stereo"), sim.get("rgb", "plain"), sim.get("max_opening"))
     except (ValueError, KeyError, TypeError) as exc:
         raise DataFormatError(f"expected an object with seed, size, dressing and known shapes ({exc})",
                               path=sim_file) from None
