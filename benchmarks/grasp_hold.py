@@ -47,7 +47,8 @@ def split_part(models: dict[str, str], folder: Path, part: str, depth: str) -> l
     for name, d in models.items():
         t = read_config(d)["training"]
         record = read_split_record(d)
-        data = tuple(str(Path(f).resolve()) for f in (record or t)["folders" if record else "data"])
+        folders = t["data"] if record is None else record["folders"]
+        data = tuple(str(Path(f).resolve()) for f in folders)
         keys[name] = (data, t["format"], t["split_by"], t["seed"])
         if record is not None:
             ids[name] = frozenset(record["objects"][part])

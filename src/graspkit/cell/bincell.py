@@ -46,7 +46,7 @@ BACKDROP_HALF = 0.30
 BACKDROP_RGBA = (0.86, 0.86, 0.84, 1.0)
 SHOW_DROP = 0.06  # m below the TCP where a held object's middle is expected (the camera's aim)
 #: the station lamp's diffuse intensity: the one at which the 0.86 board renders at its albedo
-#: (222 / 255 in the picture's middle; 0.35 gave 212, 0.5 gave 236), set from the picture alone,
+#: (222 / 255 in the picture's middle; 0.35 gave 212 with the same cone), set from the picture alone,
 #: before any material answer was read with it
 LAMP = 0.4
 LAMP_RISE = 0.15  # m above the classification camera

@@ -121,7 +121,12 @@ def kept_split(bundle: str | Path) -> tuple[dict[str, str], set[str]]:
     if record is None or record["kind"] != "object":
         return {}, set()
     keep = {o: part for part, ids in record["objects"].items() for o in ids}
-    return keep, bundle_seen_objects(bundle)
+    return keep, _seen_in(record)
+
+
+def _seen_in(record: dict) -> set[str]:
+    """What a checked split record's model has seen: its train and val objects and ``seen_before``."""
+    return {o for part in ("train", "val") for o in record["objects"][part]} | set(record["seen_before"])
 
 
 def bundle_seen_objects(bundle: str | Path) -> set[str]:
@@ -140,7 +145,7 @@ def bundle_seen_objects(bundle: str | Path) -> set[str]:
         object_wise(t.get("split_by"))
         return seen_objects(t["data"], t["format"], t["depth"], t["seed"])
     object_wise(record["kind"])
-    return {o for part in ("train", "val") for o in record["objects"][part]} | set(record["seen_before"])
+    return _seen_in(record)
 
 
 def seen_objects(folders, format: str = "jacquard", depth: str = "stereo", seed: int = 0) -> set[str]:
