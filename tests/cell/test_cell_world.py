@@ -100,3 +100,52 @@ def test_friction_grip_holds_above_and_slips_below_the_coulomb_threshold(mass, m
     threshold = mass * 9.81 / (2 * mu)  # the grip force at which 2 mu F = m g
     assert _drop_after(mass, 1.2 * threshold, mu) < 0.003  # held: less than 3 mm of creep in 1 s
     assert _drop_after(mass, 0.8 * threshold, mu) > 0.05  # lost: it slides down (free fall gives 4.9 m)
+
+
+def _twist_after(lever: float, force: float, mu: float, mu_t: float, mass: float = 0.05,
+                 seconds: float = 1.0) -> float:
+    """A 30 cm bar of ``mass`` held by two ball pads (one contact point each, as a pad on a curved
+    object) pressing ``force`` N on its faces ``lever`` m from its centre of mass, with the cell's
+    contact settings and friction ``(mu, mu_t)``; the angle (rad) it turns about the pads' line."""
+    spec = mujoco.MjSpec()
+    world._apply_contact(spec)
+    w = spec.worldbody
+    bar = w.add_body(name="bar", pos=[0, -lever, 0.5])
+    bar.add_freejoint()
+    bar.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.15, 0.01], mass=mass, condim=4,
+                 friction=[mu, mu_t, 0.0001])
+    for side in (1, -1):
+        pad = w.add_body(name=f"pad{side}", pos=[side * 0.025, 0, 0.5])
+        pad.add_joint(name=f"slide{side}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[side, 0, 0], damping=5)
+        pad.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.015, 0, 0], mass=0.1, condim=4, priority=1,
+                     friction=[mu, mu_t, 0.0001])
+        spec.add_actuator(name=f"push{side}", target=f"slide{side}", trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gainprm=[1] + [0] * 9, ctrlrange=[-100, 100])
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    d.ctrl[:] = -force
+    gravity = m.opt.gravity.copy()
+    m.opt.gravity[:] = 0.0
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    q0 = d.xquat[1].copy()
+    m.opt.gravity[:] = gravity
+    for _ in range(int(seconds / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    return 2 * float(np.arccos(min(1.0, abs(float(np.dot(q0, d.xquat[1]))))))
+
+
+def test_pads_resist_a_twist_up_to_their_torsional_friction():
+    """A held object turns about the pads' line once its weight's torque exceeds 2 mu_t N (two pads;
+    the sliding load takes a few parts in a thousand of the elliptic cone here)."""
+    mu, force, mass = 0.7, 10.0, 0.05
+    mu_t = world.pad_torsion(mu)
+    threshold = 2 * mu_t * force / (mass * 9.81)  # lever (m) at which m g L = 2 mu_t F
+    assert 0.05 < threshold < 0.14
+    assert _twist_after(0.8 * threshold, force, mu, mu_t, mass) < np.radians(2)
+    assert _twist_after(1.25 * threshold, force, mu, mu_t, mass) > np.radians(30)
+    # the shipped pads' contacts: condim 4 (the pads' priority makes their condim the contact's)
+    cell = world.build_cell(None)
+    assert all(cell.model.geom_condim[g] == 4 for g in cell.pad_geoms)
+    assert all(cell.model.geom_friction[g][1] == pytest.approx(world.pad_torsion(cell.model.geom_friction[g][0]))
+               for g in cell.pad_geoms)

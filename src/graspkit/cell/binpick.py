@@ -423,7 +423,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         first = next(r for r in pick.refused if r["reason"] != "failed there before")
         return done("unreachable", f"no approach for any of the {len(candidates)} objects with a tool not "
                                    f"failed before (rank {first['rank']}: {first['reason']})")
-    rest = np.array([data.xpos[b][2] for b in cell.object_bodies])
+    rest = np.array([data.xipos[b][2] for b in cell.object_bodies])
     tool = pick.tool
     q_pre, R, down, up = motion
     if tool == "gripper":
@@ -477,7 +477,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         planning += (time.perf_counter() - t0) * 1e3
     ex.frame("grasp")
     ex.follow(time_parameterise(up, line=True))
-    risen = [j for j in range(len(cell.objects)) if data.xpos[cell.object_bodies[j]][2] - rest[j] >= HELD_RISE]
+    risen = [j for j in range(len(cell.objects)) if data.xipos[cell.object_bodies[j]][2] - rest[j] >= HELD_RISE]
     pick.lifted = [cell.objects[j].name for j in risen]
     tcp_now = data.site_xpos[cell.tcp_site]
     # what is held: the target when it rose, else what rose nearest the TCP (the cell cannot tell,

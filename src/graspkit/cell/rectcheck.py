@@ -37,8 +37,11 @@ PHYSICS = "held"
 
 
 def object_mesh(cell, data) -> tuple[np.ndarray, np.ndarray]:
-    """The object's collision geometry at its current pose: world-frame vertices ``(V, 3)`` and
-    outward-wound triangles ``(F, 3)`` (a mesh geom's convex hull, a box or cylinder geom meshed)."""
+    """The object's shape at its current pose: world-frame vertices ``(V, 3)`` and outward-wound
+    triangles ``(F, 3)``. An object that collides as convex parts (:mod:`graspkit.cell.collision`)
+    gives its true mesh (its visual geom: the parts overlap, and their union's inner faces would stop
+    the labeller's rays); otherwise its collision geometry (a mesh geom's convex hull, a box or
+    cylinder geom meshed)."""
     import mujoco
 
     from graspkit._deps import open3d
@@ -46,9 +49,15 @@ def object_mesh(cell, data) -> tuple[np.ndarray, np.ndarray]:
 
     m = cell.model
     parts = []
-    for g in cell.object_geoms:
+    seen_only = [g for g in cell.object_geoms if m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0
+                 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+    for g in seen_only[:1] or cell.object_geoms:
         t = m.geom_type[g]
-        if t == mujoco.mjtGeom.mjGEOM_MESH:
+        if seen_only:
+            k = m.geom_dataid[g]
+            v = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(np.float64)
+            f = m.mesh_face[m.mesh_faceadr[k]:m.mesh_faceadr[k] + m.mesh_facenum[k]].astype(np.int64)
+        elif t == mujoco.mjtGeom.mjGEOM_MESH:
             k = m.geom_dataid[g]
             v = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(np.float64)
             v, f = _hull(v)

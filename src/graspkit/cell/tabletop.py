@@ -207,7 +207,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     x, y = PICK_CENTRE + rng.uniform(-POSITION_SPREAD, POSITION_SPREAD, 2)
     place_object(cell, data, float(x), float(y), float(rng.uniform(0, 2 * np.pi)), settle_s=0.5)
     data.time = 0.0
-    rest = data.xpos[cell.object_body].copy()
+    rest = data.xipos[cell.object_body].copy()
     result = Trial(object=tc.name, trial=trial, success=False, cause=None, held=False)
 
     t0 = time.perf_counter()
@@ -263,13 +263,13 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
 
     ex.follow(time_parameterise(to_pre))
     ex.follow(time_parameterise(down, line=True))
-    pushed = float(np.linalg.norm(data.xpos[cell.object_body][:2] - rest[:2]))
+    pushed = float(np.linalg.norm(data.xipos[cell.object_body][:2] - rest[:2]))
     ex.set_gripper(CLOSED, 0.8)
     ex.frame("grasp")
     ex.follow(time_parameterise(up, line=True))
-    rise0 = float(data.xpos[cell.object_body][2] - rest[2])
+    rise0 = float(data.xipos[cell.object_body][2] - rest[2])
     ex.hold(HOLD_S)
-    rise1 = float(data.xpos[cell.object_body][2] - rest[2])
+    rise1 = float(data.xipos[cell.object_body][2] - rest[2])
     ex.frame("held")
     result.rise_m = rise1
     result.held = rise0 >= HELD_RISE and rise1 >= HELD_RISE
