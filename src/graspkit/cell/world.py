@@ -202,7 +202,8 @@ def add_object(spec, obj: ObjectSpec, name: str = "object", pos=None):
             body.add_geom(name=f"{name}_look", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_mesh",
                           contype=0, conaffinity=0, mass=0.0,
                           **{k: v for k, v in common.items() if k in ("rgba", "material")})
-            share = parts.volumes() / parts.volumes().sum()
+            volume = parts.volumes()
+            share = volume / volume.sum()
             for k, v in enumerate(parts.vertices):
                 spec.add_mesh(name=f"{name}_part{k}", uservert=v.ravel().tolist())
                 body.add_geom(name=f"{name}_geom{k}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_part{k}",
