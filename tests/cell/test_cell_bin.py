@@ -112,6 +112,41 @@ def test_an_unsure_answer_is_set_aside_in_the_manual_bin():
     assert p.destination == p.landed == "carton" and p.right_bin is True
 
 
+def test_an_object_lost_on_the_way_to_the_camera_is_a_drop_not_a_classification(monkeypatch):
+    """Let go (gripper open, vacuum off) while the arm waits at the camera station: the pick ends
+    as dropped before the material job is asked, instead of classifying an empty picture and
+    planning the place from where the object fell."""
+    from types import SimpleNamespace
+
+    from graspkit.cell.execute import OPEN, Executor
+
+    asked = []
+
+    class Material:
+        def predict(self, image):
+            asked.append(image.shape)
+            return SimpleNamespace(material="carton", confidence=0.99, unsure=False)
+
+    hold = Executor.hold
+
+    def let_go_at_the_station(self, seconds):
+        if seconds == 0.3 and self.tcp()[0][1] < 0.0:  # the pause at the camera station (y -0.22 m)
+            self.grip = OPEN
+            for f in self.before_step:
+                if hasattr(getattr(f, "__self__", None), "vacuum"):
+                    f.__self__.vacuum = False
+        hold(self, seconds)
+
+    monkeypatch.setattr(Executor, "hold", let_go_at_the_station)
+    run = binpick.run_bin(0, 0, Material(), names=["carton"], image_size=96, verify=False)
+    lifted = [p for p in run.picks if p.lifted]
+    assert lifted, run.picks  # (the first pick at this size misses; a later one lifts it)
+    for p in lifted:
+        assert p.cause == "dropped" and "lost on the way to the camera" in p.reason, p
+        assert p.predicted is None
+    assert not asked and run.objects[0]["bin"] is None
+
+
 def test_the_station_lamp_exposes_the_backdrop_at_its_albedo():
     from graspkit.cell.bincell import BACKDROP_RGBA
 

@@ -526,6 +526,9 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     planning += (time.perf_counter() - t0) * 1e3
     ex.follow(time_parameterise(to_show))
     ex.hold(0.3)
+    moved = _slipped_by(cell, data, held, attached)
+    if moved > LOST_SHIFT:  # physics: it fell on the way (a real cell's finger or vacuum sensor)
+        return abort("dropped", f"lost on the way to the camera (moved {moved * 100:.0f} cm from where it was held)")
     shown = br.classify_rig.view(data, cell.classify_camera)
     t0 = time.perf_counter()
     result = material.predict(shown)
@@ -592,6 +595,14 @@ def _verify(br: BinRun, data, pick: Pick, before, target: np.ndarray, scored: li
         pick.left_pile = bool(np.isin(br.rig.segmentation(data), geoms).sum() < LEFT_SHARE * shown) if shown else None
     if on_frame is not None:
         on_frame("verify", difference_picture(before.depth, after.depth, mask), pick)
+
+
+LOST_SHIFT = 0.03  # m an object may move in the jaws or on the cup before it counts as lost
+
+
+def _slipped_by(cell: BinCell, data, k: int, held: Attachment) -> float:
+    """How far (m) object ``k`` now lies from where ``held`` had it in the TCP frame."""
+    return float(np.linalg.norm(_attachment(cell, data, k).T_tcp_object[:3, 3] - held.T_tcp_object[:3, 3]))
 
 
 def _attachment(cell: BinCell, data, k: int) -> Attachment:
