@@ -19,20 +19,27 @@ G = 9.81
 HALF = (0.04, 0.05, 0.03)  # the carton's half extents
 
 
-def _rig(mass: float, tilt_deg: float = 0.0, gap: float | None = None, offset=(0.0, 0.0)):
-    """A table plane, one carton (or two, ``gap`` apart) of ``mass`` kg each, and the suction tool
-    hanging straight down (turned ``tilt_deg`` about y) from a carriage on a vertical slide."""
+def _rig(mass: float, tilt_deg: float = 0.0, gap: float | None = None, offset=(0.0, 0.0), travel: float = 0.0,
+         cylinder: float | None = None):
+    """A table plane, one carton (or two, ``gap`` apart) of ``mass`` kg each, or a ``cylinder`` of
+    that radius lying on its side (axis along y, 12 cm long), and the suction tool (a lip of
+    ``travel``: 0 rigid, else a bellows) hanging straight down (turned ``tilt_deg`` about y) from a
+    carriage on a vertical slide."""
     spec = mujoco.MjSpec()
     world._apply_contact(spec)
     w = spec.worldbody
     w.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.1])
     centres = [(0.0, 0.0)] if gap is None else [(-(gap / 2 + HALF[0]), 0.0), (gap / 2 + HALF[0], 0.0)]
     for i, (cx, cy) in enumerate(centres):
-        b = w.add_body(name=f"box{i}", pos=[cx, cy, HALF[2]])
+        b = w.add_body(name=f"box{i}", pos=[cx, cy, HALF[2] if cylinder is None else cylinder])
         b.add_freejoint()
-        b.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(HALF), mass=mass, friction=list(world.OBJECT_FRICTION),
-                   condim=4)
-    top = 2 * HALF[2]
+        if cylinder is None:
+            b.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(HALF), mass=mass,
+                       friction=list(world.OBJECT_FRICTION), condim=4)
+        else:
+            b.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[cylinder, 0.06, 0], quat=[0.7071068, 0.7071068, 0, 0],
+                       mass=mass, friction=list(world.OBJECT_FRICTION), condim=4)
+    top = 2 * HALF[2] if cylinder is None else 2 * cylinder
     length = suction.PLATE + suction.TUBE + suction.HOUSING + 2 * suction.LIP_RADIUS
     car = w.add_body(name="carriage", pos=[offset[0], offset[1], top + length + 0.02], gravcomp=1.0)
     car.add_joint(name="z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
@@ -40,7 +47,8 @@ def _rig(mass: float, tilt_deg: float = 0.0, gap: float | None = None, offset=(0
                  conaffinity=0)
     q = np.zeros(4)
     mujoco.mju_axisAngle2Quat(q, [0, 1, 0], np.pi + np.deg2rad(tilt_deg))
-    car.add_site(name="mount", quat=list(q)).attach_body(suction.suction_tool_spec().worldbody.first_body(), "s_", "")
+    car.add_site(name="mount", quat=list(q)).attach_body(suction.suction_tool_spec(travel=travel).worldbody.first_body(),
+                                                        "s_", "")
     for b in spec.bodies:
         if b.name.startswith("s_"):
             b.gravcomp = 1.0  # the controller carries the tool's own weight, as the cell's changer does
@@ -48,7 +56,7 @@ def _rig(mass: float, tilt_deg: float = 0.0, gap: float | None = None, offset=(0
                       biasprm=[0, -20000, -800] + [0] * 7, biastype=mujoco.mjtBias.mjBIAS_AFFINE)
     m = spec.compile()
     boxes = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"box{i}") for i in range(len(centres))]
-    return m, mujoco.MjData(m), suction.SuctionCup(m, "s_", boxes), boxes, top
+    return m, mujoco.MjData(m), suction.SuctionCup(m, "s_", boxes, travel=travel), boxes, top
 
 
 def _pick(mass: float, **kw) -> tuple[suction.Seal, float]:
@@ -112,3 +120,33 @@ def test_a_cup_that_cannot_seal_lifts_nothing(case):
     seal, rise = _pick(0.3, **case)
     assert not seal.sealed and seal.fraction <= suction.SEAL_MIN
     assert rise < 0.003
+
+
+def test_the_bellows_lip_follows_a_cylinder_of_its_smallest_radius_and_not_a_narrower_one():
+    """The bin cell's bellows lip (4 mm per segment) seals on a bottle-like cylinder whose sag across
+    the ring is within its travel, where a rigid ring rests on two points only; on a cylinder
+    narrower than its smallest radius (30 mm) it does not seal either."""
+    t = suction.BELLOWS_TRAVEL
+    r_min = suction.smallest_radius(suction.CUP_DIAMETER, t)
+    a = suction.CUP_DIAMETER / 2
+    assert r_min == pytest.approx(0.0301, abs=2e-4) and r_min - np.sqrt(r_min ** 2 - a ** 2) == pytest.approx(t)
+    assert suction.normal_tolerance_deg(suction.CUP_DIAMETER, t) == pytest.approx(np.degrees(np.arcsin(a / r_min)))
+    assert suction.normal_tolerance_deg(suction.CUP_DIAMETER, 0.0) == suction.NORMAL_TOL_DEG
+    wide = 1.5 * r_min  # sag 2.1 mm
+    seal, rise = _pick(0.1, travel=t, cylinder=wide)
+    assert seal.sealed and seal.fraction > suction.SEAL_MIN and rise > 0.06, seal
+    seal, rise = _pick(0.1, travel=0.0, cylinder=wide)
+    assert not seal.sealed and rise < 0.003, seal
+    seal, rise = _pick(0.1, travel=t, cylinder=0.6 * r_min)  # sag 7 mm
+    assert not seal.sealed and rise < 0.003, seal
+
+
+@pytest.mark.parametrize("case", [dict(), dict(offset=(HALF[0], 0.0)), dict(gap=0.012)],
+                         ids=["flat", "over-the-edge", "over-a-gap"])
+def test_the_bellows_lip_seals_on_a_flat_face_and_still_not_over_an_edge_or_a_gap(case):
+    seal, rise = _pick(0.3, travel=suction.BELLOWS_TRAVEL, **case)
+    if case:
+        assert not seal.sealed and rise < 0.003, seal
+    else:
+        # carried the carriage's 8 cm (the lip's and the compensator's springs give back what they took)
+        assert seal.fraction == 1.0 and 0.07 < rise < 0.085, seal

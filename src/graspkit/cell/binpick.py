@@ -176,7 +176,7 @@ class BinRun:
     """One run's cell: the model with its objects, the cameras, the planner, the tool changer."""
 
     def __init__(self, names: list[str], seed: int, run: int, image_size: int = 320, manual_sort: bool = True) -> None:
-        from graspkit.cell.suction import SuctionCup
+        from graspkit.cell.suction import BELLOWS_TRAVEL, SuctionCup
         from graspkit.cell.toolchanger import PREFIX, TOOLS, ToolChanger
 
         rng = np.random.default_rng([seed, run, 9999])
@@ -190,7 +190,7 @@ class BinRun:
         self.kin.update({("mount", t): Kinematics(t, PREFIX[t] + "mount") for t in TOOLS})
         self.kin[None] = self.kin[("mount", "gripper")]  # the bare flange
         self.planner = Planner(self.cell, self.kin[None])
-        self.cup = SuctionCup(self.cell.model, PREFIX["suction"], self.cell.object_bodies)
+        self.cup = SuctionCup(self.cell.model, PREFIX["suction"], self.cell.object_bodies, travel=BELLOWS_TRAVEL)
 
     def set_tool(self, tool: str | None) -> None:
         """The planner's robot: the arm with ``tool`` (``None``: the bare flange)."""

@@ -5,13 +5,17 @@ slide (a level compensator, :data:`COMPLIANCE_STROKE` of travel, so that the cup
 onto a surface whose height the camera knows to a few millimetres without pushing the object into
 the table). The cup's lip swivels on a ball joint about its ring's centre, up to
 :data:`SWIVEL_DEG` (as a bellows or swivel cup lies down on a face that is not square to the
-tool); it is a ring of :data:`LIP_SEGMENTS` small rigid spheres: MuJoCo's contacts between those
-spheres and an object are what the seal is judged from.
+tool); it is a ring of :data:`LIP_SEGMENTS` small spheres: MuJoCo's contacts between those
+spheres and an object are what the seal is judged from. In the bin cell's bellows cup each
+segment also gives along the axis on its own spring, up to :data:`BELLOWS_TRAVEL`, so the ring
+follows a curved face (a bottle) as a soft lip does; the conveyor's and the container's rings
+are rigid.
 
 **Seal** (:meth:`SuctionCup.seal`): a lip segment seals on an object when MuJoCo reports a contact
 between them closer than :data:`CONTACT_TOL` (the lip geoms' margin; such contacts carry no
 force until they touch, MuJoCo's ``gap``) whose normal lies within :data:`NORMAL_TOL_DEG` of the
-lip's axis. The seal fraction is the share of the ring's segments that seal on one and the same
+lip's axis (a bellows lip: :func:`normal_tolerance_deg`, the turn of the face of the smallest
+cylinder its segments follow). The seal fraction is the share of the ring's segments that seal on one and the same
 object (a cup over two objects, or over an edge or a gap, seals on neither).
 
 **Leak rule** (:func:`holding_force`): a fully sealed ring holds the full vacuum; a ring with
@@ -50,6 +54,12 @@ COMPLIANCE_STROKE = 0.015  # m the spring-loaded cup can be pushed in
 COMPLIANCE_STIFFNESS = 300.0  # N/m
 COMPLIANCE_PRELOAD = 3.0  # N with the cup fully out
 SWIVEL_DEG = 15.0  # the lip turns to lie on a face up to this far from square to the tool
+#: how far (m) each segment of the bin cell's bellows lip gives along the cup's axis, so that the
+#: ring follows a curved face (a modelling assumption for a 30 mm bellows cup of soft silicone, like
+#: the leak rule: it seals on a cylinder of radius >= (a^2 + d^2) / 2d = 30 mm, a = the ring's 15 mm
+#: radius); 0 = a rigid ring (the conveyor's 8 mm cup, the container's pad)
+BELLOWS_TRAVEL = 0.004
+LIP_SEGMENT_STIFFNESS = 50.0  # N/m per segment: the lip gives (0.2 N a segment at full travel) before the 3 N compensator
 SWIVEL_STIFFNESS = 0.05  # N m / rad back to square
 PLATE = 0.008  # m, changer plate thickness (the tool side of the changer)
 TUBE = 0.09  # m from the plate to the cup's housing
@@ -70,10 +80,30 @@ def holding_force(seal_fraction: float, limit: float = FORCE_LIMIT) -> float:
     return limit * float(np.clip((s - SEAL_MIN) / (1.0 - SEAL_MIN), 0.0, 1.0))
 
 
-def suction_tool_spec(mass: float = 0.4, diameter: float = CUP_DIAMETER):
+def smallest_radius(diameter: float = CUP_DIAMETER, travel: float = BELLOWS_TRAVEL) -> float:
+    """The smallest radius (m) of a cylinder the lip ring of ``diameter`` follows with ``travel`` per
+    segment: where the cylinder's sag across the ring, ``R - sqrt(R^2 - a^2)``, equals the travel
+    (infinite for a rigid ring)."""
+    a = float(diameter) / 2
+    return float("inf") if travel <= 0 else (a * a + travel * travel) / (2 * travel)
+
+
+def normal_tolerance_deg(diameter: float = CUP_DIAMETER, travel: float = BELLOWS_TRAVEL) -> float:
+    """How far (degrees) a contact's normal may lie from the cup's axis and still seal: a rigid ring
+    :data:`NORMAL_TOL_DEG`; a bellows lip as far as the surface of its :func:`smallest_radius` turns
+    at the ring (30 degrees for the bin's cup), since its segments tilt with the face they follow."""
+    r = smallest_radius(diameter, travel)
+    if not np.isfinite(r):
+        return NORMAL_TOL_DEG
+    return max(NORMAL_TOL_DEG, float(np.degrees(np.arcsin(min(1.0, diameter / 2 / r)))))
+
+
+def suction_tool_spec(mass: float = 0.4, diameter: float = CUP_DIAMETER, travel: float = 0.0):
     """The suction tool as an MjSpec whose first body ``tool`` has its frame on the changer face
     (z along the tool, away from the flange); sites ``mount`` (the face) and ``tcp`` (the lip's
-    centre, the cup fully out). ``diameter``: of the lip ring (the conveyor's small cup: 8 mm)."""
+    centre, the cup fully out). ``diameter``: of the lip ring (the conveyor's small cup: 8 mm);
+    ``travel``: each lip segment on its own spring slide along the axis that far (a bellows lip,
+    :data:`BELLOWS_TRAVEL` for the bin cell's cup; 0: a rigid ring)."""
     import mujoco
 
     from graspkit.cell.world import _apply_contact
@@ -104,9 +134,15 @@ def suction_tool_spec(mass: float = 0.4, diameter: float = CUP_DIAMETER):
                  rgba=[0.1, 0.1, 0.1, 1], contype=0, conaffinity=0)
     for i in range(LIP_SEGMENTS):
         a = 2 * np.pi * i / LIP_SEGMENTS
-        lip.add_geom(name=f"lip{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LIP_RADIUS, 0, 0],
-                     pos=[r * np.cos(a), r * np.sin(a), 0], mass=0.001, rgba=[0.1, 0.1, 0.1, 1],
-                     margin=CONTACT_TOL, gap=CONTACT_TOL, friction=[0.9, 0.01, 0.0001], condim=4)
+        at = [r * np.cos(a), r * np.sin(a), 0]
+        holder, pos = lip, at
+        if travel > 0:  # a bellows segment: pushed in along the axis against its spring, out at rest
+            holder, pos = lip.add_body(name=f"segment{i}", pos=at), [0, 0, 0]
+            holder.add_joint(name=f"give{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[-travel, 0.0],
+                             stiffness=LIP_SEGMENT_STIFFNESS, springref=0.002, damping=0.5, armature=1e-4)
+        holder.add_geom(name=f"lip{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LIP_RADIUS, 0, 0],
+                        pos=pos, mass=0.001, rgba=[0.1, 0.1, 0.1, 1],
+                        margin=CONTACT_TOL, gap=CONTACT_TOL, friction=[0.9, 0.01, 0.0001], condim=4)
     lip.add_site(name="tcp", pos=[0, 0, LIP_RADIUS])
     return spec
 
@@ -130,10 +166,11 @@ class SuctionCup:
     """The suction tool of a compiled model (names under ``prefix``): judges the seal from the
     contacts and applies the holding force each step while the vacuum is on.
 
-    ``objects``: body ids it may hold (the seal is judged only against these); ``diameter``: of the
-    tool's lip ring (as built by :func:`suction_tool_spec`), which sets the force limit."""
+    ``objects``: body ids it may hold (the seal is judged only against these); ``diameter`` and
+    ``travel``: of the tool's lip ring (as built by :func:`suction_tool_spec`), which set the force
+    limit and how far from the axis a sealing contact's normal may turn."""
 
-    def __init__(self, model, prefix: str, objects, diameter: float = CUP_DIAMETER) -> None:
+    def __init__(self, model, prefix: str, objects, diameter: float = CUP_DIAMETER, travel: float = 0.0) -> None:
         import mujoco
 
         def gid(name):
@@ -155,7 +192,7 @@ class SuctionCup:
         self.vacuum = False
         self.last = Seal(-1, 0.0, 0.0, np.zeros(LIP_SEGMENTS, bool))
         self._pushed: int = -1  # body carrying the force put on last step
-        self.cos_tol = float(np.cos(np.deg2rad(NORMAL_TOL_DEG)))
+        self.cos_tol = float(np.cos(np.deg2rad(normal_tolerance_deg(diameter, travel))))
 
     def compression(self, data) -> float:
         """How far (m) the cup is pushed into its spring: the level compensator's sensor."""

@@ -52,11 +52,12 @@ def gripper_tool_spec():
 
 
 def tool_spec(tool: str):
-    from graspkit.cell.suction import suction_tool_spec
+    from graspkit.cell.suction import BELLOWS_TRAVEL, suction_tool_spec
 
     if tool not in TOOLS:
         raise ValueError(f"unknown tool {tool!r}; tools: {', '.join(TOOLS)}")
-    return gripper_tool_spec() if tool == "gripper" else suction_tool_spec()
+    # the bin cell's 30 mm cup is a bellows cup (its lip follows curved plastic)
+    return gripper_tool_spec() if tool == "gripper" else suction_tool_spec(travel=BELLOWS_TRAVEL)
 
 
 def tool_robot_spec(tool: str):
