@@ -47,8 +47,8 @@ def _rig(mass: float, tilt_deg: float = 0.0, gap: float | None = None, offset=(0
                  conaffinity=0)
     q = np.zeros(4)
     mujoco.mju_axisAngle2Quat(q, [0, 1, 0], np.pi + np.deg2rad(tilt_deg))
-    car.add_site(name="mount", quat=list(q)).attach_body(suction.suction_tool_spec(travel=travel).worldbody.first_body(),
-                                                        "s_", "")
+    tool = suction.suction_tool_spec(travel=travel).worldbody.first_body()
+    car.add_site(name="mount", quat=list(q)).attach_body(tool, "s_", "")
     for b in spec.bodies:
         if b.name.startswith("s_"):
             b.gravcomp = 1.0  # the controller carries the tool's own weight, as the cell's changer does

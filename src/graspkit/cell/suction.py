@@ -15,8 +15,8 @@ are rigid.
 between them closer than :data:`CONTACT_TOL` (the lip geoms' margin; such contacts carry no
 force until they touch, MuJoCo's ``gap``) whose normal lies within :data:`NORMAL_TOL_DEG` of the
 lip's axis (a bellows lip: :func:`normal_tolerance_deg`, the turn of the face of the smallest
-cylinder its segments follow). The seal fraction is the share of the ring's segments that seal on one and the same
-object (a cup over two objects, or over an edge or a gap, seals on neither).
+cylinder its segments follow). The seal fraction is the share of the ring's segments that seal on
+one and the same object (a cup over two objects, or over an edge or a gap, seals on neither).
 
 **Leak rule** (:func:`holding_force`): a fully sealed ring holds the full vacuum; a ring with
 gaps leaks, and the vacuum generator holds a pressure that falls linearly with the leaking share
@@ -59,7 +59,8 @@ SWIVEL_DEG = 15.0  # the lip turns to lie on a face up to this far from square t
 #: the leak rule: it seals on a cylinder of radius >= (a^2 + d^2) / 2d = 30 mm, a = the ring's 15 mm
 #: radius); 0 = a rigid ring (the conveyor's 8 mm cup, the container's pad)
 BELLOWS_TRAVEL = 0.004
-LIP_SEGMENT_STIFFNESS = 50.0  # N/m per segment: the lip gives (0.2 N a segment at full travel) before the 3 N compensator
+#: N/m per segment: the lip gives (0.2 N a segment at full travel) before the 3 N compensator moves
+LIP_SEGMENT_STIFFNESS = 50.0
 SWIVEL_STIFFNESS = 0.05  # N m / rad back to square
 PLATE = 0.008  # m, changer plate thickness (the tool side of the changer)
 TUBE = 0.09  # m from the plate to the cup's housing

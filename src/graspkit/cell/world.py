@@ -9,7 +9,9 @@ UR5e's ``attachment_site`` (its tool flange). What the cell adds on top, in the 
   the position servos track the planned joints instead of sagging;
 - **contact settings** (:data:`CONTACT`): elliptic friction cones, ``impratio`` 10 (the 2F-85's own
   setting, applied to the whole model so the attach does not conflict) and noslip iterations, which
-  keep a held object from creeping out of the pads;
+  keep a held object from creeping out of the pads; the pads get ``condim`` 4 and a torsional
+  friction (:func:`pad_torsion`), so a held object does not spin about the closing line;
+- concave YCB objects collide as convex parts (:mod:`graspkit.cell.collision`), seen as their mesh;
 - the world frame: the table top is ``z = 0``, the robot's base stands on it at the origin, objects
   are picked around :data:`PICK_CENTRE` and placed into the bin at :data:`BIN_CENTRE`; the camera
   looks straight down on the pick area from :data:`CAMERA_HEIGHT`.
