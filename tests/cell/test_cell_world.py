@@ -149,3 +149,23 @@ def test_pads_resist_a_twist_up_to_their_torsional_friction():
     assert all(cell.model.geom_condim[g] == 4 for g in cell.pad_geoms)
     assert all(cell.model.geom_friction[g][1] == pytest.approx(world.pad_torsion(cell.model.geom_friction[g][0]))
                for g in cell.pad_geoms)
+
+
+def test_a_sorted_bottle_has_a_cap_and_mostly_a_label_that_neither_collide_nor_weigh():
+    from graspkit.cell.objects import LABEL_P
+
+    plain = object_spec("bottle", np.random.default_rng(5))
+    dressed = object_spec("bottle", np.random.default_rng(5), material_look=True)
+    assert plain.decor == () and dressed.parts == plain.parts  # the same bottle, dressed
+    labels = sum(len(object_spec("bottle", np.random.default_rng(s), material_look=True).decor) == 2
+                 for s in range(400))
+    assert abs(labels / 400 - LABEL_P) < 0.07  # +- 3 binomial sd
+    body, neck = dressed.parts
+    cap = dressed.decor[0][0]
+    assert cap.pos[2] + cap.size[1] == pytest.approx(neck.pos[2] + neck.size[1] + 0.0005)  # on the neck's top
+    cell = world.build_cell(dressed)
+    m = cell.model
+    decor = [g for g in cell.object_geoms if m.geom(g).name.startswith("object_decor")]
+    assert len(decor) == len(dressed.decor)
+    assert all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 for g in decor)
+    assert m.body_mass[cell.object_body] == pytest.approx(dressed.mass)

@@ -91,6 +91,8 @@ class ObjectSpec:
     source: str = "ycb"
     material: str | None = None  # "carton" / "plastic" (MATERIAL), None when neither
     shiny: bool = False  # specular (plastic) or matte
+    #: what is seen but does not collide or weigh: ``(primitive, rgba)`` pairs (a bottle's cap, label)
+    decor: tuple = ()
 
     def to_dict(self) -> dict:
         return {"name": self.name, "mass_kg": round(self.mass, 4), "source": self.source, "material": self.material}
@@ -127,7 +129,43 @@ def object_spec(name: str, rng: np.random.Generator, material_look: bool = False
         base = np.array(LOOK[material][int(rng.integers(len(LOOK[material])))])
         rgb = np.clip(base + rng.normal(0, 0.03, 3), 0, 1)
         spec = dataclasses.replace(spec, rgba=tuple(float(c) for c in rgb) + (1.0,), shiny=material == "plastic")
+        if name == "bottle":
+            # its own stream, spawned (the pile's draws stay as they were)
+            spec = dataclasses.replace(spec, decor=bottle_decor(spec, np.random.default_rng(
+                rng.bit_generator.seed_seq.spawn(1)[0])))
     return spec
+
+
+#: a procedural bottle's label: share of bottles, and where it runs along the body (fractions of its
+#: height), as the photo simulator draws them (graspkit.sim.material_photos._bottle: 65 %, from 0.15-0.65)
+LABEL_P = 0.65
+LABEL_SPAN = (0.15, 0.65)
+LABEL_MIN = 0.12
+
+
+def _hsv(h: float, s: float, v: float) -> tuple[float, float, float, float]:
+    import colorsys
+
+    return tuple(float(c) for c in colorsys.hsv_to_rgb(h, s, v)) + (1.0,)
+
+
+def bottle_decor(spec: ObjectSpec, rng: np.random.Generator) -> tuple:
+    """A procedural bottle's cap (always) and printed label band (:data:`LABEL_P` of bottles), drawn
+    as the photo simulator draws them: cap colour any hue and saturation at value 0.5-1, label any hue
+    and saturation at value 0.4-1, the band between two heights in :data:`LABEL_SPAN` of the body, at
+    least :data:`LABEL_MIN` of it tall. Visual only: they neither collide nor weigh."""
+    body, neck = spec.parts[0], spec.parts[1]
+    r, h = body.size
+    rn, hn = neck.size
+    cap_h = min(0.012, hn)
+    out = [(Primitive("cylinder", (1.15 * rn, cap_h / 2), (0.0, 0.0, neck.pos[2] + hn - cap_h / 2 + 0.0005), 0.0),
+            _hsv(rng.uniform(0, 1), rng.uniform(0, 1), rng.uniform(0.5, 1.0)))]
+    if rng.random() < LABEL_P:
+        a, b = sorted(rng.uniform(*LABEL_SPAN, 2))
+        b = max(b, a + LABEL_MIN)
+        out.append((Primitive("cylinder", (r + 0.0006, float((b - a) * h)), (0.0, 0.0, float(h * (a + b))), 0.0),
+                    _hsv(rng.uniform(0, 1), rng.uniform(0, 1), rng.uniform(0.4, 1.0))))
+    return tuple(out)
 
 
 def _object_spec(name: str, rng: np.random.Generator) -> ObjectSpec:

@@ -51,7 +51,8 @@ def object_mesh(cell, data) -> tuple[np.ndarray, np.ndarray]:
     parts = []
     seen_only = [g for g in cell.object_geoms if m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0
                  and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
-    for g in seen_only[:1] or cell.object_geoms:
+    felt = [g for g in cell.object_geoms if m.geom_contype[g] or m.geom_conaffinity[g]]  # not a label
+    for g in seen_only[:1] or felt:
         t = m.geom_type[g]
         if seen_only:
             k = m.geom_dataid[g]

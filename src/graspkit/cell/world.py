@@ -215,6 +215,10 @@ def add_object(spec, obj: ObjectSpec, name: str = "object", pos=None):
             kind = mujoco.mjtGeom.mjGEOM_BOX if p.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
             body.add_geom(name=f"{name}_geom{i}", type=kind, size=list(p.size) + [0.0] * (3 - len(p.size)),
                           pos=list(p.pos), mass=p.mass, **common)
+    for i, (p, rgba) in enumerate(obj.decor):  # seen, not felt: a cap, a label
+        kind = mujoco.mjtGeom.mjGEOM_BOX if p.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+        body.add_geom(name=f"{name}_decor{i}", type=kind, size=list(p.size) + [0.0] * (3 - len(p.size)),
+                      pos=list(p.pos), mass=0.0, rgba=list(rgba), contype=0, conaffinity=0)
     return body
 
 
