@@ -58,8 +58,11 @@ def test_unreachable_targets_are_refused_with_a_reason(planner):
         planner.kin.inverse([0.0, 1.3, 0.1], top_down_rotation(0.0))
     # a pose whose fingers are inside the table: IK finds it, the planner refuses it
     q = planner.kin.inverse([PICK_CENTRE[0], PICK_CENTRE[1], -0.01], top_down_rotation(0.0), seeds=[HOME])
-    with pytest.raises(Unreachable, match="collides .*table"):
+    with pytest.raises(Unreachable, match="goal configuration collides .*table"):
         planner.plan(HOME, q)
+    # from there back (a start in collision): refused naming the start, before OMPL is asked
+    with pytest.raises(Unreachable, match="start configuration collides .*table"):
+        planner.plan(q, HOME)
 
 
 def _free_by_mujoco(cell, q) -> bool:

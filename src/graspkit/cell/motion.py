@@ -233,11 +233,16 @@ class Planner:
     def plan(self, qa: np.ndarray, qb: np.ndarray, attached: Attachment | None = None,
              time_limit: float = 2.0) -> list[np.ndarray]:
         """Collision-free waypoints from ``qa`` to ``qb`` (both included); :class:`Unreachable` when
-        the goal collides or no path is found."""
+        the start or the goal collides or no path is found."""
         qa, qb = np.asarray(qa, float), np.asarray(qb, float)
         hit = self.collisions(qb, attached)
         if hit:
             raise Unreachable(f"the goal configuration collides ({hit[0][0]} with {hit[0][1]})")
+        if not self.valid(qa, attached):
+            # OMPL would fail too, after printing "start tree could not be initialized" to stderr
+            hit = self.collisions(qa, attached)
+            why = f"collides ({hit[0][0]} with {hit[0][1]})" if hit else "is outside the joint limits"
+            raise Unreachable(f"the start configuration {why}")
         if self.segment_free(qa, qb, attached):
             return [qa, qb]
         return self._rrt(qa, qb, attached, time_limit)
