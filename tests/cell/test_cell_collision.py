@@ -17,6 +17,7 @@ pytest.importorskip("coacd")
 
 from graspkit.cell import collision, world  # noqa: E402
 from graspkit.cell.objects import YCB_MASS_G, ObjectSpec, object_spec, ycb_dir  # noqa: E402
+from graspkit.io.atomic import sha256_file  # noqa: E402
 
 ARM, WIDTH, HEIGHT = 0.10, 0.02, 0.02  # an L of two 10 x 2 x 2 cm arms meeting at the origin
 
@@ -88,7 +89,7 @@ def test_parts_files_round_trip_and_bad_files_are_refused(tmp_path):
     assert len(back.vertices) == len(parts.vertices)
     assert np.allclose(np.concatenate(back.vertices), np.concatenate(parts.vertices), atol=1e-6)
     assert collision.load_parts(p, "another mesh") is None
-    assert not list(tmp_path.glob("*.tmp"))  # written through a temporary file, renamed
+    assert [f.name for f in tmp_path.iterdir()] == ["l.npz"]  # written through a temporary file, renamed
     bad = tmp_path / "cut.npz"
     bad.write_bytes(p.read_bytes()[:200])
     with pytest.raises(ValueError, match="cut.npz"):
@@ -110,7 +111,7 @@ def test_shipped_manifest_covers_every_known_object_and_matches_the_installed_me
     assert set(manifest) == set(YCB_MASS_G)
     for name in ("011_banana", "025_mug", "037_scissors", "055_baseball", "004_sugar_box"):
         e = manifest[name]
-        assert e["source_sha256"] == collision.sha256(ycb_dir() / f"{name}.stl"), name
+        assert e["source_sha256"] == sha256_file(ycb_dir() / f"{name}.stl"), name
         assert (e["collision"] == "parts") == (e["gap_p99_mm"] > collision.GAP_LIMIT_M * 1e3)
     assert manifest["011_banana"]["collision"] == "parts" and manifest["055_baseball"]["collision"] == "hull"
     banana = collision.collision_parts("011_banana", ycb_dir() / "011_banana.stl")

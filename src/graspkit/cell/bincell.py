@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from graspkit.cell.objects import ObjectSpec
-from graspkit.cell.world import ARM_JOINTS, _has_ancestor, add_bin, add_object, add_scenery, arm_spec, data_at_home
+from graspkit.cell.world import (ARM_JOINTS, _has_ancestor, add_bin, add_object, add_scenery, arm_spec, data_at_home,
+                                 mesh_vertices)
 
 #: the bin of each material, either side of the pick area
 BINS = {"carton": (0.47, 0.25), "plastic": (-0.47, 0.25)}
@@ -176,8 +177,7 @@ def object_points(cell: BinCell, data, k: int) -> np.ndarray:
             ring = np.stack([size[0] * np.cos(a), size[0] * np.sin(a)], 1)
             local = np.vstack([np.c_[ring, np.full(24, z)] for z in (-size[1], size[1])])
         elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            mid = m.geom_dataid[g]
-            local = m.mesh_vert[m.mesh_vertadr[mid]:m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
+            local = mesh_vertices(m, g)
         else:
             local = np.zeros((1, 3))
         pts.append(local @ R.T + p)

@@ -21,16 +21,16 @@ folder (``GRASPKIT_CACHE`` or ``~/.cache/graspkit``), written atomically.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+
+from graspkit.io.atomic import atomic_path, sha256_file, write_text
 
 #: the hull stays when its surface is within this of the object's over 99 % of the hull (m)
 GAP_LIMIT_M = 0.005
@@ -52,10 +52,6 @@ class Parts:
         from scipy.spatial import ConvexHull
 
         return np.array([ConvexHull(v).volume for v in self.vertices])
-
-
-def sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def read_stl(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -113,22 +109,12 @@ def decompose(v: np.ndarray, f: np.ndarray) -> Parts:
 
 
 def save_parts(path: Path, parts: Parts, source_sha256: str) -> None:
-    """``parts`` as one compressed ``.npz`` (no pickles), written to a temporary file and renamed
-    into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """``parts`` as one compressed ``.npz`` (no pickles), written atomically."""
     arrays = {"vertices": np.concatenate(parts.vertices).astype(np.float32),
               "vertex_counts": np.array([len(v) for v in parts.vertices], np.int32),
               "source_sha256": np.array(source_sha256)}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **arrays)
 
 
 def load_parts(path: Path, source_sha256: str | None = None) -> Parts | None:
@@ -166,7 +152,7 @@ def collision_parts(name: str, stl: Path) -> Parts | None:
     """How object ``name`` (its mesh ``stl``) collides: ``None`` = its convex hull, else its parts.
     The shipped manifest answers for the STLs it was made from; any other mesh is measured, and
     decomposed into the user cache when its hull is too far from it."""
-    digest = sha256(stl)
+    digest = sha256_file(stl)
     entry = _manifest().get(name)
     if entry is not None and entry["source_sha256"] == digest:
         if entry["collision"] == "hull":
@@ -195,7 +181,7 @@ def build_shipped(out: Path, names: list[str], progress=None) -> dict:
     it = progress(names) if progress else names
     for name in it:
         stl = ycb_dir() / f"{name}.stl"
-        digest = sha256(stl)
+        digest = sha256_file(stl)
         if manifest.get(name, {}).get("source_sha256") == digest:
             continue
         v, f = read_stl(stl)
@@ -206,10 +192,7 @@ def build_shipped(out: Path, names: list[str], progress=None) -> dict:
             save_parts(out / f"{name}.npz", parts, digest)
             entry.update(collision="parts", file=f"{name}.npz", parts=len(parts.vertices))
         manifest[name] = entry
-        text = json.dumps(dict(sorted(manifest.items())), indent=1) + "\n"
-        tmp = out / (MANIFEST + ".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, out / MANIFEST)
+        write_text(out / MANIFEST, json.dumps(dict(sorted(manifest.items())), indent=1) + "\n")
     return manifest
 
 

@@ -45,6 +45,7 @@ def object_mesh(cell, data) -> tuple[np.ndarray, np.ndarray]:
     import mujoco
 
     from graspkit._deps import open3d
+    from graspkit.cell.world import mesh_vertices
     from graspkit.sim.tabletop import merge_meshes
 
     m = cell.model
@@ -56,12 +57,10 @@ def object_mesh(cell, data) -> tuple[np.ndarray, np.ndarray]:
         t = m.geom_type[g]
         if seen_only:
             k = m.geom_dataid[g]
-            v = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(np.float64)
+            v = mesh_vertices(m, g)
             f = m.mesh_face[m.mesh_faceadr[k]:m.mesh_faceadr[k] + m.mesh_facenum[k]].astype(np.int64)
         elif t == mujoco.mjtGeom.mjGEOM_MESH:
-            k = m.geom_dataid[g]
-            v = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]].astype(np.float64)
-            v, f = _hull(v)
+            v, f = _hull(mesh_vertices(m, g))
         elif t == mujoco.mjtGeom.mjGEOM_BOX:
             a, b, c = m.geom_size[g]
             mesh = open3d().geometry.TriangleMesh.create_box(2 * a, 2 * b, 2 * c)

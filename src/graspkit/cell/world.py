@@ -212,14 +212,24 @@ def add_object(spec, obj: ObjectSpec, name: str = "object", pos=None):
                               mass=obj.mass * float(share[k]), group=3, **common)
     else:
         for i, p in enumerate(obj.parts):
-            kind = mujoco.mjtGeom.mjGEOM_BOX if p.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
-            body.add_geom(name=f"{name}_geom{i}", type=kind, size=list(p.size) + [0.0] * (3 - len(p.size)),
-                          pos=list(p.pos), mass=p.mass, **common)
+            _add_primitive(body, f"{name}_geom{i}", p, mass=p.mass, **common)
     for i, (p, rgba) in enumerate(obj.decor):  # seen, not felt: a cap, a label
-        kind = mujoco.mjtGeom.mjGEOM_BOX if p.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
-        body.add_geom(name=f"{name}_decor{i}", type=kind, size=list(p.size) + [0.0] * (3 - len(p.size)),
-                      pos=list(p.pos), mass=0.0, rgba=list(rgba), contype=0, conaffinity=0)
+        _add_primitive(body, f"{name}_decor{i}", p, mass=0.0, rgba=list(rgba), contype=0, conaffinity=0)
     return body
+
+
+def _add_primitive(body, name: str, p, **kw):
+    """A :class:`~graspkit.cell.objects.Primitive` (box or cylinder) as a geom of ``body``."""
+    import mujoco
+
+    kind = mujoco.mjtGeom.mjGEOM_BOX if p.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+    return body.add_geom(name=name, type=kind, size=list(p.size) + [0.0] * (3 - len(p.size)), pos=list(p.pos), **kw)
+
+
+def mesh_vertices(model, geom: int) -> np.ndarray:
+    """The vertices ``(V, 3)`` of mesh geom ``geom`` in its own frame, as MuJoCo compiled them."""
+    k = model.geom_dataid[geom]
+    return model.mesh_vert[model.mesh_vertadr[k]:model.mesh_vertadr[k] + model.mesh_vertnum[k]].astype(np.float64)
 
 
 def build_cell(obj: ObjectSpec | None = None, image_size: int = 320) -> Cell:
