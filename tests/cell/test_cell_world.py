@@ -169,3 +169,22 @@ def test_a_sorted_bottle_has_a_cap_and_mostly_a_label_that_neither_collide_nor_w
     assert len(decor) == len(dressed.decor)
     assert all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 for g in decor)
     assert m.body_mass[cell.object_body] == pytest.approx(dressed.mass)
+
+
+@pytest.mark.parametrize("name", ["037_scissors", "011_banana", "026_sponge"])
+def test_a_ycb_object_is_let_go_just_above_the_table_and_stays_where_it_was_put(name):
+    """The lowest point of the object's mesh, as MuJoCo poses it in the world, is 2 mm over the table
+    top (z = 0) at the default pose, and a 3 mm drop by place_object moves it by no more than that."""
+    obj = object_spec(name, np.random.default_rng(0))
+    cell = world.build_cell(obj, image_size=64)
+    d = cell.new_data()
+    mujoco.mj_forward(cell.model, d)
+    look = [g for g in cell.object_geoms if cell.model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+            and cell.model.geom_group[g] != 3]
+    assert len(look) == 1
+    g = look[0]
+    v = world.mesh_vertices(cell.model, g) @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+    assert v[:, 2].min() == pytest.approx(0.002, abs=3e-4)
+    world.place_object(cell, d, world.PICK_CENTRE[0], world.PICK_CENTRE[1], 0.7)
+    v = world.mesh_vertices(cell.model, g) @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+    assert -0.002 < v[:, 2].min() < 0.0015  # resting on the table (contact margin, a little sink)

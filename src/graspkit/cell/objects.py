@@ -106,15 +106,11 @@ def ycb_dir() -> Path:
 
 @lru_cache(maxsize=64)
 def _stl_z_min(path: Path) -> float:
-    """Lowest z of a binary or ASCII STL (metres), read with MuJoCo's own mesh loader."""
-    import mujoco
+    """Lowest z of a binary or ASCII STL in its own frame (metres): the frame the body's mesh geom
+    keeps, whatever centre and principal axes MuJoCo's loader moved the compiled mesh to."""
+    from graspkit.cell.collision import read_stl
 
-    spec = mujoco.MjSpec()
-    spec.add_mesh(name="m", file=str(path))
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="m", contype=0, conaffinity=0)
-    m = spec.compile()
-    # the compiled mesh is re-centred on its centre of mass; the geom carries the offset
-    return float(m.mesh_vert[:, 2].min() + m.geom_pos[0, 2])
+    return float(read_stl(path)[0][:, 2].min())
 
 
 def object_spec(name: str, rng: np.random.Generator, material_look: bool = False) -> ObjectSpec:
