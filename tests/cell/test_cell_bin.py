@@ -19,7 +19,8 @@ mujoco = pytest.importorskip("mujoco")
 
 from faultcheck import refused  # noqa: E402
 from graspkit.cell import binpick  # noqa: E402
-from graspkit.cell.bincell import BIN_WALL, BINS, MANUAL_BIN, MANUAL_INNER, build_bin_cell, in_bin  # noqa: E402
+from graspkit.cell.bincell import (BIN_WALL, BINS, MANUAL_BIN, MANUAL_INNER, PLACE_MARGIN, build_bin_cell,  # noqa: E402
+                                   in_bin, place_spot)
 from graspkit.cell.objects import object_spec  # noqa: E402
 from graspkit.cli.main import app  # noqa: E402
 from graspkit.scene.config import ToolConfig  # noqa: E402
@@ -91,6 +92,28 @@ def test_in_a_bin_means_inside_its_walls_and_below_their_top():
 
 
 @pytest.mark.slow
+def test_the_place_spot_keeps_the_held_objects_footprint_inside_the_walls():
+    inner, c = 0.13, (0.47, 0.25)
+    small = ((-0.02, -0.02), (0.02, 0.02))
+    # a small object goes to the sent-th spot of the five, scaled to the bin (here 1:1)
+    assert place_spot(c, inner, small, 0) == pytest.approx((0.41, 0.19))
+    assert place_spot(c, inner, small, 1) == pytest.approx((0.53, 0.31))
+    assert place_spot(c, inner, small, 4) == pytest.approx((0.47, 0.25))
+    # a 17.5 cm box held at its middle (reach 9.5 cm): at +-6 cm it would stand 2.5 cm over a wall,
+    # so only the middle spot keeps it inside (9.5 cm <= 13 - 1 cm)
+    box = ((-0.095, -0.095), (0.095, 0.095))
+    assert all(place_spot(c, inner, box, k) == pytest.approx(c) for k in range(5))
+    # held off its middle: the spot that centres the footprint over the floor, wider than it or not
+    lopsided = ((-0.02, -0.05), (0.20, 0.05))
+    assert place_spot(c, inner, lopsided, 2) == pytest.approx((0.47 - 0.09, 0.25))
+    # the smaller manual bin scales the spots: 0.06 x 9 / 13
+    assert place_spot(c, 0.09, small, 1) == pytest.approx((0.47 + 0.06 * 9 / 13, 0.25 + 0.06 * 9 / 13))
+    # a footprint that just fits at a corner spot is taken there, 1 mm more is not
+    edge = 0.13 - PLACE_MARGIN - 0.06
+    assert place_spot(c, inner, ((-edge, -edge), (edge, edge)), 0) == pytest.approx((0.41, 0.19))
+    assert place_spot(c, inner, ((-edge - 0.001, -edge), (edge, edge)), 0) == pytest.approx(c)
+
+
 def test_an_unsure_answer_is_set_aside_in_the_manual_bin():
     from types import SimpleNamespace
 

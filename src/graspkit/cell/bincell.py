@@ -36,6 +36,8 @@ ALL_BINS = {**{m: (c, BIN_INNER) for m, c in BINS.items()}, MANUAL: (MANUAL_BIN,
 BIN_WALL = 0.16  # m: deeper than the tabletop's, so that a bottle standing in it stays below the rim
 #: where the n-th object sent to a bin is let go, around its centre (so they do not stack)
 PLACE_SPOTS = ((-0.06, -0.06), (0.06, 0.06), (-0.06, 0.06), (0.06, -0.06), (0.0, 0.0))
+#: m the held object's footprint keeps from a bin's walls when it is let go (it swings a little)
+PLACE_MARGIN = 0.01
 #: where the TCP holds a picked object for the classification camera (tool pointing down)
 SHOW_TCP = np.array([0.40, -0.22, 0.42])
 SHOW_CAMERA_DISTANCE = 0.32  # m from the held object, looking along -y (towards the backdrop)
@@ -182,6 +184,24 @@ def object_points(cell: BinCell, data, k: int) -> np.ndarray:
             local = np.zeros((1, 3))
         pts.append(local @ R.T + p)
     return np.vstack(pts)
+
+
+def place_spot(centre, inner: float, footprint, sent: int = 0) -> tuple[float, float]:
+    """Where the TCP lets go over a bin of floor half side ``inner`` around ``centre`` ``(x, y)``:
+    the first of :data:`PLACE_SPOTS` (scaled to the bin; from the ``sent``-th on, so that objects do
+    not stack) at which the held object's ``footprint`` (``(lo, hi)``: its points' smallest and
+    largest ``(x, y)`` offsets from the TCP) lies :data:`PLACE_MARGIN` inside the walls; when none
+    does, the spot that centres the footprint over the floor (an object wider than the floor is
+    still let go in the middle)."""
+    c = np.asarray(centre, float)[:2]
+    lo, hi = (np.asarray(v, float)[:2] for v in footprint)
+    room = inner - PLACE_MARGIN
+    for k in range(len(PLACE_SPOTS)):
+        spot = c + np.asarray(PLACE_SPOTS[(sent + k) % len(PLACE_SPOTS)]) * (inner / BIN_INNER)
+        if np.all(spot + lo >= c - room) and np.all(spot + hi <= c + room):
+            return float(spot[0]), float(spot[1])
+    mid = c - (lo + hi) / 2
+    return float(mid[0]), float(mid[1])
 
 
 def _add_tray(w) -> list[str]:

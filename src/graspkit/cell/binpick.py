@@ -50,8 +50,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from graspkit.cell.bincell import (ALL_BINS, BIN_INNER, BIN_WALL, BINS, CLASSIFY_SIZE, MANUAL, PLACE_SPOTS, SHOW_TCP,
-                                   BinCell, build_bin_cell, in_bin, object_points)
+from graspkit.cell.bincell import (ALL_BINS, BIN_WALL, BINS, CLASSIFY_SIZE, MANUAL, SHOW_TCP,
+                                   BinCell, build_bin_cell, in_bin, object_points, place_spot)
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor
 from graspkit.cell.motion import Attachment, Kinematics, Planner, Unreachable, time_parameterise, top_down_rotation
@@ -544,8 +544,10 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     t0 = time.perf_counter()
     sent = sum(q.destination == pick.destination for q in previous)
     (bx, by), inner = ALL_BINS[pick.destination]
-    dx, dy = np.asarray(PLACE_SPOTS[sent % len(PLACE_SPOTS)]) * (inner / BIN_INNER)
-    cx, cy = bx + dx, by + dy
+    # the held object's footprint about the TCP, as a disc: reach() may turn the tool by a quarter
+    # or half turn over the bin, so any yaw must fit
+    r = float(np.linalg.norm(object_points(cell, data, held)[:, :2] - data.site_xpos[cell.tcp_site][:2], axis=1).max())
+    cx, cy = place_spot((bx, by), inner, ((-r, -r), (r, r)), sent)
     hang = float(data.site_xpos[cell.tcp_site][2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
     try:
