@@ -209,7 +209,8 @@ def test_the_pile_repeats_with_the_seed():
 def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
     out = tmp_path / "bin"
     r = runner.invoke(app, ["cell", "run", "--scenario", "bin", "--trials", "1", "--seed", "0",
-                            "--objects", "008_pudding_box,bottle", "--out", str(out), "--json", "--video"])
+                            "--objects", "008_pudding_box,bottle", "--out", str(out), "--json", "--video",
+                            "--station"])
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)
     for key in ("scenario", "trials", "success_rate", "per_object", "clearance", "attempts_per_object",
@@ -251,12 +252,20 @@ def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
     while cap.read()[0]:
         n += 1
     assert s["video"] == str(out / "video.mp4") and n == len(frames) > 0
+    # --station: each classification picture, filed under its object's true material, as the station saw it
+    kept = sorted((out / "station").rglob("*.png"))
+    assert s["station"] == str(out / "station") and s["material_model"] == "material-default"
+    assert sorted((p.parent.name, p.name) for p in kept) == sorted(
+        (q["material"], f"s0-r0-a{q['attempt']}.png") for q in picks.values())
+    shot = cv2.imread(str(kept[0]))
+    assert shot.shape == (160, 160, 3) and shot.std() > 5
 
 
 @pytest.mark.parametrize("args,names", [
     (["--objects", "025_mug"], ["--objects", "025_mug", "neither carton nor plastic"]),
     (["--pile", "0"], ["--pile"]),
-    (["--model", "grasp-default"], ["--model", "bin"]),
+    (["--model", "grasp-default"], ["--model", "grasp model", "material model"]),
+    (["--model", "no_such_model"], ["--model", "no_such_model"]),
 ])
 def test_cli_bin_refuses_bad_input_naming_the_option(tmp_path, args, names):
     r = runner.invoke(app, ["cell", "run", "--scenario", "bin", "--out", str(tmp_path / "o"), *args])

@@ -58,6 +58,11 @@ def test_cli_run_writes_trials_summary_and_report(tmp_path):
     (["--objects", "carton,no_such_object"], ["--objects", "no_such_object"]),
     (["--scenario", "container", "--objects", "carton"], ["--objects", "parcel wall"]),
     (["--scenario", "kitchen"], ["--scenario", "kitchen"]),
+    # a model of another job is refused before the cell is built, naming both jobs
+    (["--model", "material-default"], ["--model", "material model", "grasp model"]),
+    (["--scenario", "container", "--model", "grasp-default"], ["--model", "grasp model", "verify model"]),
+    (["--scenario", "conveyor", "--model", "verify-default"], ["--model", "verify model", "points model"]),
+    (["--scenario", "container", "--station"], ["--station", "bin"]),
 ])
 def test_cli_refuses_bad_input_naming_the_option(tmp_path, args, names):
     r = runner.invoke(app, ["cell", "run", "--out", str(tmp_path / "o"), *args])

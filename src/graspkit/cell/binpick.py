@@ -175,13 +175,15 @@ def target_object(cell: BinCell, segmentation: np.ndarray, labels: np.ndarray, c
 class BinRun:
     """One run's cell: the model with its objects, the cameras, the planner, the tool changer."""
 
-    def __init__(self, names: list[str], seed: int, run: int, image_size: int = 320, manual_sort: bool = True) -> None:
+    def __init__(self, names: list[str], seed: int, run: int, image_size: int = 320, manual_sort: bool = True,
+                 station: Callable | None = None) -> None:
         from graspkit.cell.suction import BELLOWS_TRAVEL, SuctionCup
         from graspkit.cell.toolchanger import PREFIX, TOOLS, ToolChanger
 
         rng = np.random.default_rng([seed, run, 9999])
         self.names = names
         self.manual_sort = manual_sort  # unsure answers go to the manual-sort bin
+        self.station = station  # station(pick, picture): every classification picture, as it is taken
         self.cell = build_bin_cell([object_spec(n, rng, material_look=True) for n in names], image_size=image_size)
         self.rig = CameraRig(self.cell.model, self.cell.camera, size=image_size)
         self.classify_rig = CameraRig(self.cell.model, self.cell.classify_camera, size=CLASSIFY_SIZE)
@@ -530,6 +532,8 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     if moved > LOST_SHIFT:  # physics: it fell on the way (a real cell's finger or vacuum sensor)
         return abort("dropped", f"lost on the way to the camera (moved {moved * 100:.0f} cm from where it was held)")
     shown = br.classify_rig.view(data, cell.classify_camera)
+    if br.station is not None:
+        br.station(pick, shown)
     t0 = time.perf_counter()
     result = material.predict(shown)
     pick.classify_ms = (time.perf_counter() - t0) * 1e3
@@ -638,17 +642,18 @@ def pile_names(rng: np.random.Generator, n: int, pool: tuple[str, ...] = DEFAULT
 
 def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_objects: int = N_OBJECTS,
             image_size: int = 320, on_frame: Callable | None = None, max_failures: int = MAX_FAILURES,
-            verify: bool = True, manual_sort: bool = True) -> Run:
+            verify: bool = True, manual_sort: bool = True, station: Callable | None = None) -> Run:
     """One run: a pile of ``names`` (default: ``n_objects`` drawn from :data:`DEFAULT_BIN` by the
     seed) cleared by the cycle above. Run ``run`` with seed ``seed`` depends only on ``(seed, run)``,
     the names and the order of OMPL's plans. ``verify``: judge each pick from the pictures before
     and after it (:mod:`.pickcheck`; its pictures' noise has its own stream, so the run is the same
     either way). ``manual_sort``: an object the material job is unsure of goes to the manual-sort bin
-    (:data:`~graspkit.cell.bincell.MANUAL`); ``False``: every object to the bin of its best guess."""
+    (:data:`~graspkit.cell.bincell.MANUAL`); ``False``: every object to the bin of its best guess.
+    ``station(pick, picture)``: called with every classification picture (RGB uint8) as it is taken."""
     wall0 = time.perf_counter()
     rng = np.random.default_rng([seed, run])
     names = list(names) if names else pile_names(rng, n_objects)
-    br = BinRun(names, seed, run, image_size=image_size, manual_sort=manual_sort)
+    br = BinRun(names, seed, run, image_size=image_size, manual_sort=manual_sort, station=station)
     try:
         cell = br.cell
         data = cell.new_data()

@@ -35,13 +35,16 @@ def run(
                              "attempts.jsonl), summary.json and the HTML report."),
     model: Optional[str] = common.model_option("tabletop: the grasp model (default: grasp-default); conveyor: the "
                                                "points model (default: points-conveyor); container: the verify model "
-                                               "(default: verify-default); a shipped name or a bundle folder; bin "
-                                               "uses none."),
+                                               "(default: verify-default); bin: the material model (default: "
+                                               "material-default); a shipped name or a bundle folder."),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
     manual_bin: bool = typer.Option(True, "--manual-bin/--no-manual-bin",
                                     help="bin: an object the material job is unsure of goes to the manual-sort "
                                     "bin for a person (--no-manual-bin: every object to the bin of its best "
                                     "guess, as paper 001's two-bin cell)."),
+    station: bool = typer.Option(False, "--station", help="bin: also keep every classification picture in "
+                                 "OUT/station/<true material>/, the class folders `graspkit material train` "
+                                 "reads (to fine-tune a material model on this station's pictures with --init)."),
     video: bool = typer.Option(False, "--video", help="Also write OUT/video.mp4: the report's key frames, "
                                "half a second each."),
     device: Optional[str] = common.device_option(),
@@ -71,8 +74,8 @@ def run(
             (check_bin_objects if scenario == "bin" else check_object_names)(names)
         if scenario != "bin" and not manual_bin:
             raise ValueError("--no-manual-bin: only the bin scenario sorts by material")
-        if scenario == "bin" and model is not None:
-            raise ValueError("--model: the bin scenario uses no grasp model (the scene job plans its picks)")
+        if scenario != "bin" and station:
+            raise ValueError("--station: only the bin scenario has a classification station")
     from graspkit.runtime import track
 
     run_seed = common.settings().seed if seed is None else seed
@@ -95,7 +98,8 @@ def run(
 
             summary = run_bin_scenario(out, trials, run_seed, names, pile=pile, device=common.device(device),
                                        image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
-                                       command=common.command_line(), video=video, manual_sort=manual_bin)
+                                       command=common.command_line(), video=video, manual_sort=manual_bin,
+                                       model=model, station=station)
         else:
             from graspkit.cell.run import run_tabletop
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from graspkit.cell.objects import DEFAULT_TABLETOP, check_object_names
-from graspkit.io.atomic import write_json, write_text
+from graspkit.io.atomic import write_bytes, write_json, write_text
 
 SCENARIOS = ("tabletop", "bin", "container", "conveyor")
 NOT_YET: tuple[str, ...] = ()
@@ -65,15 +65,12 @@ def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | N
     (:mod:`graspkit.cell.rectcheck`; the summary's ``rect_vs_physics``), with ``rect_gripper`` (a
     :class:`graspkit.sim.tabletop.Gripper`; default: the grasp simulator's)."""
     from graspkit.cell.tabletop import TabletopCell, run_trial, summarise
-    from graspkit.models.registry import load
 
     if trials < 1:
         raise ValueError(f"--trials: expected at least 1 trial per object, got {trials}")
     names = check_object_names(list(objects) if objects else list(DEFAULT_TABLETOP))
     out = Path(out)
-    # one thread: the cell runs one step at a time, and on a shared 2-core machine a 2-thread
-    # forward pass waits on the busier core (measured: the same ~55 ms quiet, far worse loaded)
-    predictor = load(model or "grasp-default", device=device, threads=1)
+    predictor = load_for("grasp", model, "grasp-default", device)
     results, frames = [], {}
     wall0 = time.perf_counter()
     jobs = [(k, name, t) for k, name in enumerate(names) for t in range(trials)]
@@ -213,13 +210,17 @@ def check_bin_objects(names: list[str]) -> list[str]:
 
 def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str] | None = None,
                      pile: int = 6, device: str = "auto", image_size: int = 320, progress=None,
-                     command: str = "", video: bool = False, manual_sort: bool = True) -> dict:
+                     command: str = "", video: bool = False, manual_sort: bool = True, model: str | None = None,
+                     station: bool = False) -> dict:
     """``trials`` runs of the bin scenario (:mod:`graspkit.cell.binpick`), each a pile of ``objects``
     (default: ``pile`` objects drawn by the seed); outputs in ``out``; returns the summary.
     ``video``: also ``out/video.mp4``, the key frames of run 0. ``manual_sort``: unsure answers to the
-    manual-sort bin."""
+    manual-sort bin. ``model``: the material model (default: ``material-default``). ``station``: also
+    keep every classification picture, filed by the object's true material (the label a person
+    sorting them would give; the simulation knows it) as ``out/station/<material>/s<seed>-r<run>-a<attempt>.png``:
+    the class folders ``graspkit material train`` reads, e.g. to fine-tune a model on this station's
+    own pictures (``--init``)."""
     from graspkit.cell.binpick import run_bin, summarise
-    from graspkit.models.registry import load
 
     if objects:
         _check_runs(trials)
@@ -227,15 +228,17 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     else:
         _check_runs(trials, pile, "objects")
     out = Path(out)
-    material = load("material-default", device=device, threads=1)
+    material = load_for("material", model, "material-default", device)
+    keep = (lambda pick, picture: _keep_station(out / "station", seed, pick, picture)) if station else None
     runs, frames, wall = _runs(trials, progress, "bin runs", lambda r, on_frame: run_bin(
         seed, r, material, names=objects, n_objects=pile, image_size=image_size, on_frame=on_frame,
-        manual_sort=manual_sort),
+        manual_sort=manual_sort, station=keep),
         lambda runs: _write_bin(out, runs))
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "pile": len(objects) if objects else pile,
                     "objects_given": list(objects) if objects else None, **_timing(summary, wall),
-                    "material_model": "material-default", "manual_sort": manual_sort, "out": str(out),
+                    "material_model": model or "material-default", "manual_sort": manual_sort, "out": str(out),
+                    "station": str(out / "station") if station else None,
                     "command": command})
     if video:
         summary["video"] = str(write_video(out / "video.mp4", [f[2] for f in frames],
@@ -244,6 +247,26 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     write_json(out / "summary.json", summary)
     summary["report"] = str(_bin_report(out, summary, runs, frames))
     return summary
+
+
+def load_for(job: str, model: str | None, default: str, device: str = "auto"):
+    """The predictor of ``model`` (a shipped name or a bundle folder; ``None``: ``default``), one
+    thread, refused (``ValueError`` naming ``--model``) when its bundle is another job's."""
+    from graspkit.models.registry import load
+    from graspkit.nn.bundle import read_config
+    from graspkit.nn.contract import resolve_bundle
+
+    try:
+        folder = resolve_bundle(model, default)
+        kind = read_config(folder).get("job")
+    except (FileNotFoundError, ValueError) as exc:
+        raise ValueError(f"--model: {exc}") from exc
+    if kind != job:
+        raise ValueError(f"--model: {model} is a {kind} model; this scenario needs a {job} model "
+                         f"(default: {default})")
+    # one thread: the cell runs one step at a time, and on a shared 2-core machine a 2-thread
+    # forward pass waits on the busier core (measured: the same ~55 ms quiet, far worse loaded)
+    return load(folder, device=device, threads=1)
 
 
 def _check_runs(trials: int, pile: int | None = None, what: str = "") -> None:
@@ -272,6 +295,16 @@ def _runs(trials: int, progress, label: str, one, write) -> tuple[list, list, fl
         runs.append(one(r, (lambda *args: frames.append(args)) if r == 0 else None))
         write(runs)
     return runs, frames, time.perf_counter() - wall0
+
+
+def _keep_station(folder: Path, seed: int, pick, picture) -> Path:
+    """One classification picture as ``folder/<true material>/s<seed>-r<run>-a<attempt>.png``, written atomically."""
+    import cv2
+
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(np.ascontiguousarray(picture[..., :3]), cv2.COLOR_RGB2BGR))
+    if not ok:  # pragma: no cover - cv2 encodes any uint8 array
+        raise ValueError("cannot encode the classification picture as PNG")
+    return write_bytes(folder / (pick.material or "unknown") / f"s{seed}-r{pick.run}-a{pick.attempt}.png", buf.tobytes())
 
 
 def _write_bin(out: Path, runs) -> None:
@@ -344,11 +377,10 @@ def run_conveyor_scenario(out: str | Path, trials: int, seed: int, parts: int = 
     drawn by the seed; outputs in ``out`` (``parts.jsonl``, ``attempts.jsonl``, ``summary.json``,
     ``index.html``; ``video``: ``video.mp4`` of run 0's key frames); returns the summary."""
     from graspkit.cell.conveyor import run_conveyor, summarise
-    from graspkit.models.registry import load
 
     _check_runs(trials, parts, "parts per run")
     out = Path(out)
-    predictor = load(model or "points-conveyor", device=device, threads=1)
+    predictor = load_for("points", model, "points-conveyor", device)
 
     def write(runs):
         write_text(out / "parts.jsonl", "".join(json.dumps({"run": x.run, **p}) + "\n" for x in runs for p in x.parts))
@@ -405,11 +437,10 @@ def run_container_scenario(out: str | Path, trials: int, seed: int, picks: int =
     to ``picks`` picks each, every pick judged by the verify job; outputs in ``out`` (``picks.jsonl``,
     ``summary.json``, ``index.html``; ``video``: ``video.mp4`` of run 0's key frames)."""
     from graspkit.cell.container import run_container, summarise
-    from graspkit.models.registry import load
 
     _check_runs(trials, picks, "picks per run")
     out = Path(out)
-    verifier = load(model or "verify-default", device=device, threads=1)
+    verifier = load_for("verify", model, "verify-default", device)
     runs, frames, wall = _runs(
         trials, progress, "container runs",
         lambda r, on_frame: run_container(seed, r, verifier, picks=picks, on_frame=on_frame),
