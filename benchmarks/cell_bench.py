@@ -137,15 +137,16 @@ def rect_table(out: str) -> list[str]:
             f"rank {r['rank']}, cause {r['cause']}" for r in rows]
 
 
-def bin_figures(trials: int, pile: int, seed: int, out: str, manual_sort: bool = True) -> dict:
+def bin_figures(trials: int, pile: int, seed: int, out: str, manual_sort: bool = True, model: str | None = None) -> dict:
     from graspkit.cell.run import run_bin_scenario
 
-    s = run_bin_scenario(out, trials, seed, pile=pile, device="cpu", manual_sort=manual_sort)
+    s = run_bin_scenario(out, trials, seed, pile=pile, device="cpu", manual_sort=manual_sort, model=model)
     keys = ("trials", "objects", "picks", "clearance", "attempts_per_object", "right_tool_rate", "right_bin_rate",
             "manual_sort", "set_aside", "set_aside_rate", "sorted_right_rate", "material_accuracy", "material_sure",
             "tools", "tool_changes", "failures", "stops", "picks_per_hour_sim", "perception_ms", "classify_ms",
             "render_ms", "planning_ms", "sim_time_s", "wall_s", "real_time_factor", "verification")
     figures = {k: s[k] for k in keys}
+    figures["material_model"] = s["material_model"]
     figures["targets"] = {
         "clearance >= 0.95": s["clearance"] >= 0.95,
         "attempts_per_object <= 1.5": s["attempts_per_object"] <= 1.5,
@@ -196,6 +197,7 @@ def main() -> None:
     ap.add_argument("--out", default="")
     ap.add_argument("--no-manual-bin", action="store_true",
                     help="bin: every object to the bin of its best guess (no manual-sort bin for unsure answers)")
+    ap.add_argument("--model", default=None, help="bin: the material model (default: material-default)")
     ap.add_argument("--rect-only", action="store_true", help="tabletop: the trials and rect_vs_physics alone")
     ap.add_argument("--no-rect", action="store_true", help="tabletop: without the rectangle / holds judges")
     ap.add_argument("--rect-gripper", default="",
@@ -208,7 +210,8 @@ def main() -> None:
 
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
     if args.scenario == "bin":
-        print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out, manual_sort=not args.no_manual_bin),
+        print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out, manual_sort=not args.no_manual_bin,
+                                     model=args.model),
                          indent=2))
         return
     if args.scenario == "container":
