@@ -91,7 +91,6 @@ def test_in_a_bin_means_inside_its_walls_and_below_their_top():
         assert in_bin(cell, d, 0) == expected
 
 
-@pytest.mark.slow
 def test_the_place_spot_keeps_the_held_objects_footprint_inside_the_walls():
     inner, c = 0.13, (0.47, 0.25)
     small = ((-0.02, -0.02), (0.02, 0.02))
@@ -114,6 +113,7 @@ def test_the_place_spot_keeps_the_held_objects_footprint_inside_the_walls():
     assert place_spot(c, inner, ((-edge - 0.001, -edge), (edge, edge)), 0) == pytest.approx(c)
 
 
+@pytest.mark.slow
 def test_an_unsure_answer_is_set_aside_in_the_manual_bin():
     from types import SimpleNamespace
 

@@ -174,7 +174,8 @@ def test_a_sorted_bottle_has_a_cap_and_mostly_a_label_that_neither_collide_nor_w
 @pytest.mark.parametrize("name", ["037_scissors", "011_banana", "026_sponge"])
 def test_a_ycb_object_is_let_go_just_above_the_table_and_stays_where_it_was_put(name):
     """The lowest point of the object's mesh, as MuJoCo poses it in the world, is 2 mm over the table
-    top (z = 0) at the default pose, and a 3 mm drop by place_object moves it by no more than that."""
+    top (z = 0) at the default pose, and after place_object (let go 3 mm up, turned, 0.3 s) it rests
+    on the table where it was put (its frame within 5 mm of the spot)."""
     obj = object_spec(name, np.random.default_rng(0))
     cell = world.build_cell(obj, image_size=64)
     d = cell.new_data()
@@ -188,3 +189,5 @@ def test_a_ycb_object_is_let_go_just_above_the_table_and_stays_where_it_was_put(
     world.place_object(cell, d, world.PICK_CENTRE[0], world.PICK_CENTRE[1], 0.7)
     v = world.mesh_vertices(cell.model, g) @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
     assert -0.002 < v[:, 2].min() < 0.0015  # resting on the table (contact margin, a little sink)
+    q = cell.object_qpos
+    assert np.linalg.norm(d.qpos[q:q + 2] - np.asarray(world.PICK_CENTRE[:2])) < 0.005
