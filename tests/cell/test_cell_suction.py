@@ -59,9 +59,10 @@ def _rig(mass: float, tilt_deg: float = 0.0, gap: float | None = None, offset=(0
     return m, mujoco.MjData(m), suction.SuctionCup(m, "s_", boxes, travel=travel), boxes, top
 
 
-def _pick(mass: float, **kw) -> tuple[suction.Seal, float]:
+def _pick(mass: float, probe=None, **kw) -> tuple[suction.Seal, float]:
     """Down onto the carton 6 mm into the cup's spring, vacuum on for 0.3 s, up 8 cm, hold 1 s:
-    the seal before lifting and how far the (first) carton rose."""
+    the seal before lifting and how far the (first) carton rose; ``probe(m, d)`` is called each
+    step of the vacuum's 0.3 s."""
     m, d, cup, boxes, top = _rig(mass, **kw)
 
     def move(n: int, z0: float | None = None, z1: float | None = None) -> None:
@@ -76,7 +77,10 @@ def _pick(mass: float, **kw) -> tuple[suction.Seal, float]:
     down = -(d.site_xpos[cup.tcp_site][2] - top) - 0.006
     move(400, 0.0, down)
     cup.vacuum = True
-    move(150)
+    for _ in range(150):
+        move(1)
+        if probe is not None:
+            probe(m, d)
     seal = cup.last
     rest = float(d.xpos[boxes[0]][2])
     move(500, down, down + 0.08)
@@ -150,3 +154,23 @@ def test_the_bellows_lip_seals_on_a_flat_face_and_still_not_over_an_edge_or_a_ga
     else:
         # carried the carriage's 8 cm (the lip's and the compensator's springs give back what they took)
         assert seal.fraction == 1.0 and 0.07 < rise < 0.085, seal
+
+
+def test_the_bellows_segments_keep_to_their_travel_under_a_full_vacuum():
+    """A fully sealed bellows cup carries 42.4 N on 12 segments, 3.5 N each: their stops must hold
+    it (the default limit of a 1 g segment let them 20 mm past the 4 mm stop here). No segment goes
+    more than 1.5 mm past it when the vacuum comes on (the 42 N arrive in one step), none more than
+    1 mm once it has settled, and the full ring lifts the carton."""
+    import mujoco as mj
+
+    worst = []
+
+    def probe(m, d):
+        give = [d.qpos[m.jnt_qposadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, f"s_give{i}")]]
+                for i in range(suction.LIP_SEGMENTS)]
+        worst.append(min(give))
+
+    seal, rise = _pick(0.3, probe=probe, travel=suction.BELLOWS_TRAVEL)
+    assert len(worst) == 150 and seal.fraction == 1.0 and rise > 0.07
+    assert min(worst) > -suction.BELLOWS_TRAVEL - 0.0015, min(worst)
+    assert min(worst[-50:]) > -suction.BELLOWS_TRAVEL - 0.001, min(worst[-50:])

@@ -61,6 +61,14 @@ SWIVEL_DEG = 15.0  # the lip turns to lie on a face up to this far from square t
 BELLOWS_TRAVEL = 0.004
 #: N/m per segment: the lip gives (0.2 N a segment at full travel) before the 3 N compensator moves
 LIP_SEGMENT_STIFFNESS = 50.0
+#: the bellows segments' travel stop, as a direct spring-damper (N/m, N s/m) on an armature (kg) that
+#: keeps it stable at the 2 ms step: MuJoCo's default limit scales with the 1 g segment's mass, so the
+#: 3.5 N each segment carries under a full vacuum drove it 4-12 mm past its 4 mm stop (seen on a
+#: mustard bottle, nineteenth session; 20 mm in tests/cell/test_cell_suction.py); this one lets it
+#: 1.2 mm past when a full vacuum comes on and 0.4-0.7 mm once settled
+SEGMENT_STOP_STIFFNESS = 1.0e4
+SEGMENT_ARMATURE = 0.05
+SEGMENT_STOP_DAMPING = 2 * np.sqrt(SEGMENT_STOP_STIFFNESS * SEGMENT_ARMATURE)  # critical
 SWIVEL_STIFFNESS = 0.05  # N m / rad back to square
 PLATE = 0.008  # m, changer plate thickness (the tool side of the changer)
 TUBE = 0.09  # m from the plate to the cup's housing
@@ -140,7 +148,9 @@ def suction_tool_spec(mass: float = 0.4, diameter: float = CUP_DIAMETER, travel:
         if travel > 0:  # a bellows segment: pushed in along the axis against its spring, out at rest
             holder, pos = lip.add_body(name=f"segment{i}", pos=at), [0, 0, 0]
             holder.add_joint(name=f"give{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[-travel, 0.0],
-                             stiffness=LIP_SEGMENT_STIFFNESS, springref=0.002, damping=0.5, armature=1e-4)
+                             stiffness=LIP_SEGMENT_STIFFNESS, springref=0.002, damping=0.5,
+                             armature=SEGMENT_ARMATURE,
+                             solref_limit=[-SEGMENT_STOP_STIFFNESS, -SEGMENT_STOP_DAMPING])
         holder.add_geom(name=f"lip{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LIP_RADIUS, 0, 0],
                         pos=pos, mass=0.001, rgba=[0.1, 0.1, 0.1, 1],
                         margin=CONTACT_TOL, gap=CONTACT_TOL, friction=[0.9, 0.01, 0.0001], condim=4)
