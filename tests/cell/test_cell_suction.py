@@ -161,12 +161,10 @@ def test_the_bellows_segments_keep_to_their_travel_under_a_full_vacuum():
     it (the default limit of a 1 g segment let them 20 mm past the 4 mm stop here). No segment goes
     more than 1.5 mm past it when the vacuum comes on (the 42 N arrive in one step), none more than
     1 mm once it has settled, and the full ring lifts the carton."""
-    import mujoco as mj
-
     worst = []
 
     def probe(m, d):
-        give = [d.qpos[m.jnt_qposadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, f"s_give{i}")]]
+        give = [d.qpos[m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"s_give{i}")]]
                 for i in range(suction.LIP_SEGMENTS)]
         worst.append(min(give))
 
