@@ -250,23 +250,19 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
 
 
 def load_for(job: str, model: str | None, default: str, device: str = "auto"):
-    """The predictor of ``model`` (a shipped name or a bundle folder; ``None``: ``default``), one
-    thread, refused (``ValueError`` naming ``--model``) when its bundle is another job's."""
-    from graspkit.models.registry import load
-    from graspkit.nn.bundle import read_config
-    from graspkit.nn.contract import resolve_bundle
+    """The ``job`` predictor of ``model`` (a shipped name or a bundle folder; ``None``: ``default``),
+    one thread. The job's own loader refuses a bundle of another job, naming its config's ``job``;
+    a bad ``model`` is refused as ``--model``."""
+    from graspkit.models.registry import predictor_class
 
     try:
-        folder = resolve_bundle(model, default)
-        kind = read_config(folder).get("job")
+        # one thread: the cell runs one step at a time, and on a shared 2-core machine a 2-thread
+        # forward pass waits on the busier core (measured: the same ~55 ms quiet, far worse loaded)
+        return predictor_class(job).load(model or default, device=device, threads=1)
     except (FileNotFoundError, ValueError) as exc:
+        if model is None:
+            raise
         raise ValueError(f"--model: {exc}") from exc
-    if kind != job:
-        raise ValueError(f"--model: {model} is a {kind} model; this scenario needs a {job} model "
-                         f"(default: {default})")
-    # one thread: the cell runs one step at a time, and on a shared 2-core machine a 2-thread
-    # forward pass waits on the busier core (measured: the same ~55 ms quiet, far worse loaded)
-    return load(folder, device=device, threads=1)
 
 
 def _check_runs(trials: int, pile: int | None = None, what: str = "") -> None:
@@ -299,12 +295,10 @@ def _runs(trials: int, progress, label: str, one, write) -> tuple[list, list, fl
 
 def _keep_station(folder: Path, seed: int, pick, picture) -> Path:
     """One classification picture as ``folder/<true material>/s<seed>-r<run>-a<attempt>.png``, written atomically."""
-    import cv2
+    from graspkit.io.images import encode_png
 
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(np.ascontiguousarray(picture[..., :3]), cv2.COLOR_RGB2BGR))
-    if not ok:  # pragma: no cover - cv2 encodes any uint8 array
-        raise ValueError("cannot encode the classification picture as PNG")
-    return write_bytes(folder / (pick.material or "unknown") / f"s{seed}-r{pick.run}-a{pick.attempt}.png", buf.tobytes())
+    return write_bytes(folder / (pick.material or "unknown") / f"s{seed}-r{pick.run}-a{pick.attempt}.png",
+                       encode_png(np.ascontiguousarray(picture[..., 2::-1])))  # RGB -> BGR
 
 
 def _write_bin(out: Path, runs) -> None:

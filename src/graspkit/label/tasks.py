@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from graspkit.io.images import encode_png
+
 log = logging.getLogger(__name__)
 
 #: queue orders: ``uncertainty`` (the model's least sure first), ``disagreement`` (the model most
@@ -93,13 +95,7 @@ class _Cache:
         return value
 
 
-def png(image: np.ndarray) -> bytes:
-    import cv2
-
-    ok, buf = cv2.imencode(".png", image)
-    if not ok:  # pragma: no cover - cv2 encodes any uint8 array
-        raise ValueError("cannot encode the picture as PNG")
-    return buf.tobytes()
+png = encode_png  # the pictures the labelling app serves
 
 
 def depth_picture(depth: np.ndarray, valid: np.ndarray | None = None) -> bytes:
