@@ -101,3 +101,37 @@ def test_trajectory_stops_at_waypoints_within_speed_limits():
     assert np.abs(a).max() <= motion.MAX_ACCELERATION * 1.02
     assert np.allclose(q[0], w[0]) and np.allclose(q[-1], w[-1])
     assert np.allclose(traj.sample(traj.durations[0]), w[1])  # passes the corner at rest
+
+
+def _lean_deg(cell, q) -> float:
+    """How far the tool's approach axis leans from straight down, by the full cell model's kinematics."""
+    _, rot = _tcp_in_cell(cell, q)
+    return float(np.degrees(np.arccos(np.clip(-rot[2, 2], -1.0, 1.0))))
+
+
+def test_a_carried_object_keeps_the_tool_level():
+    from graspkit.cell.motion import CARRY_TILT_DEG, Attachment
+    from graspkit.cell.objects import object_spec
+
+    cell = build_cell(object_spec("carton", np.random.default_rng(0)))
+    planner = Planner(cell)
+    planner.snapshot(cell.new_data())
+    T = np.eye(4)
+    T[:3, :3], T[2, 3] = np.diag([1.0, -1.0, -1.0]), 0.03  # upright, its bottom 3 cm below the TCP
+    held = Attachment(T)
+    R = top_down_rotation(0.0)
+    inside = planner.kin.inverse([BIN_CENTRE[0], BIN_CENTRE[1], 0.10], R, seeds=[HOME])
+    outside = planner.kin.inverse([BIN_CENTRE[0], BIN_CENTRE[1] + 0.25, 0.10], R, seeds=[inside])
+    assert not planner.segment_free(inside, outside, held)  # the wall is in the way: OMPL plans
+    path = planner.plan(inside, outside, attached=held, time_limit=5.0)
+    assert np.allclose(path[0], inside) and np.allclose(path[-1], outside)
+    leans = [_lean_deg(cell, a + (b - a) * s) for a, b in zip(path, path[1:])
+             for s in np.linspace(0, 1, int(np.ceil(np.abs(b - a).max() / 0.005)) + 1)]
+    assert max(leans) <= CARRY_TILT_DEG + 0.01
+    # a leaning arm is refused only while it carries, and a path may keep the lean it starts with
+    q = HOME.copy()
+    q[4] += np.deg2rad(40.0)  # wrist 2: the tool leans 40 degrees
+    assert abs(_lean_deg(cell, q) - 40.0) < 0.5
+    assert planner.valid(q) and planner.valid(q, held) and not planner.valid(q, held, planner.carry_limit(HOME, outside, held))
+    assert planner.carry_limit(HOME, outside, None) is None
+    assert np.degrees(planner.carry_limit(q, outside, held)) == pytest.approx(40.0, abs=0.5)

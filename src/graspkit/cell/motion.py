@@ -33,6 +33,10 @@ CHECK_STEP = 0.02  # rad: largest joint step between two collision checks along 
 REACH = 0.88  # m from the shoulder joint: the UR5e's 850 mm reach plus the gripper's offset in line
 SHOULDER = np.array([0.0, 0.0, 0.163])
 OMPL_SEED = 1
+#: how far (deg) the tool's approach axis may lean from straight down on a path that carries an
+#: object (or, when the path starts or ends leaning more, no further than that): a held object
+#: swung sideways turns in the jaws about their closing axis and falls, as a real cell's load would
+CARRY_TILT_DEG = 30.0
 
 
 class Unreachable(Exception):
@@ -223,17 +227,41 @@ class Planner:
                             mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g2) or f"geom{g2}"))
         return bad
 
-    def valid(self, q: np.ndarray, attached: Attachment | None = None) -> bool:
-        return bool(np.all(q >= self.lower) and np.all(q <= self.upper)) and not self.collisions(q, attached)
+    def tilt(self, q: np.ndarray | None = None) -> float:
+        """Angle (rad) between the TCP's approach axis and straight down, with the arm at ``q``
+        (``None``: as the last check left it)."""
+        import mujoco
 
-    def segment_free(self, qa: np.ndarray, qb: np.ndarray, attached: Attachment | None = None) -> bool:
+        if q is not None:
+            self.data.qpos[self.cell.arm_qpos] = q
+            mujoco.mj_kinematics(self.model, self.data)
+        approach = self.data.site_xmat[self.cell.tcp_site].reshape(3, 3)[:, 2]
+        return float(np.arccos(np.clip(-approach[2], -1.0, 1.0)))
+
+    def valid(self, q: np.ndarray, attached: Attachment | None = None, max_tilt: float | None = None) -> bool:
+        """Inside the joint limits, free of collisions and, with ``max_tilt`` (rad), the tool leaning
+        no more than that from straight down."""
+        if not (np.all(q >= self.lower) and np.all(q <= self.upper)) or self.collisions(q, attached):
+            return False
+        return max_tilt is None or bool(self.tilt() <= max_tilt)
+
+    def carry_limit(self, qa: np.ndarray, qb: np.ndarray, attached: Attachment | None) -> float | None:
+        """The lean allowed on a path from ``qa`` to ``qb``: none without a held object, else
+        :data:`CARRY_TILT_DEG` or the more leaning of the two ends (so that their own lean is allowed)."""
+        if attached is None:
+            return None
+        return float(max(np.deg2rad(CARRY_TILT_DEG), self.tilt(qa) + 1e-3, self.tilt(qb) + 1e-3))
+
+    def segment_free(self, qa: np.ndarray, qb: np.ndarray, attached: Attachment | None = None,
+                     max_tilt: float | None = None) -> bool:
         n = max(2, int(np.ceil(np.abs(qb - qa).max() / CHECK_STEP)) + 1)
-        return all(self.valid(qa + (qb - qa) * s, attached) for s in np.linspace(0.0, 1.0, n))
+        return all(self.valid(qa + (qb - qa) * s, attached, max_tilt) for s in np.linspace(0.0, 1.0, n))
 
     def plan(self, qa: np.ndarray, qb: np.ndarray, attached: Attachment | None = None,
              time_limit: float = 2.0) -> list[np.ndarray]:
         """Collision-free waypoints from ``qa`` to ``qb`` (both included); :class:`Unreachable` when
-        the start or the goal collides or no path is found."""
+        the start or the goal collides or no path is found. With ``attached`` (a held object) the
+        path also keeps the tool level (:meth:`carry_limit`), as a cell's path constraint would."""
         qa, qb = np.asarray(qa, float), np.asarray(qb, float)
         hit = self.collisions(qb, attached)
         if hit:
@@ -243,11 +271,12 @@ class Planner:
             hit = self.collisions(qa, attached)
             why = f"collides ({hit[0][0]} with {hit[0][1]})" if hit else "is outside the joint limits"
             raise Unreachable(f"the start configuration {why}")
-        if self.segment_free(qa, qb, attached):
+        tilt = self.carry_limit(qa, qb, attached)
+        if self.segment_free(qa, qb, attached, tilt):
             return [qa, qb]
-        return self._rrt(qa, qb, attached, time_limit)
+        return self._rrt(qa, qb, attached, time_limit, tilt)
 
-    def _rrt(self, qa, qb, attached, time_limit) -> list[np.ndarray]:
+    def _rrt(self, qa, qb, attached, time_limit, max_tilt=None) -> list[np.ndarray]:
         from ompl import base as ob
         from ompl import geometric as og
 
@@ -259,7 +288,7 @@ class Planner:
             bounds.setHigh(i, float(self.upper[i]))
         space.setBounds(bounds)
         setup = og.SimpleSetup(space)
-        setup.setStateValidityChecker(lambda s: self.valid(np.array([s[i] for i in range(6)]), attached))
+        setup.setStateValidityChecker(lambda s: self.valid(np.array([s[i] for i in range(6)]), attached, max_tilt))
         si = setup.getSpaceInformation()
         si.setStateValidityCheckingResolution(CHECK_STEP / space.getMaximumExtent())
         start, goal = space.allocState(), space.allocState()
@@ -277,7 +306,7 @@ class Planner:
         if not solved:
             raise Unreachable(f"no collision-free path found in {time_limit:g} s (OMPL RRTConnect)")
         path[0], path[-1] = qa, qb
-        if not all(self.segment_free(a, b, attached) for a, b in zip(path, path[1:])):
+        if not all(self.segment_free(a, b, attached, max_tilt) for a, b in zip(path, path[1:])):
             raise Unreachable("the planned path failed the collision check at the finer step")
         return path
 
