@@ -37,6 +37,8 @@ OMPL_SEED = 1
 #: object (or, when the path starts or ends leaning more, no further than that): a held object
 #: swung sideways turns in the jaws about their closing axis and falls, as a real cell's load would
 CARRY_TILT_DEG = 30.0
+PLAN_TIME = 2.0  # s OMPL may search for a path
+CARRY_PLAN_TIME = 5.0  # s for a path that carries an object (its tool kept level: a narrower space)
 
 
 class Unreachable(Exception):
@@ -258,10 +260,12 @@ class Planner:
         return all(self.valid(qa + (qb - qa) * s, attached, max_tilt) for s in np.linspace(0.0, 1.0, n))
 
     def plan(self, qa: np.ndarray, qb: np.ndarray, attached: Attachment | None = None,
-             time_limit: float = 2.0) -> list[np.ndarray]:
+             time_limit: float | None = None) -> list[np.ndarray]:
         """Collision-free waypoints from ``qa`` to ``qb`` (both included); :class:`Unreachable` when
         the start or the goal collides or no path is found. With ``attached`` (a held object) the
-        path also keeps the tool level (:meth:`carry_limit`), as a cell's path constraint would."""
+        path also keeps the tool level (:meth:`carry_limit`), as a cell's path constraint would.
+        ``time_limit`` (s) for OMPL: by default :data:`PLAN_TIME`, or :data:`CARRY_PLAN_TIME` for the
+        narrower carrying space."""
         qa, qb = np.asarray(qa, float), np.asarray(qb, float)
         hit = self.collisions(qb, attached)
         if hit:
@@ -274,6 +278,8 @@ class Planner:
         tilt = self.carry_limit(qa, qb, attached)
         if self.segment_free(qa, qb, attached, tilt):
             return [qa, qb]
+        if time_limit is None:
+            time_limit = PLAN_TIME if tilt is None else CARRY_PLAN_TIME
         return self._rrt(qa, qb, attached, time_limit, tilt)
 
     def _rrt(self, qa, qb, attached, time_limit, max_tilt=None) -> list[np.ndarray]:
