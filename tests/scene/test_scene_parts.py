@@ -194,3 +194,61 @@ def test_numpy_ransac_is_repeatable_from_its_seed():
     a, b = ransac_plane(pts, 0.02, 100, seed=9), ransac_plane(pts, 0.02, 100, seed=9)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
+
+
+def _box_top(length, width, height, spacing=0.004):
+    """The camera's view of a box standing on z = 0: its top face and the top 1 cm of its sides."""
+    gx, gy = np.meshgrid(np.arange(-length / 2, length / 2 + 1e-9, spacing), np.arange(-width / 2, width / 2 + 1e-9, spacing))
+    top = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, height)], 1)
+    zs = np.arange(height - 0.01, height, spacing)
+    side = [np.stack([np.full_like(zs, x), np.zeros_like(zs), zs], 1) for x in (-length / 2, length / 2)]
+    return np.vstack([top, *side])
+
+
+@pytest.mark.parametrize("dims, prefer, tool, alternative", [
+    ((0.12, 0.05, 0.06), "gripper", "gripper", "suction"),  # fits the jaws, and its top carries the cup
+    ((0.12, 0.05, 0.06), "suction", "suction", "gripper"),
+    ((0.03, 0.02, 0.15), "gripper", "gripper", None),  # a top smaller than the 4 cm cup: no fallback
+    ((0.20, 0.15, 0.06), "gripper", "suction", None),  # wider than the 85 mm opening: the cup alone
+])
+def test_the_tool_choice_names_the_other_tool_its_rule_accepts(dims, prefer, tool, alternative):
+    from dataclasses import replace
+
+    from graspkit.scene.grasp_goal import object_geometry
+    from graspkit.scene.tools import choose_tool
+
+    cfg = SceneConfig()
+    geom = object_geometry(_box_top(*dims), np.array([0.0, 0.0, 1.0, 0.0]), cfg.plane)
+    c = choose_tool(geom, np.array([0.0, 0.0, 1.0]), replace(cfg.tool, prefer=prefer), 0.004)
+    assert (c.tool, c.alternative) == (tool, alternative)
+    if alternative is None:
+        assert c.alternative_position is None
+    else:  # each tool's goal is on the top face, the cup's covered by it
+        goal = c.alternative_position if alternative == "suction" else c.position
+        assert abs(goal[2] - dims[2]) < 1e-6 and abs(goal[0]) <= dims[0] / 2 and abs(goal[1]) <= dims[1] / 2
+        assert c.cup_coverage >= cfg.tool.cup_coverage
+
+
+def test_the_plane_a_tool_approaches_is_the_top_of_a_standing_box_not_its_larger_side():
+    """A 9 x 8 cm box standing 16 cm tall, seen from above and one side: the side face (16 x 9 cm)
+    has twice the top's points, yet the tool reaches the top."""
+    from graspkit.scene.grasp_goal import object_geometry
+
+    s = 0.004
+    gx, gy = np.meshgrid(np.arange(-0.045, 0.045 + 1e-9, s), np.arange(-0.04, 0.04 + 1e-9, s))
+    top = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, 0.16)], 1)
+    sx, sz = np.meshgrid(np.arange(-0.045, 0.045 + 1e-9, s), np.arange(0.0, 0.16, s))
+    side = np.stack([sx.ravel(), np.full(sx.size, -0.04), sz.ravel()], 1)
+    assert len(side) > 1.5 * len(top)
+    support = np.array([0.0, 0.0, 1.0, 0.0])
+    cfg = SceneConfig().plane
+    geom = object_geometry(np.vstack([top, side]), support, cfg)
+    np.testing.assert_allclose(geom.normal, [0, 0, 1], atol=1e-6)
+    assert geom.position[2] == pytest.approx(0.16) and np.abs(geom.position[:2]).max() < 0.005
+    # the top's points but its edge rows, which lie within 6 mm of the side's plane and went with it
+    assert np.allclose(geom.plane_points[:, 2], 0.16) and len(geom.plane_points) >= 0.85 * len(top)
+    # with no face up, the largest plane stays (the side), and so it did before the rule
+    side_only = object_geometry(side, support, cfg)
+    assert abs(side_only.normal @ [0, 1, 0]) > 0.999
+    from dataclasses import replace
+    assert abs(object_geometry(np.vstack([top, side]), support, replace(cfg, max_tilt_deg=90.0)).normal[1]) > 0.999

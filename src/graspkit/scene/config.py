@@ -77,6 +77,9 @@ class PlaneConfig:
     distance: float = 0.006
     iterations: int = 150
     engine: str = "numpy"
+    max_tilt_deg: float = 50.0  # a larger plane leaning more than this gives way to one facing up ...
+    min_share: float = 0.1  # ... holding at least this share of the object's points
+    attempts: int = 3  # planes fitted in turn looking for it
 
 
 @dataclass(frozen=True)
@@ -130,6 +133,9 @@ _RANGES: tuple[tuple[str, float | None, float | None, bool, bool], ...] = (
     ("cluster.dbscan_min_points", 1, None, True, False),
     ("plane.distance", 0.0, 1.0, False, True),
     ("plane.iterations", 1, 10_000, True, False),
+    ("plane.max_tilt_deg", 0.0, 90.0, False, False),
+    ("plane.min_share", 0.0, 1.0, False, False),
+    ("plane.attempts", 1, 20, True, False),
     ("tool.gripper_opening", 0.0, 2.0, False, True),
     ("tool.gripper_clearance", 0.0, 1.0, False, False),
     ("tool.gripper_min_height", 0.0, 2.0, False, False),

@@ -1,6 +1,9 @@
 """Per-object plane, grasp goal and PCA dimensions (paper 001 sections 4.1 e and 4.2).
 
-For each object a RANSAC plane is fitted to its points; the goal is the plane's centroid in x and y
+For each object a RANSAC plane is fitted to its points (the largest; when that one leans more than
+``PlaneConfig.max_tilt_deg`` from the support's up, the next plane fitted on the rest that faces up
+and holds ``min_share`` of the points: the top of a tall box standing up, whose side face the
+camera sees larger, is what a tool reaches from above); the goal is the plane's centroid in x and y
 with the height of the plane's highest point (so the tool touches the top instead of pressing into
 the object), the approach follows the plane's normal. The object's dimensions come from PCA of its
 points in the support plane (length, width) and its height above the support: the camera sees the
@@ -14,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspkit.scene.config import PlaneConfig
-from graspkit.scene.segmentation import ransac_plane
+from graspkit.scene.segmentation import planes_facing
 
 _ROBUST = (0.5, 99.5)  #: percentiles taken as extremes, so one stray point does not set a size
 
@@ -57,10 +60,9 @@ def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, s
     """Geometry of one object from its world-frame points ``(N, 3)`` and the support plane ``(4,)``
     (normal pointing up)."""
     up = support[:3] / np.linalg.norm(support[:3])
-    plane, inl = ransac_plane(points, cfg.distance, cfg.iterations, seed, cfg.engine) if len(points) >= 3 else (
-        np.array([*up, -(points @ up).mean()]), np.arange(len(points)))
-    if plane[:3] @ up < 0:
-        plane = -plane
+    facing, first = planes_facing(points, up, cfg.max_tilt_deg, cfg.attempts, cfg.distance, cfg.iterations, seed,
+                                  cfg.engine, min_inliers=int(np.ceil(cfg.min_share * len(points))))
+    plane, inl = facing or first or (np.array([*up, -(points @ up).mean()]), np.arange(len(points)))
     patch = points[inl]
     dimensions, axes = footprint_dimensions(points, support)
     top = points[np.argmax(points @ up)]

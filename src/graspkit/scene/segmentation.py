@@ -79,6 +79,29 @@ def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int
     return plane, np.flatnonzero(dist <= distance)
 
 
+def planes_facing(points: np.ndarray, up: np.ndarray, max_tilt_deg: float, attempts: int, distance: float,
+                  iterations: int, seed: int = 0, engine: str = "numpy", min_inliers: int = 3):
+    """RANSAC planes fitted in turn, each on the points the ones before left (up to ``attempts``),
+    normals oriented along ``up``: ``(facing, first)``, where ``facing`` is the first plane within
+    ``max_tilt_deg`` of ``up`` with at least ``min_inliers`` inliers and ``first`` the first plane
+    fitted, each a ``(plane (4,), inlier indices)`` pair or ``None``."""
+    remaining = np.arange(len(points))
+    first = None
+    for attempt in range(attempts):
+        if len(remaining) < max(3, min_inliers):
+            break
+        plane, inl = ransac_plane(points[remaining], distance, iterations, seed + attempt, engine)
+        if plane[:3] @ up < 0:
+            plane = -plane
+        found = (plane, remaining[inl])
+        first = first or found
+        if plane[:3] @ up >= np.cos(np.deg2rad(max_tilt_deg)) and len(inl) >= min_inliers:
+            return found, first
+        log.debug("plane %s is tilted from the up direction; retrying without its %d points", plane, len(inl))
+        remaining = np.delete(remaining, inl)
+    return None, first
+
+
 def find_support_plane(points: np.ndarray, cfg: SupportConfig, up: np.ndarray | None = None,
                        seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """The support plane (normal oriented along ``up``, or towards the origin = camera) and its inliers.
@@ -86,22 +109,16 @@ def find_support_plane(points: np.ndarray, cfg: SupportConfig, up: np.ndarray | 
     With ``up`` (a known world z), planes tilted more than ``max_tilt_deg`` from it (a bin wall, a
     big box's side) are skipped and RANSAC is retried on the remaining points.
     """
-    remaining = np.arange(len(points))
-    for attempt in range(cfg.attempts):
-        if len(remaining) < 3:
-            break
-        plane, inl = ransac_plane(points[remaining], cfg.distance, cfg.iterations, seed + attempt, cfg.engine)
-        if up is None:
-            if plane[3] < 0:  # orient towards the camera at the origin
-                plane = -plane
-            return plane, remaining[inl]
-        if plane[:3] @ up < 0:
-            plane = -plane
-        if plane[:3] @ up >= np.cos(np.deg2rad(cfg.max_tilt_deg)):
-            return plane, remaining[inl]
-        log.debug("plane %s is tilted from the up direction; retrying without its %d points", plane, len(inl))
-        remaining = np.delete(remaining, inl)
-    raise ValueError("no support plane found (no large near-horizontal plane in the workspace)")
+    if up is None:
+        if len(points) < 3:
+            raise ValueError("no support plane found (no large near-horizontal plane in the workspace)")
+        plane, inl = ransac_plane(points, cfg.distance, cfg.iterations, seed, cfg.engine)
+        return (-plane if plane[3] < 0 else plane), inl  # oriented towards the camera at the origin
+    facing, _ = planes_facing(points, up, cfg.max_tilt_deg, cfg.attempts, cfg.distance, cfg.iterations, seed,
+                              cfg.engine)
+    if facing is None:
+        raise ValueError("no support plane found (no large near-horizontal plane in the workspace)")
+    return facing
 
 
 def euclidean_clusters(points: np.ndarray, tolerance: float) -> np.ndarray:
