@@ -49,6 +49,25 @@ def test_paper_001s_tool_rule_on_the_true_geometry():
     assert binpick.paper_tool((0.2, 0.05, 0.01), cfg) == "suction"  # too low for the fingers
 
 
+def test_a_failed_tool_gives_way_to_the_scene_jobs_other_tool():
+    from graspkit.scene.pipeline import PlannedObject
+    from graspkit.scene.tools import ToolChoice
+
+    both = ToolChoice("gripper", "width fits", True, 1.0, 2.0, np.array([0.0, 0.5, 0.1]), "suction",
+                      np.array([0.01, 0.5, 0.1]))
+    planned = PlannedObject(0, 3, SimpleNamespace(), both)
+    first, other = binpick.tool_options(planned)
+    assert first is planned
+    assert other.choice.tool == "suction" and np.allclose(other.choice.position, [0.01, 0.5, 0.1])
+    assert other.choice.reason.startswith(binpick.FALLBACK) and other.cluster == 3
+    cup_only = ToolChoice("suction", "too wide", False, 1.0, 0.0, np.zeros(3))  # no alternative named
+    assert binpick.tool_options(PlannedObject(0, 3, None, cup_only)) == [PlannedObject(0, 3, None, cup_only)]
+    assert binpick.tool_options(PlannedObject(0, 3, None, ToolChoice("none", "", False, 0.0, 0.0, np.zeros(3)))) == []
+    # the right-tool figure judges the scene job's first choices only
+    assert binpick.Pick(0, 0, tool="suction", right_tool="gripper").tool_ok is False
+    assert binpick.Pick(0, 0, tool="suction", right_tool="gripper", fallback=True).tool_ok is None
+
+
 def test_the_target_is_the_object_most_of_the_clusters_pixels_show():
     cell = SimpleNamespace(model=SimpleNamespace(ngeom=6), geoms_of=[np.array([1, 2]), np.array([4])])
     seg = np.array([[1, 2, 4], [4, -1, 0]])

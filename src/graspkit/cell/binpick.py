@@ -44,6 +44,7 @@ material, what rose, where it landed) comes from the simulation and is used only
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -84,6 +85,7 @@ class Pick:
     material: str | None = None  # its true material
     tool: str = "none"  # chosen by the scene job
     right_tool: str | None = None  # paper 001's rule on the true geometry
+    fallback: bool = False  # the scene job's other tool, its first one having failed on this object
     tool_reason: str = ""
     grasp: dict = field(default_factory=dict)
     predicted: str | None = None  # the material job's answer
@@ -114,7 +116,10 @@ class Pick:
 
     @property
     def tool_ok(self) -> bool | None:
-        return None if self.right_tool is None or self.tool == "none" else self.tool == self.right_tool
+        """The scene job's first choice against paper 001's rule on the truth (a fallback is not judged)."""
+        if self.right_tool is None or self.tool == "none" or self.fallback:
+            return None
+        return self.tool == self.right_tool
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -280,6 +285,24 @@ def suction_rotation(normal: np.ndarray) -> np.ndarray:
     return (np.eye(3) + vx + vx @ vx / (1 + c)) @ R0
 
 
+FALLBACK = "fallback: "  #: how a fallback option's reason begins
+
+
+def tool_options(planned) -> list:
+    """The ways to pick one object of the scene job's plan, in order: its tool, then the other tool
+    when the scene job names one (:attr:`~graspkit.scene.tools.ToolChoice.alternative`, its reason
+    beginning with :data:`FALLBACK`); none for an object without a tool."""
+    c = planned.choice
+    if c.tool == "none":
+        return []
+    options = [planned]
+    if c.alternative is not None:
+        other = dataclasses.replace(c, tool=c.alternative, position=c.alternative_position,
+                                    reason=f"{FALLBACK}{c.tool} failed here before; {c.reason}")
+        options.append(dataclasses.replace(planned, choice=other))
+    return options
+
+
 def plan_approach(br: BinRun, target):
     """The pick of one planned object with its tool, without moving: ``(q_pre, R, down, up)`` (the
     pre-grasp configuration, the TCP orientation, the straight descent and lift), or
@@ -386,18 +409,25 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
             pick.right_tool = paper_tool(true_dimensions(object_points(cell, data, k)), scene_cfg.tool)
         g = target.geometry
         pick.tool, pick.tool_reason = target.choice.tool, target.choice.reason
+        pick.fallback = any(option is target for option in fallbacks)
         pick.grasp = {"position": np.round(target.choice.position, 4).tolist(),
                       "normal": np.round(g.normal, 4).tolist(), "dimensions": np.round(g.dimensions, 4).tolist()}
         return k
 
     # the scene job's order (highest first): the first object with a tool whose approach IK and the
-    # straight moves accept; the ones passed over are kept with why
-    candidates = [o for o in plan.objects if o.choice.tool != "none"]
-    for o in list(candidates):
-        if any(t == o.choice.tool and np.linalg.norm(np.asarray(o.choice.position) - p) < RETRY_RADIUS
-               for p, t in failed):
-            candidates.remove(o)
-            pick.refused.append({"rank": o.rank, "tool": o.choice.tool, "reason": "failed there before"})
+    # straight moves accept; the ones passed over are kept with why. A tool that failed at that goal
+    # before gives way to the scene job's other tool for the object, when it names one
+    candidates, fallbacks = [], []
+    for o in plan.objects:
+        for n, option in enumerate(tool_options(o)):
+            if any(t == option.choice.tool and np.linalg.norm(np.asarray(option.choice.position) - p) < RETRY_RADIUS
+                   for p, t in failed):
+                pick.refused.append({"rank": o.rank, "tool": option.choice.tool, "reason": "failed there before"})
+                continue
+            candidates.append(option)
+            if n > 0:
+                fallbacks.append(option)
+            break
     if not candidates and any(o.choice.tool != "none" for o in plan.objects):
         describe(next(o for o in plan.objects if o.choice.tool != "none"))
         return done("given_up", "every object with a tool failed there before")
@@ -737,6 +767,7 @@ def summarise(runs: list[Run]) -> dict:
         "material_sure": material_sure(classified),
         "tools": {t: sum(p.tool == t for p in picks) for t in ("gripper", "suction", "none")},
         "tool_changes": sum(p.tool_change for p in picks),
+        "fallbacks": {"picks": sum(p.fallback for p in picks), "successes": sum(p.fallback and p.success for p in picks)},
         "failures": {c: sum(p.cause == c for p in picks) for c in CAUSES},
         "stops": {s: sum(r.stop == s for r in runs) for s in STOPS},
         "per_object": _per_object(runs),

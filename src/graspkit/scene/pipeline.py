@@ -87,7 +87,7 @@ class PlannedObject:
              "position": _r(c.position), "normal": _r(g.normal), "dimensions": _r(g.dimensions),
              "centroid": _r(g.centroid), "top": _r(g.top), "length_axis": _r(g.axes[0]),
              "n_points": n_points, "n_voxels": int(g.n_points),
-             "cup_coverage": None if np.isnan(c.cup_coverage) else round(c.cup_coverage, 3), "tilt_deg": round(c.tilt_deg, 1)}
+             "cup_coverage": round(c.cup_coverage, 3), "tilt_deg": round(c.tilt_deg, 1), "alternative": c.alternative}
         if c.tool == "gripper":
             d["closing_axis"] = _r(g.axes[1])  # the jaws close across the object's width
         return d

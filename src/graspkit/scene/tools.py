@@ -2,7 +2,8 @@
 
 The gripper when the object's width (PCA) plus clearance fits the gripper's opening; otherwise the
 suction cup, but only where the object offers a planar patch that covers the cup's disc; otherwise
-no tool. Every decision carries its reason, with the numbers that made it.
+no tool. Every decision carries its reason, with the numbers that made it, and names the other
+tool when its rule accepts the object too (what a cell may fall back on when the first one failed).
 """
 
 from __future__ import annotations
@@ -20,9 +21,11 @@ class ToolChoice:
     tool: str  # "gripper", "suction" or "none"
     reason: str
     fits_gripper: bool
-    cup_coverage: float  # how well the cup rests at its goal (NaN when the gripper was taken without asking)
+    cup_coverage: float  # how well the cup rests at its goal
     tilt_deg: float  # angle between the patch normal and the support's up direction
     position: np.ndarray  # (3,) world goal of this tool (the suction goal may move off the centroid)
+    alternative: str | None = None  # the other tool, when its rule accepts the object as well
+    alternative_position: np.ndarray | None = None  # (3,) that tool's world goal
 
 
 MAX_CUP_CANDIDATES = 48  #: patch points tried as suction goals, nearest to the centroid first
@@ -83,10 +86,7 @@ def choose_tool(geom: ObjectGeometry, up: np.ndarray, cfg: ToolConfig, spacing: 
     tilt = float(np.degrees(np.arccos(np.clip(abs(geom.normal @ up), -1, 1))))
     need = width + cfg.gripper_clearance
     fits = need <= cfg.gripper_opening and height >= cfg.gripper_min_height
-    if fits and cfg.prefer == "gripper":  # the cup is not needed: skip its search
-        cup_position, coverage = geom.position, float("nan")
-    else:
-        cup_position, coverage = suction_goal(geom, cfg, spacing)
+    cup_position, coverage = suction_goal(geom, cfg, spacing)  # also when the gripper is taken: the fallback
     suction_ok = coverage >= cfg.cup_coverage and tilt <= cfg.suction_max_tilt_deg
     grip_text = (f"width {width:.3f} m + {cfg.gripper_clearance:.3f} m clearance "
                  f"{'fits' if need <= cfg.gripper_opening else 'exceeds'} the {cfg.gripper_opening:.3f} m opening")
@@ -95,9 +95,13 @@ def choose_tool(geom: ObjectGeometry, up: np.ndarray, cfg: ToolConfig, spacing: 
     cup_text = (f"planar patch covers {100 * coverage:.0f} % of the {cfg.cup_diameter:.3f} m cup"
                 f" (tilt {tilt:.0f} deg)")
     if fits and (cfg.prefer == "gripper" or not suction_ok):
+        if suction_ok:
+            return ToolChoice("gripper", f"{grip_text}; else suction: {cup_text}", fits, coverage, tilt,
+                              geom.position, "suction", cup_position)
         return ToolChoice("gripper", grip_text, fits, coverage, tilt, geom.position)
     if suction_ok:
         why = "gripper preferred off" if fits else grip_text
-        return ToolChoice("suction", f"{why}; {cup_text}", fits, coverage, tilt, cup_position)
+        return ToolChoice("suction", f"{why}; {cup_text}", fits, coverage, tilt, cup_position,
+                          "gripper" if fits else None, geom.position if fits else None)
     need_cov = f"needs {100 * cfg.cup_coverage:.0f} % and tilt <= {cfg.suction_max_tilt_deg:.0f} deg"
     return ToolChoice("none", f"{grip_text}; {cup_text}, {need_cov}", fits, coverage, tilt, geom.position)

@@ -82,6 +82,8 @@ class PlannedObject(BaseModel):
     n_voxels: int
     cup_coverage: float | None
     tilt_deg: float
+    alternative: Literal["gripper", "suction"] | None = Field(
+        None, description="the other tool, when its rule accepts the object as well (a fallback)")
 
 
 class OutsideCluster(BaseModel):
