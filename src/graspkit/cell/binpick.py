@@ -584,20 +584,31 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     cx, cy = place_spot((bx, by), inner, ((-r, -r), (r, r)), sent)
     hang = float(data.site_xpos[cell.tcp_site][2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
+    # lowered into the bin until what it holds is PLACE_HEIGHT above the floor, or touches the bin or
+    # what lies in it (a cell's force sensing), then let go: dropped from above the walls, a tall
+    # object fell over them, and one let go over a full bin came to rest on the others above the rim
+    reach_down = float(data.site_xpos[cell.tcp_site][2] - object_points(cell, data, held)[:, 2].min())
+    release_z = min(above[2] - 0.06, reach_down + PLACE_HEIGHT)
     try:
         attached = _attachment(cell, data, held)
         planner.snapshot(data)
         q_above = reach(planner, above, yaw, [ex.target, HOME], attached)
         to_bin = planner.plan(ex.target, q_above, attached=attached)
         _, R_above = planner.kin.forward(q_above)
-        lower = planner.line(q_above, above - [0, 0, 0.06], R_above, check=False)
+        lower = planner.line(q_above, [cx, cy, release_z], R_above, check=False)
     except Unreachable as exc:
         return abort("unreachable", "to the bin: " + exc.reason, t0)
     planning += (time.perf_counter() - t0) * 1e3
     ex.follow(time_parameterise(to_bin))
-    ex.follow(time_parameterise(lower, line=True))
+    stopped = ex.follow(time_parameterise(lower, line=True), until=lambda d: _held_touches(cell, d, held))
+    pick.grasp["placed_at"] = round(float(data.site_xpos[cell.tcp_site][2]) - reach_down, 3)  # its bottom, m
+    pick.grasp["place_touched"] = bool(stopped)
     release()
-    ex.follow(time_parameterise(list(reversed(lower)), line=True))
+    try:  # straight back up from where it let go (where the guard stopped it, or the bottom)
+        back = planner.line(ex.target, above, R_above, check=False)
+    except Unreachable:
+        back = [ex.target, q_above]
+    ex.follow(time_parameterise(back, line=True))
     home()
     pick.planning_ms = planning
     ex.frame("placed")
@@ -634,6 +645,18 @@ def _verify(br: BinRun, data, pick: Pick, before, target: np.ndarray, scored: li
 
 
 LOST_SHIFT = 0.03  # m an object may move in the jaws or on the cup before it counts as lost
+PLACE_HEIGHT = 0.02  # m above the bin's floor the held object's lowest point is let go
+
+
+def _held_touches(cell: BinCell, data, k: int) -> bool:
+    """Whether object ``k`` touches anything but the robot (the bin, another object): the guard of
+    the lowering into a bin."""
+    mine, robot = set(cell.geoms_of[k].tolist()), set(cell.robot_geoms.tolist())
+    for i in range(data.ncon):
+        g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
+        if (g1 in mine) != (g2 in mine) and (g2 if g1 in mine else g1) not in robot and data.contact.dist[i] <= 0:
+            return True
+    return False
 
 
 def _slipped_by(cell: BinCell, data, k: int, held: Attachment) -> float:
