@@ -110,7 +110,7 @@ def test_in_a_bin_means_inside_its_walls_and_below_their_top():
         assert in_bin(cell, d, 0) == expected
 
 
-def test_the_lowering_into_a_bin_stops_when_the_held_object_touches_the_bin_or_another():
+def test_the_lowering_into_a_bin_stops_when_the_held_object_or_the_tool_touches_anything():
     rng = np.random.default_rng(0)
     cell = build_bin_cell([object_spec("carton", rng), object_spec("carton", rng)], image_size=64)
     d = cell.new_data()
@@ -139,6 +139,11 @@ def test_the_lowering_into_a_bin_stops_when_the_held_object_touches_the_bin_or_a
     pairs = {(int(d.contact.geom1[i]), int(d.contact.geom2[i])) for i in range(d.ncon)}
     assert any((g1 in mine and g2 in robot) or (g2 in mine and g1 in robot) for g1, g2 in pairs)
     assert not binpick._held_touches(cell, d, 0)
+    # but the jaws running into another object do: the cell feels that too
+    d.qpos[a:a + 3] = [0.0, 0.5, 0.3]
+    d.qpos[b:b + 3] = [pad[0], pad[1], pad[2] - 0.01]
+    mujoco.mj_forward(cell.model, d)
+    assert binpick._held_touches(cell, d, 0)
 
 
 def test_the_place_spot_keeps_the_held_objects_footprint_inside_the_walls():

@@ -135,3 +135,28 @@ def test_a_carried_object_keeps_the_tool_level():
     assert planner.valid(q) and planner.valid(q, held) and not planner.valid(q, held, planner.carry_limit(HOME, outside, held))
     assert planner.carry_limit(HOME, outside, None) is None
     assert np.degrees(planner.carry_limit(q, outside, held)) == pytest.approx(40.0, abs=0.5)
+
+
+def test_a_held_object_may_touch_the_tool_that_holds_it_but_not_the_arm():
+    from graspkit.cell.motion import Attachment
+    from graspkit.cell.objects import object_spec
+
+    cell = build_cell(object_spec("carton", np.random.default_rng(0)))
+    planner = Planner(cell)
+    planner.snapshot(cell.new_data())
+    d = cell.new_data()
+    d.qpos[cell.arm_qpos] = HOME
+    mujoco.mj_forward(cell.model, d)
+    T_tcp = np.eye(4)
+    T_tcp[:3, :3], T_tcp[:3, 3] = d.site_xmat[cell.tcp_site].reshape(3, 3), d.site_xpos[cell.tcp_site]
+
+    def held_at(world_point):
+        T = np.eye(4)
+        T[:3, 3] = world_point - [0, 0, 0.02]  # the carton's bottom just below the point: it covers it
+        return Attachment(np.linalg.inv(T_tcp) @ T)
+
+    forearm = d.xpos[mujoco.mj_name2id(cell.model, mujoco.mjtObj.mjOBJ_BODY, "forearm_link")]
+    pairs = planner.collisions(HOME, held_at(forearm))
+    assert any("object" in a + b for a, b in pairs)  # the carton inside the forearm is a collision
+    pad = d.geom_xpos[cell.pad_geoms[0]]
+    assert planner.collisions(HOME, held_at(pad)) == []  # between the jaws it is held, not colliding

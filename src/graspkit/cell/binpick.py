@@ -584,8 +584,8 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     cx, cy = place_spot((bx, by), inner, ((-r, -r), (r, r)), sent)
     hang = float(data.site_xpos[cell.tcp_site][2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
-    # lowered into the bin until what it holds is PLACE_HEIGHT above the floor, or touches the bin or
-    # what lies in it (a cell's force sensing), then let go: dropped from above the walls, a tall
+    # lowered into the bin until what it holds is PLACE_HEIGHT above the floor, or it or the tool
+    # touches the bin or what lies in it (a cell's force sensing), then let go: dropped from above the walls, a tall
     # object fell over them, and one let go over a full bin came to rest on the others above the rim
     reach_down = float(data.site_xpos[cell.tcp_site][2] - object_points(cell, data, held)[:, 2].min())
     release_z = min(above[2] - 0.06, reach_down + PLACE_HEIGHT)
@@ -649,12 +649,12 @@ PLACE_HEIGHT = 0.02  # m above the bin's floor the held object's lowest point is
 
 
 def _held_touches(cell: BinCell, data, k: int) -> bool:
-    """Whether object ``k`` touches anything but the robot (the bin, another object): the guard of
-    the lowering into a bin."""
-    mine, robot = set(cell.geoms_of[k].tolist()), set(cell.robot_geoms.tolist())
+    """Whether object ``k`` or the robot holding it touches anything else (the bin, the table, another
+    object): the guard of the lowering into a bin, as a cell's force sensing feels it."""
+    ours = set(cell.geoms_of[k].tolist()) | set(cell.robot_geoms.tolist())
     for i in range(data.ncon):
         g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
-        if (g1 in mine) != (g2 in mine) and (g2 if g1 in mine else g1) not in robot and data.contact.dist[i] <= 0:
+        if (g1 in ours) != (g2 in ours) and data.contact.dist[i] <= 0:
             return True
     return False
 

@@ -37,6 +37,7 @@ OMPL_SEED = 1
 #: object (or, when the path starts or ends leaning more, no further than that): a held object
 #: swung sideways turns in the jaws about their closing axis and falls, as a real cell's load would
 CARRY_TILT_DEG = 30.0
+ARM_LAST_LINK = "wrist_3_link"  #: Menagerie's UR5e: the tools hang below it
 PLAN_TIME = 2.0  # s OMPL may search for a path
 CARRY_PLAN_TIME = 5.0  # s for a path that carries an object (its tool kept level: a narrower space)
 
@@ -177,6 +178,12 @@ class Planner:
         self.obj = np.zeros(cell.model.ngeom, bool)
         if len(cell.object_geoms):
             self.obj[cell.object_geoms] = True
+        # the arm's links (base to wrist 3): a held object may touch the tool that holds it, never these
+        link, chain = mujoco.mj_name2id(cell.model, mujoco.mjtObj.mjOBJ_BODY, ARM_LAST_LINK), set()
+        while link > 0:
+            chain.add(link)
+            link = int(cell.model.body_parentid[link])
+        self.arm_links = robot & np.isin(cell.model.geom_bodyid, sorted(chain))
         self.kin = kinematics or Kinematics()
         self.lower, self.upper = self.kin.lower, self.kin.upper
         self.checks = 0
@@ -220,8 +227,8 @@ class Planner:
                 continue
             r1, r2 = self.robot[g1], self.robot[g2]
             o1, o2 = self.obj[g1], self.obj[g2]
-            if attached is not None and ((o1 and r2) or (o2 and r1)):
-                continue  # the held object in the gripper
+            if attached is not None and ((o1 and r2 and not self.arm_links[g2]) or (o2 and r1 and not self.arm_links[g1])):
+                continue  # the held object in the tool (against the arm's links it is a collision)
             if r1 and r2:
                 continue  # the gripper's own linkage (MuJoCo already skips parent-child pairs of the arm)
             if r1 or r2 or (attached is not None and (o1 or o2)):
