@@ -49,6 +49,13 @@ def test_paper_001s_tool_rule_on_the_true_geometry():
     assert binpick.paper_tool((0.2, 0.05, 0.01), cfg) == "suction"  # too low for the fingers
 
 
+def test_a_tall_object_is_lifted_until_its_bottom_clears_its_own_height():
+    flat = SimpleNamespace(dimensions=np.array([0.11, 0.09, 0.04]))
+    tall = SimpleNamespace(dimensions=np.array([0.09, 0.04, 0.176]))
+    assert binpick.lift_for(flat) == binpick.LIFT
+    assert binpick.lift_for(tall) == pytest.approx(0.176 + binpick.LIFT_CLEAR)
+
+
 def test_a_failed_tool_gives_way_to_the_scene_jobs_other_tool():
     from graspkit.scene.pipeline import PlannedObject
     from graspkit.scene.tools import ToolChoice

@@ -68,6 +68,7 @@ SEARCH = 0.025  # m the guarded descent may go beyond the patch's plane looking 
 SEARCH_FLOOR = 0.008  # m above the table the search stops at the lowest
 VACUUM_S = 0.3  # s the vacuum is given before lifting
 LIFT = 0.12
+LIFT_CLEAR = 0.03  # m a lifted object's bottom rises above the height it stood to (a tall one lifts farther)
 HELD_RISE = 0.06  # m an object must have risen after the lift to count as held
 CAUSES = ("no_tool", "unreachable", "missed", "dropped")
 #: why a run ended: the scene job saw nothing left; MAX_FAILURES failed picks in a row; every
@@ -303,6 +304,14 @@ def tool_options(planned) -> list:
     return options
 
 
+def lift_for(geometry) -> float:
+    """How far the TCP rises after the grasp: :data:`LIFT`, or enough that the object's bottom clears
+    the height it stood to by :data:`LIFT_CLEAR` (the scene job's height above the support: a box
+    standing 17.5 cm tall, lifted 12 cm, still stood among its neighbours, and the path to the camera
+    started in contact with one)."""
+    return max(LIFT, float(geometry.dimensions[2]) + LIFT_CLEAR)
+
+
 def plan_approach(br: BinRun, target):
     """The pick of one planned object with its tool, without moving: ``(q_pre, R, down, up)`` (the
     pre-grasp configuration, the TCP orientation, the straight descent and lift), or
@@ -317,7 +326,7 @@ def plan_approach(br: BinRun, target):
             axis = g.axes[1]
             grasp = {"x": float(target.choice.position[0]), "y": float(target.choice.position[1]),
                      "yaw": float(np.arctan2(axis[1], axis[0])), "top": float(g.top[2]), "width": float(g.dimensions[1])}
-            q_pre, R, _, down, up = _plan_pick(planner, grasp, start=None)
+            q_pre, R, _, down, up = _plan_pick(planner, grasp, start=None, lift=lift_for(g))
         else:
             p, n = suction_goal(target)
             R = suction_rotation(n)
@@ -495,7 +504,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         t0 = time.perf_counter()
         try:
             p_now, _ = planner.kin.forward(ex.target)
-            up = planner.line(ex.target, p_now + [0, 0, LIFT], R, check=False)
+            up = planner.line(ex.target, p_now + [0, 0, lift_for(chosen.geometry)], R, check=False)
         except Unreachable as exc:
             planning += (time.perf_counter() - t0) * 1e3
             cup.vacuum = False

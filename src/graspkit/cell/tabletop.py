@@ -372,9 +372,9 @@ def no_grasp_verdict(refused: list[dict]) -> tuple[str, str]:
     return "missed", "the model gave no grasp on the object (no depth under it, or nothing between the jaws)"
 
 
-def _plan_pick(planner: Planner, grasp: dict, start: np.ndarray | None = HOME):
+def _plan_pick(planner: Planner, grasp: dict, start: np.ndarray | None = HOME, lift: float = LIFT):
     """The approach to ``grasp``: pre-grasp IK, path from ``start`` (HOME; ``None``: no path), straight descent and
-    lift, checked against the table and bin; returns ``(q_pre, R, to_pre, down, up)`` or raises
+    ``lift``, checked against the table and bin; returns ``(q_pre, R, to_pre, down, up)`` or raises
     Unreachable."""
     gaps, drops = tip_profile()
     z = max(grasp["top"] - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(grasp["width"], gaps, drops)))
@@ -383,7 +383,7 @@ def _plan_pick(planner: Planner, grasp: dict, start: np.ndarray | None = HOME):
     to_pre = planner.plan(start, q_pre) if start is not None else None
     down = planner.line(q_pre, p_grasp, R, check=False)
     _check_env(planner, down)
-    up = planner.line(down[-1], p_grasp + [0, 0, LIFT], R, check=False)
+    up = planner.line(down[-1], p_grasp + [0, 0, lift], R, check=False)
     _check_env(planner, up)
     return q_pre, R, to_pre, down, up
 
