@@ -56,6 +56,26 @@ def test_a_tall_object_is_lifted_until_its_bottom_clears_its_own_height():
     assert binpick.lift_for(tall) == pytest.approx(0.176 + binpick.LIFT_CLEAR)
 
 
+def test_the_lean_of_a_configuration_is_the_changer_tools_whatever_was_checked_before():
+    """The tool on the flange is its own body: the lean of the path's ends (the carry limit) must be
+    the tool's at those joints, not where the last collision check left it."""
+    br = binpick.BinRun(["carton"], 0, 0, image_size=64)
+    try:
+        d = br.cell.new_data()
+        br.set_tool("gripper")
+        planner = br.planner
+        planner.snapshot(d)
+        q0 = d.qpos[br.cell.arm_qpos].copy()
+        lean = q0 + [0, 0, 0, 0, 0.7, 0]  # wrist 2 turned 0.7 rad (40 degrees)
+        planner.collisions(q0)  # the last check: upright
+        assert np.degrees(planner.tilt(lean)) == pytest.approx(np.degrees(0.7), abs=0.1)
+        planner.collisions(lean)
+        assert np.degrees(planner.tilt()) == pytest.approx(np.degrees(0.7), abs=0.1)  # and as the check placed the tool
+        assert np.degrees(planner.carry_limit(q0, q0, binpick.Attachment(np.eye(4), 0))) == pytest.approx(30.0)
+    finally:
+        br.close()
+
+
 def test_a_failed_tool_gives_way_to_the_scene_jobs_other_tool():
     from graspkit.scene.pipeline import PlannedObject
     from graspkit.scene.tools import ToolChoice

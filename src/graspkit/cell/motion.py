@@ -237,15 +237,14 @@ class Planner:
         return bad
 
     def tilt(self, q: np.ndarray | None = None) -> float:
-        """Angle (rad) between the TCP's approach axis and straight down, with the arm at ``q``
-        (``None``: as the last check left it)."""
-        import mujoco
-
+        """Angle (rad) between the TCP's approach axis and straight down, with the arm at ``q`` (by
+        the kinematics of the tool on the flange) or, for ``None``, as the last collision check left
+        the cell (its tool placed on the flange)."""
         if q is not None:
-            self.data.qpos[self.cell.arm_qpos] = q
-            mujoco.mj_kinematics(self.model, self.data)
-        approach = self.data.site_xmat[self.cell.tcp_site].reshape(3, 3)[:, 2]
-        return float(np.arccos(np.clip(-approach[2], -1.0, 1.0)))
+            R = self.kin.forward(q)[1]
+        else:
+            R = self.data.site_xmat[self.cell.tcp_site].reshape(3, 3)
+        return float(np.arccos(np.clip(-R[2, 2], -1.0, 1.0)))
 
     def valid(self, q: np.ndarray, attached: Attachment | None = None, max_tilt: float | None = None) -> bool:
         """Inside the joint limits, free of collisions and, with ``max_tilt`` (rad), the tool leaning
