@@ -34,9 +34,12 @@ REACH = 0.88  # m from the shoulder joint: the UR5e's 850 mm reach plus the grip
 SHOULDER = np.array([0.0, 0.0, 0.163])
 OMPL_SEED = 1
 #: how far (deg) the tool's approach axis may lean from straight down on a path that carries an
-#: object (or, when the path starts or ends leaning more, no further than that): a held object
+#: object (or, when the path starts or ends leaning more, no further than that; see CARRY_TILT_LOOSE_DEG): a held object
 #: swung sideways turns in the jaws about their closing axis and falls, as a real cell's load would
 CARRY_TILT_DEG = 30.0
+#: the lean allowed when no path within CARRY_TILT_DEG is found (a 17.5 cm box hanging from the
+#: jaws found none from the camera station to its bin within 30 or 45 degrees, one within 60)
+CARRY_TILT_LOOSE_DEG = 60.0
 ARM_LAST_LINK = "wrist_3_link"  #: Menagerie's UR5e: the tools hang below it
 PLAN_TIME = 2.0  # s OMPL may search for a path
 CARRY_PLAN_TIME = 5.0  # s for a path that carries an object (its tool kept level: a narrower space)
@@ -271,7 +274,8 @@ class Planner:
         the start or the goal collides or no path is found. With ``attached`` (a held object) the
         path also keeps the tool level (:meth:`carry_limit`), as a cell's path constraint would.
         ``time_limit`` (s) for OMPL: by default :data:`PLAN_TIME`, or :data:`CARRY_PLAN_TIME` for the
-        narrower carrying space."""
+        narrower carrying space; when no carrying path is found, a second search allows
+        :data:`CARRY_TILT_LOOSE_DEG`."""
         qa, qb = np.asarray(qa, float), np.asarray(qb, float)
         hit = self.collisions(qb, attached)
         if hit:
@@ -286,7 +290,13 @@ class Planner:
             return [qa, qb]
         if time_limit is None:
             time_limit = PLAN_TIME if tilt is None else CARRY_PLAN_TIME
-        return self._rrt(qa, qb, attached, time_limit, tilt)
+        try:
+            return self._rrt(qa, qb, attached, time_limit, tilt)
+        except Unreachable:
+            if tilt is None or tilt >= np.deg2rad(CARRY_TILT_LOOSE_DEG):
+                raise
+        # no level path: one that leans farther beats letting go of the load where it is
+        return self._rrt(qa, qb, attached, time_limit, np.deg2rad(CARRY_TILT_LOOSE_DEG))
 
     def _rrt(self, qa, qb, attached, time_limit, max_tilt=None) -> list[np.ndarray]:
         from ompl import base as ob
