@@ -439,7 +439,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
             break
     if not candidates and any(o.choice.tool != "none" for o in plan.objects):
         describe(next(o for o in plan.objects if o.choice.tool != "none"))
-        return done("given_up", "every object with a tool failed there before")
+        return done("given_up", "every object with a tool failed there before, with each tool the scene job allows")
     if not candidates:
         describe(plan.objects[0])
         return done("no_tool", f"no tool for any of the {len(plan.objects)} objects seen ({plan.objects[0].choice.reason})")
@@ -594,8 +594,8 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     hang = float(data.site_xpos[cell.tcp_site][2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
     # lowered into the bin until what it holds is PLACE_HEIGHT above the floor, or it or the tool
-    # touches the bin or what lies in it (a cell's force sensing), then let go: dropped from above the walls, a tall
-    # object fell over them, and one let go over a full bin came to rest on the others above the rim
+    # touches the bin or what lies in it (a cell's force sensing), then let go: dropped from above
+    # the walls, a tall object fell over them
     reach_down = float(data.site_xpos[cell.tcp_site][2] - object_points(cell, data, held)[:, 2].min())
     release_z = min(above[2] - 0.06, reach_down + PLACE_HEIGHT)
     try:

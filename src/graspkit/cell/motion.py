@@ -34,8 +34,8 @@ REACH = 0.88  # m from the shoulder joint: the UR5e's 850 mm reach plus the grip
 SHOULDER = np.array([0.0, 0.0, 0.163])
 OMPL_SEED = 1
 #: how far (deg) the tool's approach axis may lean from straight down on a path that carries an
-#: object (or, when the path starts or ends leaning more, no further than that; see CARRY_TILT_LOOSE_DEG): a held object
-#: swung sideways turns in the jaws about their closing axis and falls, as a real cell's load would
+#: object (or, when the path starts or ends leaning more, no further than that; see
+#: CARRY_TILT_LOOSE_DEG): a held object swung sideways turns in the jaws and falls, as a real load would
 CARRY_TILT_DEG = 30.0
 #: the lean allowed when no path within CARRY_TILT_DEG is found (a 17.5 cm box hanging from the
 #: jaws found none from the camera station to its bin within 30 or 45 degrees, one within 60)
@@ -296,7 +296,11 @@ class Planner:
             if tilt is None or tilt >= np.deg2rad(CARRY_TILT_LOOSE_DEG):
                 raise
         # no level path: one that leans farther beats letting go of the load where it is
-        return self._rrt(qa, qb, attached, time_limit, np.deg2rad(CARRY_TILT_LOOSE_DEG))
+        try:
+            return self._rrt(qa, qb, attached, time_limit, np.deg2rad(CARRY_TILT_LOOSE_DEG))
+        except Unreachable as exc:
+            raise Unreachable(f"{exc.reason}, within {CARRY_TILT_DEG:g} deg of level nor within "
+                              f"{CARRY_TILT_LOOSE_DEG:g} deg") from None
 
     def _rrt(self, qa, qb, attached, time_limit, max_tilt=None) -> list[np.ndarray]:
         from ompl import base as ob
