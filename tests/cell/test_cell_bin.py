@@ -146,15 +146,15 @@ def test_the_lowering_into_a_bin_stops_when_the_held_object_or_the_tool_touches_
     d.qpos[b:b + 3] = [0.0, 0.5, 0.3]  # the other object far away, in the air
     d.qpos[a:a + 3] = [cx, cy, 0.05]  # in the air over the bin's floor: touches nothing
     mujoco.mj_forward(cell.model, d)
-    assert not binpick._held_touches(cell, d, 0)
+    assert not binpick.touch_guard(cell, 0)(d)
     d.qpos[a:a + 3] = [cx, cy, -0.001]  # on the floor of the bin (its bottom is the body's origin)
     mujoco.mj_forward(cell.model, d)
-    assert binpick._held_touches(cell, d, 0)
+    assert binpick.touch_guard(cell, 0)(d)
     d.qpos[a:a + 3] = [cx, cy, 0.05]
     top = float(binpick.object_points(cell, d, 0)[:, 2].max())
     d.qpos[b:b + 3] = [cx, cy, top - 0.001]  # the other one lies on it
     mujoco.mj_forward(cell.model, d)
-    assert binpick._held_touches(cell, d, 0) and binpick._held_touches(cell, d, 1)
+    assert binpick.touch_guard(cell, 0)(d) and binpick.touch_guard(cell, 1)(d)
     # the jaws that hold it do not count: the object pushed into a pad, nothing else near
     d.qpos[b:b + 3] = [0.0, 0.5, 0.3]
     mujoco.mj_forward(cell.model, d)
@@ -165,12 +165,12 @@ def test_the_lowering_into_a_bin_stops_when_the_held_object_or_the_tool_touches_
     mine = set(cell.geoms_of[0].tolist())
     pairs = {(int(d.contact.geom1[i]), int(d.contact.geom2[i])) for i in range(d.ncon)}
     assert any((g1 in mine and g2 in robot) or (g2 in mine and g1 in robot) for g1, g2 in pairs)
-    assert not binpick._held_touches(cell, d, 0)
+    assert not binpick.touch_guard(cell, 0)(d)
     # but the jaws running into another object do: the cell feels that too
     d.qpos[a:a + 3] = [0.0, 0.5, 0.3]
     d.qpos[b:b + 3] = [pad[0], pad[1], pad[2] - 0.01]
     mujoco.mj_forward(cell.model, d)
-    assert binpick._held_touches(cell, d, 0)
+    assert binpick.touch_guard(cell, 0)(d)
 
 
 def test_the_place_spot_keeps_the_held_objects_footprint_inside_the_walls():

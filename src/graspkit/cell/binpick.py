@@ -589,14 +589,15 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     (bx, by), inner = ALL_BINS[pick.destination]
     # the held object's footprint about the TCP, as a disc: reach() may turn the tool by a quarter
     # or half turn over the bin, so any yaw must fit
-    r = float(np.linalg.norm(object_points(cell, data, held)[:, :2] - data.site_xpos[cell.tcp_site][:2], axis=1).max())
+    held_points, tcp = object_points(cell, data, held), data.site_xpos[cell.tcp_site]
+    r = float(np.linalg.norm(held_points[:, :2] - tcp[:2], axis=1).max())
     cx, cy = place_spot((bx, by), inner, ((-r, -r), (r, r)), sent)
-    hang = float(data.site_xpos[cell.tcp_site][2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
+    hang = float(tcp[2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
     # lowered into the bin until what it holds is PLACE_HEIGHT above the floor, or it or the tool
     # touches the bin or what lies in it (a cell's force sensing), then let go: dropped from above
     # the walls, a tall object fell over them
-    reach_down = float(data.site_xpos[cell.tcp_site][2] - object_points(cell, data, held)[:, 2].min())
+    reach_down = float(tcp[2] - held_points[:, 2].min())
     release_z = min(above[2] - 0.06, reach_down + PLACE_HEIGHT)
     try:
         attached = _attachment(cell, data, held)
@@ -609,7 +610,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         return abort("unreachable", "to the bin: " + exc.reason, t0)
     planning += (time.perf_counter() - t0) * 1e3
     ex.follow(time_parameterise(to_bin))
-    stopped = ex.follow(time_parameterise(lower, line=True), until=lambda d: _held_touches(cell, d, held))
+    stopped = ex.follow(time_parameterise(lower, line=True), until=touch_guard(cell, held))
     pick.grasp["placed_at"] = round(float(data.site_xpos[cell.tcp_site][2]) - reach_down, 3)  # its bottom, m
     pick.grasp["place_touched"] = bool(stopped)
     release()
@@ -657,15 +658,20 @@ LOST_SHIFT = 0.03  # m an object may move in the jaws or on the cup before it co
 PLACE_HEIGHT = 0.02  # m above the bin's floor the held object's lowest point is let go
 
 
-def _held_touches(cell: BinCell, data, k: int) -> bool:
-    """Whether object ``k`` or the robot holding it touches anything else (the bin, the table, another
-    object): the guard of the lowering into a bin, as a cell's force sensing feels it."""
-    ours = set(cell.geoms_of[k].tolist()) | set(cell.robot_geoms.tolist())
-    for i in range(data.ncon):
-        g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
-        if (g1 in ours) != (g2 in ours) and data.contact.dist[i] <= 0:
-            return True
-    return False
+def touch_guard(cell: BinCell, k: int) -> Callable:
+    """``touches(data)``: whether object ``k`` or the robot holding it touches anything else (the bin,
+    the table, another object): the guard of the lowering into a bin, as a cell's force sensing feels
+    it. The geom mask is built once; the guard runs at every physics step of the lowering."""
+    ours = np.zeros(cell.model.ngeom, bool)
+    ours[cell.geoms_of[k]] = True
+    ours[cell.robot_geoms] = True
+
+    def touches(data) -> bool:
+        n = data.ncon
+        g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
+        return bool(np.any((ours[g1] != ours[g2]) & (data.contact.dist[:n] <= 0)))
+
+    return touches
 
 
 def _slipped_by(cell: BinCell, data, k: int, held: Attachment) -> float:
