@@ -191,3 +191,42 @@ def test_a_ycb_object_is_let_go_just_above_the_table_and_stays_where_it_was_put(
     assert -0.002 < v[:, 2].min() < 0.0015  # resting on the table (contact margin, a little sink)
     q = cell.object_qpos
     assert np.linalg.norm(d.qpos[q:q + 2] - np.asarray(world.PICK_CENTRE[:2])) < 0.005
+
+
+def _rolled(condim: int | None, v0: float = 0.05, r: float = 0.033, seconds: float = 3.0) -> tuple[float, float]:
+    """A solid cylinder (radius ``r``) lying on the table, set rolling at ``v0`` without slip: how far
+    it rolled in ``seconds`` and its speed then (``condim``: the objects' contact dimension, None =
+    the cell's)."""
+    from graspkit.cell.objects import ObjectSpec, Primitive
+
+    h, m = 0.065, 0.2
+    obj = ObjectSpec(name="roller", mass=m, rgba=(0.8, 0.2, 0.2, 1.0),
+                     parts=(Primitive("cylinder", (r, h), (0.0, 0.0, 0.0), m),), z_min=-h, source="procedural")
+    cell = world.build_cell(obj, image_size=64)
+    model = cell.model
+    if condim is not None:
+        for g in cell.object_geoms:
+            model.geom_condim[g] = condim
+    d = cell.new_data()
+    q, dof = cell.object_qpos, model.jnt_dofadr[model.body_jntadr[cell.object_body]]
+    d.qpos[q:q + 3] = [0.0, 0.45, r + 0.0005]
+    d.qpos[q + 3:q + 7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]  # the axis along y
+    mujoco.mj_forward(model, d)
+    for _ in range(50):
+        mujoco.mj_step(model, d)
+    x0 = d.qpos[q]
+    d.qvel[dof:dof + 6] = [v0, 0.0, 0.0, 0.0, 0.0, -v0 / r]  # angular velocity in the body frame
+    for _ in range(int(seconds / model.opt.timestep)):
+        mujoco.mj_step(model, d)
+    return float(d.qpos[q] - x0), float(d.qvel[dof])
+
+
+def test_a_rolling_cylinder_stops_where_its_rolling_friction_says():
+    """Rolling friction b (a length) brakes a solid cylinder rolling without slip at
+    a = b g / (r (1 + 1/2)), so from v0 it stops after v0^2 r (3/2) / (2 b g): 63 mm for 5 cm/s, r =
+    33 mm, b = 0.1 mm. With condim 4 (no rolling friction) it would roll on at v0."""
+    v0, r, b = 0.05, 0.033, world.OBJECT_FRICTION[2]
+    travel, v = _rolled(None, v0, r)
+    assert travel == pytest.approx(v0 ** 2 * r * 1.5 / (2 * b * 9.81), rel=0.1) and abs(v) < 1e-3
+    free, v_free = _rolled(4, v0, r)
+    assert free > 2 * travel and v_free == pytest.approx(v0, rel=0.05)

@@ -10,7 +10,10 @@ UR5e's ``attachment_site`` (its tool flange). What the cell adds on top, in the 
 - **contact settings** (:data:`CONTACT`): elliptic friction cones, ``impratio`` 10 (the 2F-85's own
   setting, applied to the whole model so the attach does not conflict) and noslip iterations, which
   keep a held object from creeping out of the pads; the pads get ``condim`` 4 and a torsional
-  friction (:func:`pad_torsion`), so a held object does not spin about the closing line;
+  friction (:func:`pad_torsion`), so a held object does not spin about the closing line; objects
+  get ``condim`` 6 (:data:`OBJECT_CONDIM`), so that their rolling friction acts: with ``condim`` 4
+  a lying bottle, once nudged, rolled on without end across the table (8 mm/s while the arm came
+  for it: 24 mm from where the camera had seen it when the jaws arrived);
 - concave YCB objects collide as convex parts (:mod:`graspkit.cell.collision`), seen as their mesh;
 - the world frame: the table top is ``z = 0``, the robot's base stands on it at the origin, objects
   are picked around :data:`PICK_CENTRE` and placed into the bin at :data:`BIN_CENTRE`; the camera
@@ -28,7 +31,11 @@ from graspkit.cell.objects import ObjectSpec
 
 #: contact settings of the whole cell (MuJoCo ``<option>``)
 CONTACT = {"cone": "elliptic", "impratio": 10.0, "noslip_iterations": 4, "timestep": 0.002}
-OBJECT_FRICTION = (0.8, 0.01, 0.0001)  # sliding, torsional, rolling
+OBJECT_FRICTION = (0.8, 0.01, 0.0001)  # sliding, torsional, rolling (m: 0.1 mm, a hard plastic on wood)
+#: the objects' contact dimension: 6 = sliding, torsional and rolling friction (contacts take the
+#: larger condim of their two geoms, so an object's contacts with the table and with each other roll
+#: with friction; the pads' priority keeps theirs at 4)
+OBJECT_CONDIM = 6
 PICK_CENTRE = np.array([0.0, 0.5])
 BIN_CENTRE = np.array([0.42, 0.22])
 BIN_INNER = 0.13  # half side of the bin's floor, metres
@@ -188,7 +195,7 @@ def add_object(spec, obj: ObjectSpec, name: str = "object", pos=None):
     pos = [PICK_CENTRE[0], PICK_CENTRE[1], -obj.z_min + 0.002] if pos is None else list(pos)
     body = spec.worldbody.add_body(name=name, pos=pos)
     body.add_freejoint(name=f"{name}_free")
-    common = dict(friction=list(OBJECT_FRICTION), rgba=list(obj.rgba), condim=4)
+    common = dict(friction=list(OBJECT_FRICTION), rgba=list(obj.rgba), condim=OBJECT_CONDIM)
     if obj.shiny:
         spec.add_material(name=f"{name}_look", rgba=list(obj.rgba), specular=0.8, shininess=0.8, reflectance=0.05)
         common["material"] = f"{name}_look"
