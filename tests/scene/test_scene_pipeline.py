@@ -112,3 +112,28 @@ def test_dbscan_clustering_gives_the_same_objects(rendered):
     cfg = replace(SceneConfig(), cluster=replace(SceneConfig().cluster, method="dbscan"))
     plan = plan_picks(cloud, cfg, T)
     assert [o.choice.tool for o in plan.objects] == ["suction", "gripper"]
+
+
+@pytest.mark.parametrize("eye", [(0.05, -0.08, 1.0), (0.35, 0.25, 0.9)])
+def test_the_gripper_goal_is_centred_across_a_lying_bottle(eye):
+    """A bottle of 66 mm lying along x at y = 0.20: whichever band of its curve the object plane
+    takes, the jaws' goal lies over its axis across the width (analytic: y = 0.20), and on the
+    box's flat top it is the paper's plane centroid."""
+    scene = MeshScene()
+    v, f = _box_mesh((3.0, 3.0, 0.02))
+    scene.add(v - [0, 0, 0.02], f)
+    v, f = _cylinder_mesh(0.033, 0.13, lying=True)
+    scene.add(v + [-0.1, 0.2, 0], f)
+    v, f = _box_mesh(NARROW["size"])
+    c, s = np.cos(NARROW["yaw"]), np.sin(NARROW["yaw"])
+    scene.add(v @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T + [*NARROW["centre"], 0], f)
+    T = camera_looking_at(eye, (0.0, 0.0, 0.0), up=(1.0, 0.0, 0.0))
+    plan = plan_picks(cloud_from_depth(scene.render_pinhole(CAM, T).depth, CAM), SceneConfig(), T)
+    bottle = min(plan.objects, key=lambda o: np.linalg.norm(o.geometry.centroid[:2] - [-0.1, 0.2]))
+    box = min(plan.objects, key=lambda o: np.linalg.norm(o.geometry.centroid[:2] - NARROW["centre"]))
+    assert bottle.choice.tool == "gripper" and abs(bottle.geometry.dimensions[1] - 0.066) < 0.01
+    assert abs(bottle.choice.position[1] - 0.2) < 0.004, bottle.choice.position
+    np.testing.assert_allclose(bottle.choice.position, bottle.geometry.grip_position)
+    assert box.choice.tool == "gripper"
+    np.testing.assert_allclose(box.choice.position[:2], NARROW["centre"], atol=0.006)
+    np.testing.assert_allclose(box.geometry.grip_position, box.geometry.position, atol=0.006)

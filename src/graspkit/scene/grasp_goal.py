@@ -26,7 +26,7 @@ _ROBUST = (0.5, 99.5)  #: percentiles taken as extremes, so one stray point does
 class ObjectGeometry:
     """World-frame geometry of one object (metres)."""
 
-    position: np.ndarray  # (3,) grasp goal: plane centroid x, y; highest point of the plane z
+    position: np.ndarray  # (3,) paper 001's goal (the suction's): plane centroid x, y; highest point of the plane z
     normal: np.ndarray  # (3,) unit plane normal, pointing up
     centroid: np.ndarray  # (3,) of all the object's points
     top: np.ndarray  # (3,) the object's highest point
@@ -35,6 +35,11 @@ class ObjectGeometry:
     plane: np.ndarray  # (4,) a, b, c, d of the object's plane
     plane_points: np.ndarray  # (P, 3) the plane's inliers (voxel centroids)
     n_points: int
+    #: (3,) the gripper's goal: ``position`` moved along the width axis to the middle of the
+    #: footprint's width, so that the jaws close centred on the object. On a box's top face the two
+    #: agree; on a lying cylinder the plane is a band along one side of the curve (a bottle of
+    #: 65 mm had its plane centroid 32 mm off its axis, and one pad came down on top of it)
+    grip_position: np.ndarray
 
 
 def plane_basis(normal: np.ndarray) -> np.ndarray:
@@ -70,8 +75,12 @@ def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, s
     c = patch.mean(axis=0)
     # goal: the patch centroid, lifted along 'up' to the patch's highest point
     position = c + ((patch_top - c) @ up) * up
+    across = points @ axes[1]
+    lo, hi = np.percentile(across, _ROBUST)
+    grip = position + ((lo + hi) / 2 - position @ axes[1]) * axes[1]
     return ObjectGeometry(position=position, normal=plane[:3], centroid=points.mean(axis=0), top=top,
-                          dimensions=dimensions, axes=axes, plane=plane, plane_points=patch, n_points=len(points))
+                          dimensions=dimensions, axes=axes, plane=plane, plane_points=patch, n_points=len(points),
+                          grip_position=grip)
 
 
 def footprint_dimensions(points: np.ndarray, support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -97,11 +97,11 @@ def choose_tool(geom: ObjectGeometry, up: np.ndarray, cfg: ToolConfig, spacing: 
     if fits and (cfg.prefer == "gripper" or not suction_ok):
         if suction_ok:
             return ToolChoice("gripper", f"{grip_text}; else suction: {cup_text}", fits, coverage, tilt,
-                              geom.position, "suction", cup_position)
-        return ToolChoice("gripper", grip_text, fits, coverage, tilt, geom.position)
+                              geom.grip_position, "suction", cup_position)
+        return ToolChoice("gripper", grip_text, fits, coverage, tilt, geom.grip_position)
     if suction_ok:
         why = "gripper preferred off" if fits else grip_text
         return ToolChoice("suction", f"{why}; {cup_text}", fits, coverage, tilt, cup_position,
-                          "gripper" if fits else None, geom.position if fits else None)
+                          "gripper" if fits else None, geom.grip_position if fits else None)
     need_cov = f"needs {100 * cfg.cup_coverage:.0f} % and tilt <= {cfg.suction_max_tilt_deg:.0f} deg"
     return ToolChoice("none", f"{grip_text}; {cup_text}, {need_cov}", fits, coverage, tilt, geom.position)
