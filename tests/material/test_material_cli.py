@@ -186,6 +186,10 @@ def test_temperature_scaling_recovers_a_known_temperature():
     y = (rng.random(len(z)) < p[:, 1]).astype(int)
     assert calibrate_temperature(z, y) == pytest.approx(2.5, rel=0.06)
     assert calibrate_temperature(z[:0], y[:0]) == 1.0
+    # every answer right: the likelihood has no finite optimum, so nothing is fitted
+    right = np.where(np.eye(2, dtype=bool)[y], 3.0, -3.0)
+    assert calibrate_temperature(right, y) == 1.0
+    assert calibrate_temperature(right[:, ::-1], y) != pytest.approx(1.0)  # every answer wrong: fitted
 
 
 def test_stored_temperature_and_unsure_threshold_shape_the_answers(trained, tmp_path):

@@ -88,12 +88,17 @@ def _warm_start(init: str | Path, s: TrainSettings, classes: list[str] | None):
 
 def calibrate_temperature(logits: np.ndarray, labels: np.ndarray) -> float:
     """The softmax temperature that minimises the negative log-likelihood of ``labels`` (Guo et al.
-    2017, temperature scaling), searched on log T in [-3, 3]; 1.0 when there is nothing to fit."""
+    2017, temperature scaling), searched on log T in [-3, 3]; 1.0 when there is nothing to fit: no
+    labels, one class, or every answer right (then the likelihood only grows as T shrinks, and the
+    search ends at its bound, T = 0.05, which makes every answer certain and no "unsure" ever
+    possible: a station model fine-tuned to a validation split without errors got just that)."""
     from scipy.optimize import minimize_scalar
 
     if len(labels) == 0 or len(np.unique(labels)) < 2:
         return 1.0
     z = logits.astype(np.float64)
+    if np.all(z.argmax(axis=1) == labels):
+        return 1.0
 
     def nll(log_t: float) -> float:
         a = z / np.exp(log_t)
@@ -200,7 +205,8 @@ validation and test images are not.
 (best validation epoch {m['best_epoch']} kept), {t['torch_threads']} torch thread(s), {m['train_seconds']} s.
 
 Confidence: the softmax of the logits divided by a temperature of {m.get('temperature', 1.0):.3f}, fitted on
-the validation split (temperature scaling); below a confidence of
+the validation split (temperature scaling; 1 when it leaves nothing to fit: one class, or every
+answer right); below a confidence of
 {config.get('thresholds', {}).get('unsure_below', 'n/a')} the classifier answers "unsure" (`thresholds.unsure_below`).
 
 ## Metrics (test split, {sum(v['support'] for v in test_report['per_class'].values())} images)
@@ -244,7 +250,7 @@ def _made_by(dataset: dict | None) -> str:
 
 def _simulate_command(dataset: dict | None, data: str) -> str:
     if not dataset:
-        return f"# images in {data} (not simulated by graspkit)"
+        return f"# images in {data} (not made by `graspkit material simulate`)"
     return (f"graspkit --seed {dataset['seed']} material simulate --style {dataset.get('style', 'studio')} --n {dataset['n']} "
             f"--classes {','.join(dataset['classes'])} --out {data}")
 
