@@ -197,7 +197,7 @@ def main() -> None:
     ap.add_argument("--out", default="")
     ap.add_argument("--no-manual-bin", action="store_true",
                     help="bin: every object to the bin of its best guess (no manual-sort bin for unsure answers)")
-    ap.add_argument("--model", default=None, help="bin: the material model (default: material-default)")
+    ap.add_argument("--model", default=None, help="bin: the material model (default: the cell's, material-station)")
     ap.add_argument("--rect-only", action="store_true", help="tabletop: the trials and rect_vs_physics alone")
     ap.add_argument("--no-rect", action="store_true", help="tabletop: without the rectangle / holds judges")
     ap.add_argument("--rect-gripper", default="",

@@ -8,7 +8,10 @@
 #
 # WORK gets st_<seed>/ (the recording runs), STATION/ (their pictures, one folder per material),
 # M_station/ (the fine-tuned bundle), and default_s<seed>.json / station_s<seed>.json (the figures of
-# benchmarks/cell_bench.py --scenario bin). Nothing here is shipped. Two jobs run side by side.
+# benchmarks/cell_bench.py --scenario bin). Two jobs run side by side. The shipped
+# src/graspkit/models/material-station is WORK/M_station of this script's default training seeds
+# (with model.onnx added by `graspkit material export`); the cell sorts with it unless --model says
+# otherwise, so both arms here name their model.
 set -euo pipefail
 work=${1:?usage: cell_station.sh WORK [TRAIN_SEEDS] [EVAL_SEEDS]}
 train=${2:-"100 101 102 103 104 105 106 107"}
@@ -24,14 +27,14 @@ run2() {  # run the commands on stdin two at a time
 }
 
 for s in $train; do
-  echo "$gk cell run --scenario bin --trials 5 --pile 8 --seed $s --station --out $work/st_$s --json > $work/st_$s.json"
+  echo "$gk cell run --scenario bin --trials 5 --pile 8 --seed $s --model material-default --station --out $work/st_$s --json > $work/st_$s.json"
 done | run2
 rm -rf "$work/STATION" && mkdir -p "$work/STATION"
 for s in $train; do cp -r "$work/st_$s/station/." "$work/STATION/"; done
 OMP_NUM_THREADS=1 "$gk" --seed 0 material train "$work/STATION" --init material-default --epochs 10 --lr 0.003 \
   --threads 1 --out "$work/M_station" --json > "$work/M_station.json"
 for s in $eval_seeds; do
-  echo "PYTHONPATH=$here/src $py $here/benchmarks/cell_bench.py --scenario bin --trials 5 --pile 6 --seed $s --out $work/default_s$s > $work/default_s$s.json"
+  echo "PYTHONPATH=$here/src $py $here/benchmarks/cell_bench.py --scenario bin --trials 5 --pile 6 --seed $s --model material-default --out $work/default_s$s > $work/default_s$s.json"
   echo "PYTHONPATH=$here/src $py $here/benchmarks/cell_bench.py --scenario bin --trials 5 --pile 6 --seed $s --model $work/M_station --out $work/station_s$s > $work/station_s$s.json"
 done | run2
 "$py" - "$work" $eval_seeds <<'PY'

@@ -336,7 +336,7 @@ def test_cli_bin_sorts_a_two_object_pile_with_both_tools(tmp_path):
     assert s["video"] == str(out / "video.mp4") and n == len(frames) > 0
     # --station: each classification picture, filed under its object's true material, as the station saw it
     kept = sorted((out / "station").rglob("*.png"))
-    assert s["station"] == str(out / "station") and s["material_model"] == "material-default"
+    assert s["station"] == str(out / "station") and s["material_model"] == "material-station"
     assert sorted((p.parent.name, p.name) for p in kept) == sorted(
         (q["material"], f"s0-r0-a{q['attempt']}.png") for q in picks.values())
     shot = cv2.imread(str(kept[0]))
@@ -353,3 +353,18 @@ def test_cli_bin_refuses_bad_input_naming_the_option(tmp_path, args, names):
     r = runner.invoke(app, ["cell", "run", "--scenario", "bin", "--out", str(tmp_path / "o"), *args])
     refused(r, *names)
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_the_cells_material_model_is_the_default_fine_tuned_on_its_station():
+    """The bin cell sorts with material-station: material-default's classes and preprocessing (an
+    --init fine-tune keeps both), trained on the station's pictures, whose card says so."""
+    from graspkit.cell.binpick import MATERIAL_MODEL
+    from graspkit.nn.bundle import read_config
+    from graspkit.nn.contract import resolve_bundle
+
+    station, default = (read_config(resolve_bundle(n, "")) for n in (MATERIAL_MODEL, "material-default"))
+    assert MATERIAL_MODEL == "material-station" and station["job"] == default["job"] == "material"
+    assert station["classes"] == default["classes"] and station["preprocessing"] == default["preprocessing"]
+    assert station["architecture"] == default["architecture"]
+    card = (resolve_bundle(MATERIAL_MODEL, "") / "card.md").read_text()
+    assert "Fine-tuned from `material-default`" in card and "STATION" in card

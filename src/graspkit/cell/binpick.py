@@ -16,7 +16,7 @@ is dropped on the table. Each cycle:
    a descent guarded by the cup's spring (stopped at :data:`SUCTION_PRESS`), vacuum on; a straight
    lift;
 5. the held object is shown to the classification camera (paper 001's webcam) and the **material**
-   job (``graspkit.load("material-default")``, its predictor) names carton or plastic;
+   job (:data:`MATERIAL_MODEL`, its predictor) names carton or plastic;
 6. it is placed in the bin of that material; the arm returns home.
 
 A run ends when the scene job sees no object on the table, after :data:`MAX_FAILURES` failed picks
@@ -61,6 +61,11 @@ from graspkit.cell.world import HOME, PICK_CENTRE
 
 PILE_SPREAD = (0.13, 0.10)  # m, half sides of the area the pile is dropped on (the scene workspace: +-0.26 x 0.22)
 N_OBJECTS = 6
+#: the material bundle the cell sorts with: ``material-default`` fine-tuned on this cell's own
+#: classification station (its card: the pictures of seeds 100-107 and the command), as a cell
+#: integrator adapts the material job to a station's camera. ``material-default`` is the model for
+#: real photos (issue 20) and reads the station's renders at about two in three.
+MATERIAL_MODEL = "material-station"
 MAX_FAILURES = 3
 APPROACH = 0.10  # m above the pick point along the approach
 SUCTION_PRESS = 0.006  # m the cup is pushed into its 15 mm spring: the guarded descent stops there

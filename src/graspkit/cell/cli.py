@@ -36,7 +36,8 @@ def run(
     model: Optional[str] = common.model_option("tabletop: the grasp model (default: grasp-default); conveyor: the "
                                                "points model (default: points-conveyor); container: the verify model "
                                                "(default: verify-default); bin: the material model (default: "
-                                               "material-default); a shipped name or a bundle folder."),
+                                               "material-station, material-default fine-tuned on the "
+                                               "cell's station); a shipped name or a bundle folder."),
     image_size: int = typer.Option(320, "--image-size", help="Camera image side in pixels."),
     manual_bin: bool = typer.Option(True, "--manual-bin/--no-manual-bin",
                                     help="bin: an object the material job is unsure of goes to the manual-sort "

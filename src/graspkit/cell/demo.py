@@ -24,10 +24,10 @@ _TITLES = {"camera": "scene job: target", "grasp": "grasp", "classify": "materia
 def run_demo(section, ctx) -> str:
     """Fill the report ``section`` with the run and return a one-line result."""
     import graspkit.cell  # noqa: F401  (headless OpenGL before MuJoCo)
-    from graspkit.cell.binpick import run_bin, summarise
+    from graspkit.cell.binpick import MATERIAL_MODEL, run_bin, summarise
     from graspkit.models.registry import load
 
-    material = load("material-default", device=ctx.device, threads=1)
+    material = load(MATERIAL_MODEL, device=ctx.device, threads=1)
     frames: dict[int, dict[str, np.ndarray]] = {}
 
     def on_frame(attempt, label, image, pick):

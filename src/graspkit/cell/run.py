@@ -215,12 +215,12 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     """``trials`` runs of the bin scenario (:mod:`graspkit.cell.binpick`), each a pile of ``objects``
     (default: ``pile`` objects drawn by the seed); outputs in ``out``; returns the summary.
     ``video``: also ``out/video.mp4``, the key frames of run 0. ``manual_sort``: unsure answers to the
-    manual-sort bin. ``model``: the material model (default: ``material-default``). ``station``: also
+    manual-sort bin. ``model``: the material model (default: :data:`binpick.MATERIAL_MODEL`). ``station``: also
     keep every classification picture, filed by the object's true material (the label a person
     sorting them would give; the simulation knows it) as ``out/station/<material>/s<seed>-r<run>-a<attempt>.png``:
     the class folders ``graspkit material train`` reads, e.g. to fine-tune a model on this station's
     own pictures (``--init``)."""
-    from graspkit.cell.binpick import run_bin, summarise
+    from graspkit.cell.binpick import MATERIAL_MODEL, run_bin, summarise
 
     if objects:
         _check_runs(trials)
@@ -228,7 +228,7 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     else:
         _check_runs(trials, pile, "objects")
     out = Path(out)
-    material = load_for("material", model, "material-default", device)
+    material = load_for("material", model, MATERIAL_MODEL, device)
     keep = (lambda pick, picture: _keep_station(out / "station", seed, pick, picture)) if station else None
     runs, frames, wall = _runs(trials, progress, "bin runs", lambda r, on_frame: run_bin(
         seed, r, material, names=objects, n_objects=pile, image_size=image_size, on_frame=on_frame,
@@ -237,7 +237,7 @@ def run_bin_scenario(out: str | Path, trials: int, seed: int, objects: list[str]
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "pile": len(objects) if objects else pile,
                     "objects_given": list(objects) if objects else None, **_timing(summary, wall),
-                    "material_model": model or "material-default", "manual_sort": manual_sort, "out": str(out),
+                    "material_model": model or MATERIAL_MODEL, "manual_sort": manual_sort, "out": str(out),
                     "station": str(out / "station") if station else None,
                     "command": command})
     if video:
