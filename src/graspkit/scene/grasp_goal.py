@@ -51,14 +51,31 @@ def plane_basis(normal: np.ndarray) -> np.ndarray:
     return np.stack([u, np.cross(n, u)])
 
 
-def pca_2d(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Principal directions ``(2, 2)`` (rows, major first) and robust extents ``(2,)`` of ``(N, 2)`` points."""
+def rectangle_2d(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Directions ``(2, 2)`` (rows, the longer side first) of the minimum-area rectangle around
+    ``(N, 2)`` points (OpenCV's rotating calipers), and the points' robust extents ``(2,)`` along them.
+
+    Not a PCA: the points a camera sees of an object do not cover its footprint evenly (a side face
+    in view, holes along the far edges), and a PCA's axes follow the points' density. On a flat
+    89 x 73 mm gelatin box in the bin cell they turned 8.4 degrees away from its sides and the
+    width along them read 78 mm, too wide for the 2F-85 with its clearance; along the rectangle's
+    sides it reads 70.6 mm (truth 73)."""
+    import cv2
+
     centred = coords - coords.mean(axis=0)
-    _, vecs = np.linalg.eigh(np.cov(centred.T) if len(coords) > 2 else np.eye(2))
-    dirs = vecs[:, ::-1].T
+    if len(coords) < 3:
+        dirs = np.eye(2)
+    else:
+        (_, _), (w, h), angle = cv2.minAreaRect(centred.astype(np.float32))
+        a = np.radians(angle)
+        side = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])  # along w, along h
+        dirs = side if w >= h else side[::-1]
     proj = centred @ dirs.T
     lo, hi = np.percentile(proj, _ROBUST, axis=0)
-    return dirs, hi - lo
+    extents = hi - lo
+    if extents[1] > extents[0]:  # the robust extents may order the sides otherwise
+        dirs, extents = dirs[::-1], extents[::-1]
+    return dirs, extents
 
 
 def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, seed: int = 0) -> ObjectGeometry:
@@ -84,11 +101,12 @@ def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, s
 
 
 def footprint_dimensions(points: np.ndarray, support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Length, width (robust extents of a 2-D PCA in the support plane) and height above the support
+    """Length, width (robust extents along the sides of the minimum-area rectangle in the support
+    plane, :func:`rectangle_2d`) and height above the support
     (of the robust top) of world-frame points ``(N, 3)``, and the world directions ``(2, 3)`` of length
     and width. ``support`` = the plane ``(4,)``, normal pointing up."""
     up = support[:3] / np.linalg.norm(support[:3])
     basis = plane_basis(up)
-    dirs2, extents = pca_2d(points @ basis.T)
+    dirs2, extents = rectangle_2d(points @ basis.T)
     height = float(np.percentile(points @ up + support[3], _ROBUST[1]))
     return np.array([extents[0], extents[1], height]), dirs2 @ basis
