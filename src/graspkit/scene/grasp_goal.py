@@ -37,8 +37,9 @@ class ObjectGeometry:
     n_points: int
     #: (3,) the gripper's goal: ``position`` moved along the width axis to the middle of the
     #: footprint's width, so that the jaws close centred on the object. On a box's top face the two
-    #: agree; on a lying cylinder the plane is a band along one side of the curve (a bottle of
-    #: 65 mm had its plane centroid 32 mm off its axis, and one pad came down on top of it)
+    #: agree; on a lying cylinder the plane is a band along one side of the curve (a lying bottle
+    #: of 65 mm in the bin cell had its plane centroid 10 mm off its axis, a third of the 2F-85's
+    #: spare opening on either side)
     grip_position: np.ndarray
 
 
