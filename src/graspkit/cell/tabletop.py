@@ -55,8 +55,8 @@ from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENT
 
 POSITION_SPREAD = 0.05  # m, half side of the square the object's centre is drawn in
 APPROACH = 0.12  # m above the grasp height: the pre-grasp
-#: m below the local top where the TCP closes (the pad tips reach tip_profile()'s drop farther:
-#: 0.4-1.6 cm, so the 19 mm pads lie wholly above a lying bottle's middle; see docs/cell.md)
+#: m below the local top where the TCP closes (the pad tips reach tip_profile()'s drop farther,
+#: 0.4-1.6 cm, and the 19 mm pads rise from the tips)
 GRASP_DEPTH = 0.03
 TIP_CLEARANCE = 0.004  # m between the pad tips and the table once the pads meet the object
 LIFT = 0.12  # m the TCP rises after closing (the object must rise HELD_RISE)

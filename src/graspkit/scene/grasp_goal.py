@@ -67,14 +67,12 @@ def rectangle_2d(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(coords) < 3:
         dirs = np.eye(2)
     else:
-        (_, _), (w, h), angle = cv2.minAreaRect(centred.astype(np.float32))
-        a = np.radians(angle)
-        side = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])  # along w, along h
-        dirs = side if w >= h else side[::-1]
+        a = np.radians(cv2.minAreaRect(centred.astype(np.float32))[2])
+        dirs = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])  # the rectangle's two sides
     proj = centred @ dirs.T
     lo, hi = np.percentile(proj, _ROBUST, axis=0)
     extents = hi - lo
-    if extents[1] > extents[0]:  # the robust extents may order the sides otherwise
+    if extents[1] > extents[0]:  # the longer side (by the robust extents) first
         dirs, extents = dirs[::-1], extents[::-1]
     return dirs, extents
 
