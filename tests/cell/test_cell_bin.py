@@ -19,8 +19,8 @@ mujoco = pytest.importorskip("mujoco")
 
 from faultcheck import refused  # noqa: E402
 from graspkit.cell import binpick  # noqa: E402
-from graspkit.cell.bincell import (BIN_WALL, BINS, MANUAL_BIN, MANUAL_INNER, PLACE_MARGIN, build_bin_cell,  # noqa: E402
-                                   in_bin, place_spot)
+from graspkit.cell.bincell import (BIN_WALL, BINS, MANUAL_BIN, MANUAL_INNER, PLACE_MARGIN, SHOW_TCP,  # noqa: E402
+                                   build_bin_cell, in_bin, place_spot)
 from graspkit.cell.objects import object_spec  # noqa: E402
 from graspkit.cli.main import app  # noqa: E402
 from graspkit.scene.config import ToolConfig  # noqa: E402
@@ -193,6 +193,32 @@ def test_the_place_spot_keeps_the_held_objects_footprint_inside_the_walls():
     edge = 0.13 - PLACE_MARGIN - 0.06
     assert place_spot(c, inner, ((-edge, -edge), (edge, edge)), 0) == pytest.approx((0.41, 0.19))
     assert place_spot(c, inner, ((-edge - 0.001, -edge), (edge, edge)), 0) == pytest.approx(c)
+
+
+def test_over_a_bin_another_seeds_arm_pose_is_tried_before_the_tool_is_turned():
+    """Over the plastic bin, the IK solution nearest the arm's pose at the camera station puts the
+    upper arm into the bin's wall; reach() must find another solution at the same turn of the tool
+    (before, it turned the tool; in a bin run, at every turn the nearest collided and the pick was
+    given up as unreachable)."""
+    from graspkit.cell.motion import rotation_angle, top_down_rotation
+    from graspkit.cell.world import HOME
+
+    br = binpick.BinRun([], 0, 0, image_size=64)
+    try:
+        d = br.cell.new_data()
+        br.changer.reset(d)
+        br.set_tool("gripper")
+        br.planner.snapshot(d)
+        yaw, p = -0.5, np.array([-0.47, 0.25, 0.291])
+        q_show = binpick.reach(br.planner, SHOW_TCP, yaw, [HOME])
+        nearest = br.planner.kin.inverse(p, top_down_rotation(yaw), seeds=[q_show, HOME])
+        assert br.planner.collisions(nearest)  # the case: the nearest solution collides
+        q = binpick.reach(br.planner, p, yaw, [q_show])
+        assert not br.planner.collisions(q)
+        pos, R = br.planner.kin.forward(q)
+        assert np.linalg.norm(pos - p) < 1e-3 and np.degrees(rotation_angle(R, top_down_rotation(yaw))) < 1.0
+    finally:
+        br.close()
 
 
 @pytest.mark.slow

@@ -357,15 +357,20 @@ def reach(planner: Planner, p, yaw: float, seeds, attached=None) -> np.ndarray:
     last = None
     seeds = list(seeds) + [seed_towards(planner.kin, p[:2])]
     for a in (yaw, yaw + np.pi, yaw + np.pi / 2, yaw - np.pi / 2):
-        try:
-            q = planner.kin.inverse(p, top_down_rotation(a), seeds=seeds)
-        except Unreachable as exc:
-            last = exc
-            continue
-        hit = planner.collisions(q, attached)
-        if not hit:
-            return q
-        last = Unreachable(f"the goal configuration collides ({hit[0][0]} with {hit[0][1]})")
+        # the solution nearest the first seed; when it collides, each seed's own (another elbow or
+        # shoulder: over the plastic bin the one nearest the carrying pose put the upper arm into
+        # the bin's wall at every turn of the tool, while the one from the base turned towards the
+        # bin cleared it)
+        for chosen in [seeds] + [[s] for s in seeds]:
+            try:
+                q = planner.kin.inverse(p, top_down_rotation(a), seeds=chosen)
+            except Unreachable as exc:
+                last = exc
+                continue
+            hit = planner.collisions(q, attached)
+            if not hit:
+                return q
+            last = Unreachable(f"the goal configuration collides ({hit[0][0]} with {hit[0][1]})")
     raise last
 
 
