@@ -19,8 +19,9 @@ mujoco = pytest.importorskip("mujoco")
 
 from faultcheck import refused  # noqa: E402
 from graspkit.cell import binpick  # noqa: E402
-from graspkit.cell.bincell import (BIN_WALL, BINS, MANUAL_BIN, MANUAL_INNER, PLACE_MARGIN, SHOW_TCP,  # noqa: E402
-                                   build_bin_cell, in_bin, place_spot)
+from graspkit.cell.bincell import (BIN_WALL, BINS, FLOOR_DEPTH, MANUAL_BIN, MANUAL_INNER, PLACE_MARGIN,  # noqa: E402
+                                   SHOW_TCP, build_bin_cell, empty_bin, in_bin, lowest_spot, object_points,
+                                   place_spot, surface_under)
 from graspkit.cell.objects import object_spec  # noqa: E402
 from graspkit.cli.main import app  # noqa: E402
 from graspkit.scene.config import ToolConfig  # noqa: E402
@@ -193,6 +194,74 @@ def test_the_place_spot_keeps_the_held_objects_footprint_inside_the_walls():
     edge = 0.13 - PLACE_MARGIN - 0.06
     assert place_spot(c, inner, ((-edge, -edge), (edge, edge)), 0) == pytest.approx((0.41, 0.19))
     assert place_spot(c, inner, ((-edge - 0.001, -edge), (edge, edge)), 0) == pytest.approx(c)
+
+
+def _bin_floor(c, inner, n=105):
+    g = np.linspace(-inner, inner, n)
+    return np.stack(np.meshgrid(g, g), -1).reshape(-1, 2) + c
+
+
+def test_the_surface_under_a_disc_ignores_a_stray_pixel_and_is_unknown_where_nothing_is_seen():
+    floor = np.c_[_bin_floor(np.array([0.0, 0.0]), 0.05, 41), np.zeros(41 * 41)]
+    spiked = np.vstack([floor, [[0.0, 0.0, 0.5]]])
+    assert surface_under(spiked, (0.0, 0.0), 0.03) == pytest.approx(0.0)  # 1 of ~450 points: above the 98th
+    assert np.isinf(surface_under(floor, (0.3, 0.3), 0.03))  # no point within 3 cm
+
+
+def test_the_lowest_spot_is_on_the_floor_the_bin_camera_sees_beside_a_box():
+    c, inner, radius = np.array([0.47, 0.25]), 0.13, 0.05
+    xy = _bin_floor(c, inner)
+    seen = np.c_[xy, np.where(xy[:, 0] < c[0], 0.08, 0.0)]  # a box 8 cm tall over the bin's -x half
+    x, y, h = lowest_spot(c, inner, radius, seen)
+    # the spots (2 cm apart, symmetric about the middle: offsets +-0.01 ... +-0.07, the disc 1 cm
+    # inside the walls) whose disc misses the box: x offsets 0.05 and 0.07; nearest the middle: 0.05
+    assert h == pytest.approx(0.0) and x == pytest.approx(c[0] + 0.05) and abs(y - c[1]) == pytest.approx(0.01)
+    # a level bin: one of the four spots next to the middle; a disc wider than the floor: the middle
+    x, y, _ = lowest_spot(c, inner, radius, np.c_[xy, np.zeros(len(xy))])
+    assert abs(x - c[0]) == pytest.approx(0.01) and abs(y - c[1]) == pytest.approx(0.01)
+    assert lowest_spot(c, inner, 0.125, seen)[:2] == pytest.approx(tuple(c))
+
+
+def test_the_bin_camera_sees_a_box_in_the_bin_not_the_arm_above_it_and_a_swap_empties_the_bin():
+    from graspkit.cell.camera import CameraRig
+    from graspkit.cell.objects import ObjectSpec, Primitive
+    from graspkit.cell.world import HOME
+
+    half = (0.04, 0.03, 0.025)
+    box = ObjectSpec("carton", 0.1, (0.6, 0.4, 0.2, 1), parts=(Primitive("box", half, (0, 0, half[2]), 0.1),),
+                     source="procedural", material="carton")
+    cell = build_bin_cell([box], image_size=64)
+    rig = CameraRig(cell.model, cell.bin_cameras["carton"], size=96)
+    try:
+        d = cell.new_data()
+        c = np.array(BINS["carton"])
+        a = cell.object_qpos[0]
+        d.qpos[a:a + 7] = [c[0] - 0.06, c[1], 0.0, 1, 0, 0, 0]  # on the floor, 6 cm to the -x side
+        planner = binpick.Planner(cell, binpick.Kinematics("gripper"))
+        planner.snapshot(d)
+        # the arm over the bin's +y side, the TCP 35 cm above its floor: in view of the bin's camera
+        d.qpos[cell.arm_qpos] = binpick.reach(planner, [c[0], c[1] + 0.10, 0.35], 0.0, [HOME])
+        mujoco.mj_forward(cell.model, d)
+        seen = binpick.bin_view(cell, rig, d)
+        top = float(object_points(cell, d, 0)[:, 2].max())
+        assert top == pytest.approx(0.05)
+        assert surface_under(seen, (c[0] - 0.06, c[1]), 0.02) == pytest.approx(top, abs=0.003)
+        assert surface_under(seen, (c[0] + 0.07, c[1]), 0.02) == pytest.approx(0.0, abs=0.003)
+        # over the floor, nothing higher than the box: the arm (its TCP at 0.35 m) is filtered out
+        # (at the picture's edges the camera sees the walls' inner faces, 13 cm from the middle)
+        floor = np.all(np.abs(seen[:, :2] - c) < 0.125, axis=1)
+        assert seen[floor, 2].max() < top + 0.005
+        x, _, h = lowest_spot(c, 0.13, 0.04, seen)
+        assert h == pytest.approx(0.0, abs=0.003) and x - 0.04 >= c[0] - 0.06 + half[0]  # beside the box
+        # the swap: the box is taken out of the bin and counted by the caller; the bin's floor is clear
+        assert in_bin(cell, d, 0) == "carton" and empty_bin(cell, d, "carton") == [0]
+        for _ in range(200):
+            mujoco.mj_step(cell.model, d)
+        assert in_bin(cell, d, 0) is None
+        assert object_points(cell, d, 0)[:, 2].min() == pytest.approx(-FLOOR_DEPTH, abs=0.003)  # on the floor
+        assert surface_under(binpick.bin_view(cell, rig, d), (c[0] - 0.06, c[1]), 0.02) == pytest.approx(0.0, abs=0.003)
+    finally:
+        rig.close()
 
 
 def test_over_a_bin_another_seeds_arm_pose_is_tried_before_the_tool_is_turned():

@@ -36,6 +36,16 @@ ALL_BINS = {**{m: (c, BIN_INNER) for m, c in BINS.items()}, MANUAL: (MANUAL_BIN,
 BIN_WALL = 0.16  # m: deeper than the tabletop's, so that a bottle standing in it stays below the rim
 #: where the n-th object sent to a bin is let go, around its centre (so they do not stack)
 PLACE_SPOTS = ((-0.06, -0.06), (0.06, 0.06), (-0.06, 0.06), (0.06, -0.06), (0.0, 0.0))
+#: m between the spots the camera above a bin chooses among (:func:`lowest_spot`)
+SPOT_STEP = 0.02
+#: the depth camera above each bin (a sorting cell's fill camera): m above the table, picture side
+BIN_CAMERA_HEIGHT = 0.9
+BIN_CAMERA_SIZE = 96
+#: m: spots whose surfaces are this close in height count as level (the one nearest the middle is taken)
+PLACE_LEVEL = 0.01
+#: m: a bin is full when what lies in it under the held object's footprint reaches within this of
+#: its rim: what is let go there would rest with less than this of itself below the rim, and slide off
+BIN_HEADROOM = 0.04
 #: m the held object's footprint keeps from a bin's walls when it is let go (it swings a little)
 PLACE_MARGIN = 0.01
 #: where the TCP holds a picked object for the classification camera (tool pointing down)
@@ -87,6 +97,7 @@ class BinCell:
     table_geom: int
     bin_geoms: np.ndarray  # the walls of every bin and of the pick tray (what the straight moves may not touch)
     bin_walls: dict[str, np.ndarray] = field(default_factory=dict)
+    bin_cameras: dict[str, int] = field(default_factory=dict)  # the depth camera above each bin
 
     def new_data(self):
         return data_at_home(self)
@@ -127,6 +138,10 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
     to_aim = (aim - lamp) / np.linalg.norm(aim - lamp)
     spec.worldbody.add_light(name="classify_lamp", pos=list(lamp), dir=list(to_aim), diffuse=[LAMP] * 3,
                              specular=[0.2] * 3, cutoff=60, exponent=1, castshadow=False)
+    for m, (c, inner) in ALL_BINS.items():  # looking straight down, the whole floor in view
+        fovy = 2 * np.degrees(np.arctan(1.15 * inner / BIN_CAMERA_HEIGHT))
+        spec.worldbody.add_camera(name=f"bin_{m}", pos=[c[0], c[1], BIN_CAMERA_HEIGHT], xyaxes=[1, 0, 0, 0, 1, 0],
+                                  fovy=float(fovy))
     for i, obj in enumerate(objects):
         add_object(spec, obj, name=f"obj{i}", pos=[2.0 + 0.3 * i, 2.0, 0.2])
     model = spec.compile()
@@ -161,7 +176,8 @@ def build_bin_cell(objects: list[ObjectSpec], image_size: int = 320) -> BinCell:
         table_geom=gid("table"),
         bin_geoms=np.array([gid(n) for names in walls.values() for n in names]
                            + [gid(f"tray_wall{i}") for i in range(4)]),
-        bin_walls={m: np.array([gid(n) for n in names]) for m, names in walls.items()})
+        bin_walls={m: np.array([gid(n) for n in names]) for m, names in walls.items()},
+        bin_cameras={m: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, f"bin_{m}") for m in ALL_BINS})
 
 
 def object_points(cell: BinCell, data, k: int) -> np.ndarray:
@@ -202,6 +218,52 @@ def place_spot(centre, inner: float, footprint, sent: int = 0) -> tuple[float, f
             return float(spot[0]), float(spot[1])
     mid = c - (lo + hi) / 2
     return float(mid[0]), float(mid[1])
+
+
+def surface_under(points: np.ndarray, centre, radius: float) -> float:
+    """Height of what lies within ``radius`` of ``centre`` ``(x, y)`` among a bin camera's world
+    ``points`` ``(N, 3)`` (the floor among them): their 98th percentile (a stray noisy pixel does not
+    count); infinite when fewer than 3 points are there (hidden, or no depth: not known to be free)."""
+    near = np.linalg.norm(points[:, :2] - np.asarray(centre, float)[:2], axis=1) <= radius
+    return float(np.percentile(points[near, 2], 98)) if near.sum() >= 3 else float("inf")
+
+
+def lowest_spot(centre, inner: float, radius: float, seen: np.ndarray) -> tuple[float, float, float]:
+    """Where the TCP lets go over a bin of floor half side ``inner`` around ``centre``, given what
+    the bin's camera ``seen`` (world points ``(N, 3)`` of its floor and contents) and the held
+    object's reach ``radius`` about the TCP (a disc: the tool may turn over the bin): ``(x, y,
+    surface)``, the spot of a :data:`SPOT_STEP` grid, with the disc :data:`PLACE_MARGIN` inside the
+    walls, whose surface under the disc (:func:`surface_under`) is lowest; spots within
+    :data:`PLACE_LEVEL` of it count as level, and the one nearest the bin's middle is taken. Without
+    the camera a bin was filled at fixed spots in turn, whatever lay there: a box was let go on two
+    others, above the rim, while the bin's far side was lower. A disc wider than the floor is let go
+    over the middle."""
+    c = np.asarray(centre, float)[:2]
+    free = inner - PLACE_MARGIN - radius
+    if free < 0:
+        return float(c[0]), float(c[1]), surface_under(seen, c, radius)
+    steps = np.arange(-free, free + 1e-9, SPOT_STEP) if free >= SPOT_STEP else np.array([0.0])
+    steps = steps - (steps.max() + steps.min()) / 2  # symmetric about the middle
+    spots = [c + (dx, dy) for dx in steps for dy in steps]
+    heights = np.array([surface_under(seen, s, radius) for s in spots])
+    level = np.flatnonzero(heights <= heights.min() + PLACE_LEVEL)
+    best = min(level, key=lambda i: float(np.linalg.norm(spots[i] - c)))
+    return float(spots[best][0]), float(spots[best][1]), float(heights[best])
+
+
+def empty_bin(cell: BinCell, data, name: str) -> list[int]:
+    """Take bin ``name``'s contents away (an operator swaps a full bin for an empty one): the
+    objects that lie in it are parked on the floor far off the cell, and returned (their
+    indices), so that the run can count them as sorted into it."""
+    import mujoco
+
+    taken = [k for k in range(len(cell.objects)) if in_bin(cell, data, k) == name]
+    for k in taken:
+        a, d = cell.object_qpos[k], cell.model.jnt_dofadr[cell.model.body_jntadr[cell.object_bodies[k]]]
+        data.qpos[a:a + 7] = [-2.5 + 0.4 * k, -2.5, -FLOOR_DEPTH + 0.15, 1, 0, 0, 0]
+        data.qvel[d:d + 6] = 0.0
+    mujoco.mj_forward(cell.model, data)
+    return taken
 
 
 def _add_tray(w) -> list[str]:

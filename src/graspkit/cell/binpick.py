@@ -17,7 +17,12 @@ is dropped on the table. Each cycle:
    lift;
 5. the held object is shown to the classification camera (paper 001's webcam) and the **material**
    job (:data:`MATERIAL_MODEL`, its predictor) names carton or plastic;
-6. it is placed in the bin of that material; the arm returns home.
+6. it is placed in the bin of that material, at the spot where the depth camera above that bin
+   sees the lowest surface under the held object (:func:`bin_view`, the robot filtered out;
+   :func:`~graspkit.cell.bincell.lowest_spot`); a bin filled to within
+   :data:`~graspkit.cell.bincell.BIN_HEADROOM` of its rim there is swapped for an empty one first
+   (:func:`~graspkit.cell.bincell.empty_bin`: an operator's bin change; the objects taken away count
+   as sorted into it); the arm returns home.
 
 A run ends when the scene job sees no object on the table, after :data:`MAX_FAILURES` failed picks
 in a row, when every object left that has a tool already failed at its goal with that tool (the
@@ -51,8 +56,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from graspkit.cell.bincell import (ALL_BINS, BIN_WALL, BINS, CLASSIFY_SIZE, MANUAL, SHOW_TCP,
-                                   BinCell, build_bin_cell, in_bin, object_points, place_spot)
+from graspkit.cell.bincell import (ALL_BINS, BIN_CAMERA_SIZE, BIN_HEADROOM, BIN_WALL, BINS, CLASSIFY_SIZE, MANUAL,
+                                   SHOW_TCP, BinCell, build_bin_cell, empty_bin, in_bin, lowest_spot, object_points,
+                                   place_spot)
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor
 from graspkit.cell.motion import Attachment, Kinematics, Planner, Unreachable, time_parameterise, top_down_rotation
@@ -81,6 +87,7 @@ CAUSES = ("no_tool", "unreachable", "missed", "dropped")
 STOPS = ("clear", "failures", "given_up", "attempts")
 RETRY_RADIUS = 0.03  # m: a goal this near one that failed with the same tool is passed over
 VERIFY_STREAM = 7  # the verification pictures' noise: np.random.default_rng([seed, run, attempt, 7])
+BIN_STREAM = 11  # the bin cameras' noise: np.random.default_rng([seed, run, attempt, 11])
 
 
 @dataclass
@@ -100,6 +107,7 @@ class Pick:
     # manual-sort bin when the run sorts manually (the default), else placed by the best guess
     destination: str | None = None  # the bin it was sent to (a material's or "manual")
     landed: str | None = None  # the bin it lies in afterwards
+    bin_swapped: bool = False  # its bin was full (the bin's camera) and was swapped for an empty one first
     success: bool = False
     right_bin: bool | None = None  # in its material's bin (None: in no bin, or set aside in the manual one)
     cause: str | None = None
@@ -198,6 +206,9 @@ class BinRun:
         self.cell = build_bin_cell([object_spec(n, rng, material_look=True) for n in names], image_size=image_size)
         self.rig = CameraRig(self.cell.model, self.cell.camera, size=image_size)
         self.classify_rig = CameraRig(self.cell.model, self.cell.classify_camera, size=CLASSIFY_SIZE)
+        self.bin_rigs = {m: CameraRig(self.cell.model, cam, size=BIN_CAMERA_SIZE)
+                         for m, cam in self.cell.bin_cameras.items()}
+        self.emptied: dict[int, str] = {}  # object -> the bin it lay in when that bin was swapped
         self.changer = ToolChanger(self.cell.model)
         self.kin: dict = {t: Kinematics(t) for t in TOOLS}
         self.kin.update({("mount", t): Kinematics(t, PREFIX[t] + "mount") for t in TOOLS})
@@ -214,6 +225,8 @@ class BinRun:
     def close(self) -> None:
         self.rig.close()
         self.classify_rig.close()
+        for rig in self.bin_rigs.values():
+            rig.close()
 
 
 def drop_pile(br: BinRun, data, rng: np.random.Generator) -> None:
@@ -380,15 +393,41 @@ def _go(ex: Executor, planner: Planner, q_goal, attached=None) -> None:
     ex.follow(time_parameterise(path))
 
 
+def bin_view(cell: BinCell, rig: CameraRig, data, rng: np.random.Generator | None = None,
+             held: int | None = None) -> np.ndarray:
+    """World points ``(N, 3)`` that ``rig``, a depth camera above a bin, sees of its floor and what
+    lies on it, with the stereo sensor model (``rng``; none: perfect depth). Pixels that show the
+    robot, its tools or the object ``held`` are left out: the robot's own filter, as a cell masks
+    its arm and load by their known shapes and joint angles (the arm may be above a bin when the
+    picture is taken)."""
+    from graspkit.io.pointcloud import cloud_from_depth
+
+    picture = rig.render(data, rng)
+    seg = rig.segmentation(data)
+    m = cell.model  # every geom of the robot's bodies (their visual meshes too), and the held object's
+    hide = np.flatnonzero(np.isin(m.geom_bodyid, np.unique(m.geom_bodyid[cell.robot_geoms])))
+    if held is not None:
+        hide = np.concatenate([hide, cell.geoms_of[held]])
+    robot = np.isin(seg, hide)
+    depth = np.where(robot, 0.0, picture.depth)
+    pts = cloud_from_depth(depth, picture.camera).points.reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    T = picture.T_world_camera
+    return pts @ T[:3, :3].T + T[:3, 3]
+
+
 def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, attempt: int,
               rng: np.random.Generator, on_frame: Callable | None = None, previous: list | None = None,
-              failed: list | None = None, verify_rng: np.random.Generator | None = None) -> Pick | None:
+              failed: list | None = None, verify_rng: np.random.Generator | None = None,
+              bin_rng: np.random.Generator | None = None) -> Pick | None:
     """One cycle (see the module); ``None`` when the scene job sees no object (the table is clear).
     ``previous``: the run's picks so far (where in its bin an object is let go); ``failed``: the
     goals and tools of the run's missed picks and of those refused without moving (passed over;
     appended to). ``verify_rng``: with it, every pick that moved the arm to its object is judged
     from a second overhead picture taken when the arm is home (:mod:`.pickcheck`; the generator
-    draws that picture's sensor noise, apart from the run's)."""
+    draws that picture's sensor noise, apart from the run's). ``bin_rng``: the noise of the
+    picture the camera above the destination bin takes to choose where to let go (none: perfect
+    depth)."""
     from graspkit.cell.tabletop import _check_env
     from graspkit.cell.toolchanger import change_tool
     from graspkit.io.pointcloud import cloud_from_depth
@@ -601,7 +640,17 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     # or half turn over the bin, so any yaw must fit
     held_points, tcp = object_points(cell, data, held), data.site_xpos[cell.tcp_site]
     r = float(np.linalg.norm(held_points[:, :2] - tcp[:2], axis=1).max())
-    cx, cy = place_spot((bx, by), inner, ((-r, -r), (r, r)), sent)
+    # where to let go: the lowest spot the camera above the bin sees; a full bin is swapped for an
+    # empty one first (a sorting cell's full-bin signal to its operator)
+    rig = br.bin_rigs[pick.destination]
+    cx, cy, surface = lowest_spot((bx, by), inner, r, bin_view(cell, rig, data, bin_rng, held))
+    if np.isfinite(surface) and surface > BIN_WALL - BIN_HEADROOM:
+        br.emptied.update({k: pick.destination for k in empty_bin(cell, data, pick.destination)})
+        pick.bin_swapped = True
+        cx, cy, surface = lowest_spot((bx, by), inner, r, bin_view(cell, rig, data, bin_rng, held))
+    if not np.isfinite(surface):  # the camera saw nothing there: the fixed spots
+        cx, cy = place_spot((bx, by), inner, ((-r, -r), (r, r)), sent)
+    pick.grasp["bin_surface"] = round(surface, 3) if np.isfinite(surface) else None
     hang = float(tcp[2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
     # lowered into the bin until what it holds is PLACE_HEIGHT above the floor, or it or the tool
@@ -755,7 +804,8 @@ def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_obj
             p = pick_once(br, data, ex, cfg, material, run, attempt, rng,
                           on_frame=None if on_frame is None else (lambda label, img, pk, a=attempt: on_frame(a, label, img, pk)),
                           previous=picks, failed=failed,
-                          verify_rng=np.random.default_rng([seed, run, attempt, VERIFY_STREAM]) if verify else None)
+                          verify_rng=np.random.default_rng([seed, run, attempt, VERIFY_STREAM]) if verify else None,
+                          bin_rng=np.random.default_rng([seed, run, attempt, BIN_STREAM]))
             if p is None:
                 stop = "clear"
                 break
@@ -769,7 +819,7 @@ def run_bin(seed: int, run: int, material, names: list[str] | None = None, n_obj
                 break
         objects = []
         for k, obj in enumerate(cell.objects):
-            objects.append({"name": obj.name, "material": obj.material, "bin": in_bin(cell, data, k),
+            objects.append({"name": obj.name, "material": obj.material, "bin": br.emptied.get(k, in_bin(cell, data, k)),
                             "attempts": sum(p.object == obj.name for p in picks)})
         # attempts on an object are counted by name; several objects of one name share theirs
         return Run(run=run, objects=objects, picks=picks, sim_s=float(data.time), wall_s=time.perf_counter() - wall0,
@@ -815,6 +865,7 @@ def summarise(runs: list[Run]) -> dict:
         "material_sure": material_sure(classified),
         "tools": {t: sum(p.tool == t for p in picks) for t in ("gripper", "suction", "none")},
         "tool_changes": sum(p.tool_change for p in picks),
+        "bin_swaps": sum(p.bin_swapped for p in picks),  # full bins emptied (the bins' cameras)
         "fallbacks": {"picks": sum(p.fallback for p in picks), "successes": sum(p.fallback and p.success for p in picks)},
         "failures": {c: sum(p.cause == c for p in picks) for c in CAUSES},
         "stops": {s: sum(r.stop == s for r in runs) for s in STOPS},

@@ -68,6 +68,7 @@ def run_demo(section, ctx) -> str:
         ["scene job per pick (median)", f"{s['perception_ms']['median']} ms"],
         ["material job per pick (median)", f"{s['classify_ms']['median']} ms"],
         ["tool changes", s["tool_changes"]],
+        ["full bins swapped for empty ones (the bins' cameras)", s["bin_swaps"]],
         ["simulated time / wall", f"{run.sim_s:.0f} s / {run.wall_s:.0f} s ({run.sim_s / max(run.wall_s, 1e-9):.1f}x real time)"],
     ])
     for p in run.picks:

@@ -325,7 +325,8 @@ def _bin_report(out: Path, summary: dict, runs, frames) -> Path:
         f"{percent(summary['material_accuracy'])} of the classified picks. "
         f"{summary['picks_per_hour_sim']} picks per hour (simulated time); scene job median "
         f"{summary['perception_ms']['median']} ms, material job median {summary['classify_ms']['median']} ms; "
-        f"{summary['tool_changes']} tool changes, {summary['fallbacks']['picks']} picks with the scene job's other "
+        f"{summary['tool_changes']} tool changes, {summary['bin_swaps']} full bins swapped for empty ones, "
+        f"{summary['fallbacks']['picks']} picks with the scene job's other "
         f"tool ({summary['fallbacks']['successes']} succeeded); simulation ran {summary['real_time_factor']}x real time.", "picks")
     s.table(["run ended", "runs"], [[c, n] for c, n in summary["stops"].items()])
     v = summary["verification"]
