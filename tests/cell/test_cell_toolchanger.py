@@ -1,7 +1,8 @@
 """The tool changer: both tools start on the rack; a change is planned motion in the physics that
 costs simulated time; afterwards the locked tool follows the flange (its mount on the flange's
 site within 1 mm, while the arm moves) and the other stays in its slot; the planner's collision
-model carries the locked tool where the physics has it; the controller carries only the locked
+model carries the locked tool where the physics has it, and puts it on its slot when the other tool
+is planned; the controller carries only the locked
 tool's weight."""
 
 from __future__ import annotations
@@ -66,6 +67,12 @@ def changed():
             gaps.append(gap("suction"))
             away.append(float(np.linalg.norm(d.site_xpos[mount["gripper"]] - rec["start"]["gripper"])))
     ex.target = move.end
+    # a gripper pick planned while the suction tool is on the flange: the suction tool is where it
+    # will be then, on its slot, not hanging from the flange's pose of the snapshot
+    br.planner.snapshot(d)
+    br.set_tool("gripper")
+    rec["ghost_hits"] = br.planner.collisions(ex.target)
+    br.set_tool("suction")
     rec["suction_gaps"], rec["gripper_moved"] = np.array(gaps), np.array(away)
     rec["suction_far_from_slot"] = float(np.linalg.norm(d.site_xpos[mount["suction"]] - rec["start"]["suction"]))
     t0 = d.time
@@ -99,5 +106,6 @@ def test_the_locked_tool_follows_the_flange_and_the_other_stays_on_the_rack(chan
 
 def test_the_planner_carries_the_locked_tool_and_the_controller_its_weight(changed):
     assert changed["planner_vs_physics"] < 1e-3
+    assert changed["ghost_hits"] == []  # planning the other tool: the one on the flange is on its slot
     on_flange, on_rack = changed["suction_gravcomp"]
     assert np.all(on_flange == 1.0) and np.all(on_rack == 0.0)
