@@ -72,7 +72,10 @@ def changed():
     br.planner.snapshot(d)
     br.set_tool("gripper")
     rec["ghost_hits"] = br.planner.collisions(ex.target)
+    # ... and the suction tool checked again at the same pose (the scene job's other tool on the same
+    # object): the gripper is back on its slot, not where its own check had put it
     br.set_tool("suction")
+    rec["ghost_left"] = br.planner.collisions(ex.target)
     rec["suction_gaps"], rec["gripper_moved"] = np.array(gaps), np.array(away)
     rec["suction_far_from_slot"] = float(np.linalg.norm(d.site_xpos[mount["suction"]] - rec["start"]["suction"]))
     t0 = d.time
@@ -107,5 +110,6 @@ def test_the_locked_tool_follows_the_flange_and_the_other_stays_on_the_rack(chan
 def test_the_planner_carries_the_locked_tool_and_the_controller_its_weight(changed):
     assert changed["planner_vs_physics"] < 1e-3
     assert changed["ghost_hits"] == []  # planning the other tool: the one on the flange is on its slot
+    assert changed["ghost_left"] == []  # and a tool checked before is on its slot again
     on_flange, on_rack = changed["suction_gravcomp"]
     assert np.all(on_flange == 1.0) and np.all(on_rack == 0.0)

@@ -260,7 +260,8 @@ def empty_bin(cell: BinCell, data, name: str) -> list[int]:
     taken = [k for k in range(len(cell.objects)) if in_bin(cell, data, k) == name]
     for k in taken:
         a, d = cell.object_qpos[k], cell.model.jnt_dofadr[cell.model.body_jntadr[cell.object_bodies[k]]]
-        data.qpos[a:a + 7] = [-2.5 + 0.4 * k, -2.5, -FLOOR_DEPTH + 0.15, 1, 0, 0, 0]
+        row, col = divmod(k, 12)  # 40 cm apart, on the 6 m floor, 2 m and more from the robot
+        data.qpos[a:a + 7] = [-2.5 + 0.4 * col, -2.5 + 0.4 * row, -FLOOR_DEPTH + 0.15, 1, 0, 0, 0]
         data.qvel[d:d + 6] = 0.0
     mujoco.mj_forward(cell.model, data)
     return taken

@@ -185,13 +185,13 @@ def set_planner_tool(planner: Planner, changer: ToolChanger, tool: str | None, a
         planner.cell.tcp_site = t.tcp_site
     planner.robot = robot
     planner.kin = kinematics[tool]
-    on = changer.active
-    if on is not None and on != tool:
-        # the tool on the flange now will be on its slot when this tool is used: there in the checks
-        # (it stayed where the snapshot had it, hanging from the flange's pose of that moment, and a
-        # suction approach into that space collided with the gripper that would not be there)
-        a = changer.tools[on].qpos
-        planner.data.qpos[a:a + 7] = planner.model.qpos0[a:a + 7]
+    for other, t in changer.tools.items():
+        if other != tool:
+            # a tool not in use is on its slot (qpos0: where it was attached) when this one is used.
+            # Left alone it stayed where the snapshot or the last check of it had put it: hanging
+            # from the flange's pose of the snapshot, or at the grasp pose its own check had tried
+            # on the same object, where a suction approach then collided with the ghost gripper
+            planner.data.qpos[t.qpos:t.qpos + 7] = planner.model.qpos0[t.qpos:t.qpos + 7]
 
 
 def change_tool(ex, planner: Planner, changer: ToolChanger, tool: str, arm_geoms, kinematics: dict,
