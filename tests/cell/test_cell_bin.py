@@ -264,6 +264,30 @@ def test_the_bin_camera_sees_a_box_in_the_bin_not_the_arm_above_it_and_a_swap_em
         rig.close()
 
 
+def test_a_bin_filled_near_its_rim_is_swapped_before_the_place_and_its_contents_counted():
+    br = binpick.BinRun(["carton", "carton"], 0, 0, image_size=64)
+    try:
+        cell, d = br.cell, br.cell.new_data()
+        c = np.array(BINS["carton"])
+        a = cell.object_qpos[0]
+        d.qpos[a:a + 7] = [c[0], c[1], BIN_WALL - 0.03 - 2 * cell.objects[0].parts[0].size[2], 1, 0, 0, 0]
+        mujoco.mj_forward(cell.model, d)  # a carton whose top is 3 cm under the rim, in the middle
+        top = float(object_points(cell, d, 0)[:, 2].max())
+        assert top == pytest.approx(BIN_WALL - 0.03)
+        x, y, surface, swapped = binpick.choose_place(br, d, "carton", None, 0.12)
+        # the disc (12 cm) covers the middle: the surface is the carton's top, within the headroom
+        assert swapped and br.emptied == {0: "carton"} and in_bin(cell, d, 0) is None
+        assert surface == pytest.approx(0.0, abs=0.003) and (x, y) == pytest.approx(tuple(c))  # seen again: empty
+        # the same bin with the carton 3 cm lower (6 cm under the rim) is not full
+        d.qpos[a:a + 7] = [c[0], c[1], BIN_WALL - 0.06 - 2 * cell.objects[0].parts[0].size[2], 1, 0, 0, 0]
+        mujoco.mj_forward(cell.model, d)
+        br.emptied.clear()
+        _, _, surface, swapped = binpick.choose_place(br, d, "carton", None, 0.12)
+        assert not swapped and surface == pytest.approx(BIN_WALL - 0.06, abs=0.003) and not br.emptied
+    finally:
+        br.close()
+
+
 def test_over_a_bin_another_seeds_arm_pose_is_tried_before_the_tool_is_turned():
     """Over the plastic bin, the IK solution nearest the arm's pose at the camera station puts the
     upper arm into the bin's wall; reach() must find another solution at the same turn of the tool

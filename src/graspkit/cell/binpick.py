@@ -416,6 +416,27 @@ def bin_view(cell: BinCell, rig: CameraRig, data, rng: np.random.Generator | Non
     return pts @ T[:3, :3].T + T[:3, 3]
 
 
+def choose_place(br: BinRun, data, name: str, held: int | None, radius: float, sent: int = 0,
+                 rng: np.random.Generator | None = None) -> tuple[float, float, float, bool]:
+    """Where over bin ``name`` the TCP lets go of what it holds (object ``held``, reaching
+    ``radius`` about the TCP): ``(x, y, surface, swapped)``. The lowest spot the camera above the
+    bin sees (:func:`bin_view`, :func:`~graspkit.cell.bincell.lowest_spot`); when the surface
+    there is within :data:`~graspkit.cell.bincell.BIN_HEADROOM` of the rim, the bin is swapped for
+    an empty one first (``swapped``; a sorting cell's full-bin signal to its operator: the objects
+    taken away are kept in ``br.emptied``) and seen again. When the camera sees nothing there
+    (``surface`` infinite), the ``sent``-th fixed spot."""
+    (bx, by), inner = ALL_BINS[name]
+    rig = br.bin_rigs[name]
+    cx, cy, surface = lowest_spot((bx, by), inner, radius, bin_view(br.cell, rig, data, rng, held))
+    swapped = bool(np.isfinite(surface) and surface > BIN_WALL - BIN_HEADROOM)
+    if swapped:
+        br.emptied.update({k: name for k in empty_bin(br.cell, data, name)})
+        cx, cy, surface = lowest_spot((bx, by), inner, radius, bin_view(br.cell, rig, data, rng, held))
+    if not np.isfinite(surface):
+        cx, cy = place_spot((bx, by), inner, ((-radius, -radius), (radius, radius)), sent)
+    return cx, cy, surface, swapped
+
+
 def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, attempt: int,
               rng: np.random.Generator, on_frame: Callable | None = None, previous: list | None = None,
               failed: list | None = None, verify_rng: np.random.Generator | None = None,
@@ -635,21 +656,11 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         pick.destination = MANUAL  # not sure enough to sort it: a person will
     t0 = time.perf_counter()
     sent = sum(q.destination == pick.destination for q in previous)
-    (bx, by), inner = ALL_BINS[pick.destination]
     # the held object's footprint about the TCP, as a disc: reach() may turn the tool by a quarter
     # or half turn over the bin, so any yaw must fit
     held_points, tcp = object_points(cell, data, held), data.site_xpos[cell.tcp_site]
     r = float(np.linalg.norm(held_points[:, :2] - tcp[:2], axis=1).max())
-    # where to let go: the lowest spot the camera above the bin sees; a full bin is swapped for an
-    # empty one first (a sorting cell's full-bin signal to its operator)
-    rig = br.bin_rigs[pick.destination]
-    cx, cy, surface = lowest_spot((bx, by), inner, r, bin_view(cell, rig, data, bin_rng, held))
-    if np.isfinite(surface) and surface > BIN_WALL - BIN_HEADROOM:
-        br.emptied.update({k: pick.destination for k in empty_bin(cell, data, pick.destination)})
-        pick.bin_swapped = True
-        cx, cy, surface = lowest_spot((bx, by), inner, r, bin_view(cell, rig, data, bin_rng, held))
-    if not np.isfinite(surface):  # the camera saw nothing there: the fixed spots
-        cx, cy = place_spot((bx, by), inner, ((-r, -r), (r, r)), sent)
+    cx, cy, surface, pick.bin_swapped = choose_place(br, data, pick.destination, held, r, sent, bin_rng)
     pick.grasp["bin_surface"] = round(surface, 3) if np.isfinite(surface) else None
     hang = float(tcp[2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
