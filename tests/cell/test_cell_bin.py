@@ -1,6 +1,7 @@
 """Scenario bin: the truth the picks are scored with (true dimensions, paper 001's tool rule,
 the target object behind a cluster, "in a bin"), the suction goal on a tilted patch, the pile's
-repeatability, one two-object pile sorted end to end through the CLI (the pudding box, wider than
+repeatability, where to let go (the fixed spots; the bins' cameras: the lowest spot, the robot
+filtered out, a full bin swapped), IK over a bin trying other arm poses before turning the tool, one two-object pile sorted end to end through the CLI (the pudding box, wider than
 the 2F-85's stroke, by suction; a bottle by the gripper; a tool change between; its key frames as
 an MP4), and the CLI's refusals."""
 
