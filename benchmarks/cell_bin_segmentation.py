@@ -1,0 +1,133 @@
+"""The scene job on the bin cell's piles as dropped, before any pick: how its clusters match the
+objects, and where its tool choice differs from paper 001's rule on the true geometry.
+
+For each seed and run, the pile of :func:`graspkit.cell.binpick.run_bin` is drawn and dropped the
+same way (the same names, poses and camera noise as the run's first picture), the overhead camera
+takes its picture, and :func:`graspkit.scene.pipeline.plan_picks` plans every object with the bin
+cell's scene config. Against MuJoCo's segmentation render (the truth, never given to the scene job):
+
+- ``merged``: planned clusters in which two or more objects each hold at least 20 % of the pixels;
+- ``fragments``: clusters whose main object shows less than half of its pixels in them;
+- ``split``: objects (at least 200 pixels in view) spread over two clusters holding 20 % each;
+- ``wrong_tool``: planned objects (a tool chosen) whose tool is not paper 001's rule on the main
+  object's true geometry (:func:`graspkit.cell.binpick.paper_tool`), by kind (``merged``,
+  ``fragment``, or ``whole``: one object, measured wrong) with each case listed.
+
+The run's picks judge only the first choice of each picture; this reads every planned object of
+the first picture, so its rates are not the run's right-tool figure. No motion: a pile takes about
+a second. Usage: ``PYTHONPATH=src MUJOCO_GL=egl .venv/bin/python benchmarks/cell_bin_segmentation.py
+--seeds 3-10 --json OUT.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def _seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out += list(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def pile_figures(seed: int, run: int) -> dict:
+    from graspkit.cell import binpick
+    from graspkit.io.pointcloud import cloud_from_depth
+    from graspkit.scene.pipeline import plan_picks
+
+    rng = np.random.default_rng([seed, run])  # run_bin's stream: names, drop, then the first picture
+    names = binpick.pile_names(rng, binpick.N_OBJECTS)
+    br = binpick.BinRun(names, seed, run)
+    out = {"clusters": 0, "merged": 0, "fragments": 0, "objects": 0, "split": 0, "judged": 0,
+           "wrong_tool": 0, "wrong_by_kind": {"merged": 0, "fragment": 0, "whole": 0}, "cases": []}
+    try:
+        cell = br.cell
+        data = cell.new_data()
+        br.changer.reset(data)
+        br.set_tool(None)
+        binpick.drop_pile(br, data, rng)
+        picture = br.rig.render(data, rng)
+        seg = br.rig.segmentation(data).reshape(-1)
+        owner = np.full(cell.model.ngeom, -1)
+        for k, geoms in enumerate(cell.geoms_of):
+            owner[geoms] = k
+        truth = np.where(seg >= 0, owner[np.maximum(seg, 0)], -1)
+        cfg = binpick.scene_config()
+        plan = plan_picks(cloud_from_depth(picture.depth, picture.camera), cfg, picture.T_world_camera)
+        labels = plan.segmentation.labels
+        shown = np.bincount(truth[truth >= 0], minlength=len(names))
+        for planned in plan.objects:
+            ks = truth[labels == planned.cluster]
+            ks = ks[ks >= 0]
+            if not len(ks):
+                continue
+            counts = np.bincount(ks, minlength=len(names))
+            k = int(counts.argmax())
+            merged = int((counts >= 0.2 * counts.sum()).sum()) > 1
+            fragment = bool(counts[k] < 0.5 * shown[k])
+            out["clusters"] += 1
+            out["merged"] += merged
+            out["fragments"] += fragment
+            if planned.choice.tool == "none":
+                continue
+            right = binpick.paper_tool(binpick.true_dimensions(binpick.object_points(cell, data, k)), cfg.tool)
+            out["judged"] += 1
+            if planned.choice.tool != right:
+                kind = "merged" if merged else "fragment" if fragment else "whole"
+                out["wrong_tool"] += 1
+                out["wrong_by_kind"][kind] += 1
+                out["cases"].append({"seed": seed, "run": run, "object": names[k], "tool": planned.choice.tool,
+                                     "right_tool": right, "kind": kind,
+                                     "measured": np.round(planned.geometry.dimensions, 3).tolist(),
+                                     "true": np.round(binpick.true_dimensions(binpick.object_points(cell, data, k)),
+                                                      3).tolist()})
+        for k in range(len(names)):
+            if shown[k] < 200:
+                continue
+            out["objects"] += 1
+            ls = labels[truth == k]
+            ls = ls[ls >= 0]
+            out["split"] += bool(len(ls)) and int((np.bincount(ls) >= 0.2 * shown[k]).sum()) > 1
+    finally:
+        br.close()
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", default="3-10", help="bin seeds, e.g. 3-10 or 3,5,7")
+    ap.add_argument("--runs", type=int, default=5, help="runs (piles) per seed")
+    ap.add_argument("--json", type=Path, help="write the figures here")
+    args = ap.parse_args()
+    from rich.progress import track
+
+    total: dict = {}
+    jobs = [(s, r) for s in _seeds(args.seeds) for r in range(args.runs)]
+    for seed, run in track(jobs, description="piles"):
+        figures = pile_figures(seed, run)
+        for key, value in figures.items():
+            if isinstance(value, dict):
+                total.setdefault(key, {})
+                for kk, vv in value.items():
+                    total[key][kk] = total[key].get(kk, 0) + vv
+            elif isinstance(value, list):
+                total.setdefault(key, []).extend(value)
+            else:
+                total[key] = total.get(key, 0) + value
+    total["piles"] = len(jobs)
+    text = json.dumps(total, indent=1)
+    if args.json:
+        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(args.json)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
