@@ -76,7 +76,8 @@ def pile_figures(seed: int, run: int) -> dict:
             out["fragments"] += fragment
             if planned.choice.tool == "none":
                 continue
-            right = binpick.paper_tool(binpick.true_dimensions(binpick.object_points(cell, data, k)), cfg.tool)
+            true = binpick.true_dimensions(binpick.object_points(cell, data, k))
+            right = binpick.paper_tool(true, cfg.tool)
             out["judged"] += 1
             if planned.choice.tool != right:
                 kind = "merged" if merged else "fragment" if fragment else "whole"
@@ -85,8 +86,7 @@ def pile_figures(seed: int, run: int) -> dict:
                 out["cases"].append({"seed": seed, "run": run, "object": names[k], "tool": planned.choice.tool,
                                      "right_tool": right, "kind": kind,
                                      "measured": np.round(planned.geometry.dimensions, 3).tolist(),
-                                     "true": np.round(binpick.true_dimensions(binpick.object_points(cell, data, k)),
-                                                      3).tolist()})
+                                     "true": np.round(true, 3).tolist()})
         for k in range(len(names)):
             if shown[k] < 200:
                 continue
