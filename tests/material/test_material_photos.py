@@ -21,7 +21,7 @@ def test_photos_are_a_pure_function_of_seed_and_index():
         assert x.image.shape == (150, 150, 3) and x.image.dtype == np.uint8
     assert [s.material for s in a] == ["carton", "plastic"] * 2
     assert not np.array_equal(a[0].image, next(material_samples(1, seed=6, style="photo")).image)
-    with pytest.raises(ValueError, match="style: expected one of studio, photo"):
+    with pytest.raises(ValueError, match="style: expected one of studio, photo, framed"):
         next(material_samples(1, seed=0, style="painting"))
 
 
@@ -56,6 +56,40 @@ def test_background_option_and_framing_from_the_field_of_view():
     w, n, b = (np.mean([_border_white_share(s.image) for s in x]) for x in (wide, narrow, belt))
     assert w > 0.85 and b < 0.05 and n < w - 0.04
     assert all(s.kind.endswith("/conveyor") for s in belt)
+
+
+def _object_extent_in_image(image):
+    """The longer side of the box round the pixels that are not the white board, over the frame."""
+    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV_FULL).astype(np.float32) / 255
+    thing = (hsv[..., 1] > 0.2) | (hsv[..., 2] < 0.55)
+    thing = cv2.morphologyEx(thing.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    ys, xs = np.nonzero(thing)
+    return max(np.ptp(xs) + 1, np.ptp(ys) + 1) / image.shape[0]
+
+
+def test_object_framing_spans_the_drawn_extent_whatever_the_class():
+    """Framed on the object, a bottle and a carton panel both span the drawn 60 % of the frame; a
+    platform camera seeing 60 cm shows the same bottle far smaller than the panel (the scale cue
+    that tells the classes apart in simulation and not in photos taken by a person)."""
+    kw = dict(backgrounds={"white": 1}, plastic_kinds={"bottle": 1}, plastics={"coloured": 1}, carton_kinds={"sheet": 1},
+              boards={"kraft": 1}, shadow_p=0, gain=(1, 1), vignetting=(0, 0), glare_p=0, noise=(0, 0),
+              colour_temperature=(0, 0), green_tint=(0, 0), jpeg_p=0, squash_p=0)
+    framed = _photos(16, 3, framing="object", object_extent=(0.6, 0.6), closeup_p=0, **kw)
+    fixed = _photos(16, 3, field_of_view_m=(0.6, 0.6), **kw)
+    ext = {name: [np.median([_object_extent_in_image(s.image) for s in x[k::2]]) for k in (0, 1)]
+           for name, x in (("framed", framed), ("fixed", fixed))}
+    carton, plastic = ext["framed"]
+    assert 0.5 < carton < 0.68 and 0.5 < plastic < 0.68
+    assert ext["fixed"][1] < 0.7 * ext["fixed"][0]
+
+
+def test_framing_options_are_checked():
+    with pytest.raises(ValueError, match="framing: expected one of platform, object, got 'zoom'"):
+        PhotoOptions(framing="zoom")
+    with pytest.raises(ValueError, match="object_extent"):
+        PhotoOptions(object_extent=(0.9, 0.4))
+    with pytest.raises(ValueError, match="closeup_p"):
+        PhotoOptions(closeup_p=-0.1)
 
 
 def _blockiness(image):

@@ -391,7 +391,9 @@ def render_material_image(material: str, rng: np.random.Generator, size: int = I
     return MaterialSample(image=out, material=material, kind=kind)
 
 
-STYLES = ("studio", "photo")  #: ``studio``: this module's first simulator; ``photo``: :mod:`.material_photos`
+#: ``studio``: this module's first simulator; ``photo``: :mod:`.material_photos` as a camera above a
+#: platform sees them; ``framed``: the same, each picture framed on its object
+STYLES = ("studio", "photo", "framed")
 
 
 def _renderer(style: str) -> Callable[[str, np.random.Generator, int], MaterialSample]:
@@ -401,6 +403,10 @@ def _renderer(style: str) -> Callable[[str, np.random.Generator, int], MaterialS
         from graspkit.sim.material_photos import render_photo
 
         return render_photo
+    if style == "framed":
+        from graspkit.sim.material_photos import render_framed_photo
+
+        return render_framed_photo
     raise ValueError(f"style: expected one of {', '.join(STYLES)}, got {style!r}")
 
 

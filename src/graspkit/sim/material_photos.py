@@ -40,6 +40,10 @@ from graspkit.sim.material_images import IMAGE_SIZE, MaterialSample
 from graspkit.sim.material_images import _composite as _over, _smooth_noise as _noise  # the same drawing helpers
 
 BACKGROUNDS = ("white", "floor", "conveyor", "clutter")
+FRAMINGS = ("platform", "object")
+#: the width (metres) of the view in which an object is first drawn to measure it for ``object``
+#: framing: wide enough that the largest panel (0.9 m, turned) lies inside it
+PROBE_VIEW_M = 1.5
 
 
 @dataclass(frozen=True)
@@ -72,6 +76,15 @@ class PhotoOptions:
     #: the least share of the frame the object covers: a classification camera is framed on the
     #: object (paper 001 holds it in front of the webcam), so a smaller one is drawn again, zoomed in
     min_object_share: float = 0.05
+    #: how the picture is framed: ``platform``: a fixed camera seeing :attr:`field_of_view_m`, so a
+    #: small object covers little of the frame; ``object``: the camera (or the person holding it)
+    #: frames the object, whatever its size, so that its longer side spans
+    #: :attr:`object_extent` of the frame, or :attr:`closeup_extent` (part of it fills the frame) in a
+    #: share :attr:`closeup_p` of the pictures, the same for every class
+    framing: str = "platform"
+    object_extent: tuple[float, float] = (0.45, 1.0)
+    closeup_p: float = 0.2
+    closeup_extent: tuple[float, float] = (1.0, 1.8)
 
     def __post_init__(self) -> None:
         for name in ("backgrounds", "carton_kinds", "boards", "plastic_kinds", "plastics"):
@@ -84,7 +97,13 @@ class PhotoOptions:
                 raise ValueError(f"{name}: unknown {bad[0]!r}; expected some of {', '.join(known)}")
             if not w or any(not (v >= 0) for v in w.values()) or sum(w.values()) <= 0:
                 raise ValueError(f"{name}: expected non-negative weights with a positive sum, got {w}")
-        for name in ("glare_p", "shadow_p", "squash_p", "jpeg_p", "min_object_share"):
+        if self.framing not in FRAMINGS:
+            raise ValueError(f"framing: expected one of {', '.join(FRAMINGS)}, got {self.framing!r}")
+        for name in ("object_extent", "closeup_extent"):
+            lo, hi = getattr(self, name)
+            if not 0.05 <= lo <= hi <= 4:
+                raise ValueError(f"{name}: expected 0.05 <= lo <= hi <= 4 (frames), got {getattr(self, name)}")
+        for name in ("glare_p", "shadow_p", "squash_p", "jpeg_p", "min_object_share", "closeup_p"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name}: expected a share in [0, 1], got {getattr(self, name)}")
         lo, hi = self.jpeg_quality
@@ -97,6 +116,8 @@ class PhotoOptions:
 
 
 DEFAULT_OPTIONS = PhotoOptions()
+#: the ``framed`` style: the photo style with every picture framed on its object (docs/material.md)
+FRAMED_OPTIONS = PhotoOptions(framing="object")
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -583,6 +604,34 @@ def _camera(rng: np.random.Generator, img: np.ndarray, opts: PhotoOptions) -> np
     return img
 
 
+def object_extent(mask: np.ndarray) -> float:
+    """The longer side of the box round ``mask`` (> 0.5) as a share of the frame's side along it
+    (1: the object spans the frame; 0 for an empty mask)."""
+    ys, xs = np.nonzero(mask > 0.5)
+    if len(xs) == 0:
+        return 0.0
+    h, w = mask.shape
+    return max((xs.max() - xs.min() + 1) / w, (ys.max() - ys.min() + 1) / h)
+
+
+def _framed_scale(material: str, rng: np.random.Generator, shape: tuple[int, int], options: PhotoOptions,
+                  bg: np.ndarray, extent: float) -> float:
+    """Pixels per metre at which the object the renderer will draw next (the generator's state is
+    left as it was) spans ``extent`` of the frame: it is drawn once in a wide view, measured, and
+    scaled; an object touching that view's border is drawn again in a view twice as wide."""
+    state = rng.bit_generator.state
+    view = PROBE_VIEW_M
+    for _ in range(4):
+        px = shape[1] / view
+        _, mask, _ = RENDERERS[material](rng, shape, px, options, bg)
+        rng.bit_generator.state = state
+        inside = mask > 0.5
+        if not (inside[0].any() or inside[-1].any() or inside[:, 0].any() or inside[:, -1].any()):
+            break
+        view *= 2
+    return px * extent / max(object_extent(mask), 1.0 / shape[1])
+
+
 def render_photo(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE,
                  options: PhotoOptions = DEFAULT_OPTIONS) -> MaterialSample:
     """One ``(size, size, 3)`` uint8 RGB photo of a ``material`` object (``carton`` or ``plastic``)."""
@@ -595,10 +644,13 @@ def render_photo(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE
     px_per_m = w / rng.uniform(*options.field_of_view_m)
     bg_kind = _pick(rng, options.backgrounds)
     bg = _background(rng, shape, bg_kind)
+    if options.framing == "object":
+        extent = rng.uniform(*(options.closeup_extent if rng.random() < options.closeup_p else options.object_extent))
+        px_per_m = _framed_scale(material, rng, shape, options, bg, extent)
     state = rng.bit_generator.state
     obj, mask, kind = RENDERERS[material](rng, shape, px_per_m, options, bg)
     share = float(mask.mean())
-    if share < options.min_object_share:  # the same object (the same draws), seen closer
+    if options.framing == "platform" and share < options.min_object_share:  # the same object, seen closer
         rng.bit_generator.state = state
         px_per_m *= 1.1 * np.sqrt(options.min_object_share / max(share, 1e-4))
         obj, mask, kind = RENDERERS[material](rng, shape, px_per_m, options, bg)
@@ -622,4 +674,10 @@ def render_photo(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE
     return MaterialSample(image=np.ascontiguousarray(out), material=material, kind=f"{kind}/{bg_kind}")
 
 
-__all__ = ["BACKGROUNDS", "DEFAULT_OPTIONS", "PhotoOptions", "render_photo"]
+def render_framed_photo(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE) -> MaterialSample:
+    """:func:`render_photo` with :data:`FRAMED_OPTIONS` (the ``framed`` style)."""
+    return render_photo(material, rng, size, FRAMED_OPTIONS)
+
+
+__all__ = ["BACKGROUNDS", "DEFAULT_OPTIONS", "FRAMED_OPTIONS", "FRAMINGS", "PhotoOptions", "object_extent", "render_photo",
+           "render_framed_photo"]
