@@ -26,7 +26,8 @@ def simulate(
     out: Path = typer.Option(..., "--out", help="Folder to write <class>/<class>_<i>.png and index.csv into."),
     n: int = typer.Option(3000, "--n", min=1, help="Number of images (classes alternate, so balanced)."),
     classes: str = typer.Option("carton,plastic", help="Comma-separated materials to draw (simulated: carton, plastic)."),
-    style: str = typer.Option("photo", help="photo: real waste on a platform (docs/material.md); studio: the first "
+    style: str = typer.Option("photo", help="photo: real waste under a camera above a platform (docs/material.md); "
+                                            "framed: the same, each picture framed on its object; studio: the first "
                                             "simulator (one palette for both classes, dark walls)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Processes drawing the pictures (the pictures are the "
                                                            "same whatever their number)."),
