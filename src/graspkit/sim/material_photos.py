@@ -632,6 +632,23 @@ def _framed_scale(material: str, rng: np.random.Generator, shape: tuple[int, int
     return px * extent / max(object_extent(mask), 1.0 / shape[1])
 
 
+def draw_object(material: str, rng: np.random.Generator, shape: tuple[int, int], px_per_m: float,
+                options: PhotoOptions, bg: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
+    """The object of one picture, framed as ``options.framing`` says: (image, mask, kind) on the
+    canvas ``shape``; ``px_per_m`` is the platform camera's scale (object framing replaces it)."""
+    if options.framing == "object":
+        extent = rng.uniform(*(options.closeup_extent if rng.random() < options.closeup_p else options.object_extent))
+        px_per_m = _framed_scale(material, rng, shape, options, bg, extent)
+    state = rng.bit_generator.state
+    obj, mask, kind = RENDERERS[material](rng, shape, px_per_m, options, bg)
+    share = float(mask.mean())
+    if options.framing == "platform" and share < options.min_object_share:  # the same object, seen closer
+        rng.bit_generator.state = state
+        px_per_m *= 1.1 * np.sqrt(options.min_object_share / max(share, 1e-4))
+        obj, mask, kind = RENDERERS[material](rng, shape, px_per_m, options, bg)
+    return obj, mask, kind
+
+
 def render_photo(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE,
                  options: PhotoOptions = DEFAULT_OPTIONS) -> MaterialSample:
     """One ``(size, size, 3)`` uint8 RGB photo of a ``material`` object (``carton`` or ``plastic``)."""
@@ -644,16 +661,7 @@ def render_photo(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE
     px_per_m = w / rng.uniform(*options.field_of_view_m)
     bg_kind = _pick(rng, options.backgrounds)
     bg = _background(rng, shape, bg_kind)
-    if options.framing == "object":
-        extent = rng.uniform(*(options.closeup_extent if rng.random() < options.closeup_p else options.object_extent))
-        px_per_m = _framed_scale(material, rng, shape, options, bg, extent)
-    state = rng.bit_generator.state
-    obj, mask, kind = RENDERERS[material](rng, shape, px_per_m, options, bg)
-    share = float(mask.mean())
-    if options.framing == "platform" and share < options.min_object_share:  # the same object, seen closer
-        rng.bit_generator.state = state
-        px_per_m *= 1.1 * np.sqrt(options.min_object_share / max(share, 1e-4))
-        obj, mask, kind = RENDERERS[material](rng, shape, px_per_m, options, bg)
+    obj, mask, kind = draw_object(material, rng, shape, px_per_m, options, bg)
     scene = bg
     if rng.random() < options.shadow_p:  # the object's soft shadow on the support, away from the light
         off = rng.normal(0, 0.02, 2) * w
@@ -679,5 +687,5 @@ def render_framed_photo(material: str, rng: np.random.Generator, size: int = IMA
     return render_photo(material, rng, size, FRAMED_OPTIONS)
 
 
-__all__ = ["BACKGROUNDS", "DEFAULT_OPTIONS", "FRAMED_OPTIONS", "FRAMINGS", "PhotoOptions", "object_extent", "render_photo",
-           "render_framed_photo"]
+__all__ = ["BACKGROUNDS", "DEFAULT_OPTIONS", "FRAMED_OPTIONS", "FRAMINGS", "PhotoOptions", "draw_object", "object_extent",
+           "render_framed_photo", "render_photo"]
