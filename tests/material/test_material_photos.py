@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from graspkit.sim.material_images import material_samples
-from graspkit.sim.material_photos import PhotoOptions, _Frame, _refract, render_photo
+from graspkit.sim.material_photos import PhotoOptions, _Frame, _refract, object_extent, render_photo
 
 
 def _photos(n, seed, **options):
@@ -81,6 +81,25 @@ def test_object_framing_spans_the_drawn_extent_whatever_the_class():
     carton, plastic = ext["framed"]
     assert 0.5 < carton < 0.68 and 0.5 < plastic < 0.68
     assert ext["fixed"][1] < 0.7 * ext["fixed"][0]
+
+
+def test_object_extent_is_the_longer_side_over_the_frame():
+    mask = np.zeros((100, 200), np.float32)
+    assert object_extent(mask) == 0.0
+    mask[10:40, 50:110] = 1.0  # 30 rows of 100, 60 columns of 200: 0.30 either way
+    assert object_extent(mask) == pytest.approx(0.3)
+    mask[10:90, 50:60] = 1.0  # now 80 rows tall
+    assert object_extent(mask) == pytest.approx(0.8)
+
+
+def test_framed_style_is_a_pure_function_of_seed_and_index_and_differs_from_photo():
+    a = list(material_samples(4, seed=5, style="framed"))
+    b = list(material_samples(4, seed=5, style="framed"))
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.image, y.image)
+    photo = list(material_samples(4, seed=5, style="photo"))
+    assert [s.material for s in a] == [s.material for s in photo]
+    assert not any(np.array_equal(x.image, y.image) for x, y in zip(a, photo))
 
 
 def test_framing_options_are_checked():
