@@ -22,6 +22,12 @@ wide, so that framing follows from the objects' sizes rather than from the class
   rarely glare), white balance, defocus, sensor noise, an optional 4:3 -> square squash (as public
   copies of photo sets are resized) and JPEG compression.
 
+With ``framing="object"`` (the ``framed`` style, :data:`FRAMED_OPTIONS`) each object is measured
+first and drawn so that its longer side spans a drawn share of the frame, whatever its size and
+class, as a person photographing it or a robot holding it before a camera frames it: the
+platform camera makes plastics cover a median 10 % of the frame and cartons 48 %, a scale cue
+this framing removes (``benchmarks/material_framing.py``).
+
 Every range is a field of :class:`PhotoOptions`; an image is a pure function of
 ``(seed, index, options)``. Drawing happens at twice the output size and is reduced by area
 averaging, so edges are anti-aliased.
