@@ -29,6 +29,7 @@ import numpy as np
 
 
 def _seeds(text: str) -> list[int]:
+    """``3-10`` or ``3,5,7`` -> the seeds (a ValueError, which argparse reports, for anything else)."""
     out = []
     for part in text.split(","):
         lo, _, hi = part.partition("-")
@@ -101,14 +102,16 @@ def pile_figures(seed: int, run: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", default="3-10", help="bin seeds, e.g. 3-10 or 3,5,7")
+    ap.add_argument("--seeds", type=_seeds, default="3-10", help="bin seeds, e.g. 3-10 or 3,5,7")
     ap.add_argument("--runs", type=int, default=5, help="runs (piles) per seed")
     ap.add_argument("--json", type=Path, help="write the figures here")
     args = ap.parse_args()
     from rich.progress import track
 
+    from graspkit.io import write_text
+
     total: dict = {}
-    jobs = [(s, r) for s in _seeds(args.seeds) for r in range(args.runs)]
+    jobs = [(s, r) for s in args.seeds for r in range(args.runs)]
     for seed, run in track(jobs, description="piles"):
         figures = pile_figures(seed, run)
         for key, value in figures.items():
@@ -123,9 +126,7 @@ def main() -> None:
     total["piles"] = len(jobs)
     text = json.dumps(total, indent=1)
     if args.json:
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(args.json)
+        write_text(args.json, text)
     print(text)
 
 
