@@ -271,13 +271,14 @@ def scene_config():
     are this cell's (the 2F-85's measured stroke, the 30 mm cup); clusters split at
     :data:`CLUSTER_TOLERANCE`."""
     from graspkit.cell.suction import CUP_DIAMETER
-    from graspkit.cell.tabletop import stroke
+    from graspkit.cell.tabletop import PAD_HALF_WIDTH, stroke
     from graspkit.scene.config import ClusterConfig, SceneConfig, ToolConfig, Workspace
 
     ws = Workspace(x=(PICK_CENTRE[0] - 0.26, PICK_CENTRE[0] + 0.26), y=(PICK_CENTRE[1] - 0.22, PICK_CENTRE[1] + 0.22),
                    z=(-0.05, 0.35), max_range=1.0)
     return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE),
-                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER))
+                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER,
+                                       jaw_width=2 * PAD_HALF_WIDTH))
 
 
 def suction_goal(target) -> tuple[np.ndarray, np.ndarray]:
@@ -341,9 +342,9 @@ def plan_approach(br: BinRun, target):
     br.set_tool(tool)
     try:
         if tool == "gripper":
-            axis = g.axes[1]
+            axis = g.closing_axis
             grasp = {"x": float(target.choice.position[0]), "y": float(target.choice.position[1]),
-                     "yaw": float(np.arctan2(axis[1], axis[0])), "top": float(g.top[2]), "width": float(g.dimensions[1])}
+                     "yaw": float(np.arctan2(axis[1], axis[0])), "top": float(g.top[2]), "width": float(g.grip_width)}
             q_pre, R, _, down, up = _plan_pick(planner, grasp, start=None, lift=lift_for(g))
         else:
             p, n = suction_goal(target)

@@ -89,6 +89,11 @@ class ToolConfig:
     gripper_opening: float = 0.085  # Robotiq 2F-85
     gripper_clearance: float = 0.01  # free space wanted beside the object when the jaws open
     gripper_min_height: float = 0.015  # lower objects give the fingers nothing to hold
+    #: the jaws' width across their closing line (m). With it, what the gripper must span is the
+    #: object's extent along the closing line within a strip this wide through the goal, turned to
+    #: make it least (the jaws close on what lies between them: one bottle of two touching end to
+    #: end, not the pair's footprint); None: the footprint's width (paper 001)
+    jaw_width: float | None = None
     cup_diameter: float = 0.04
     cup_coverage: float = 0.85  # fraction of the cup's disc the planar patch must cover
     suction_max_tilt_deg: float = 50.0  # steepest patch the cup can approach
@@ -139,6 +144,7 @@ _RANGES: tuple[tuple[str, float | None, float | None, bool, bool], ...] = (
     ("tool.gripper_opening", 0.0, 2.0, False, True),
     ("tool.gripper_clearance", 0.0, 1.0, False, False),
     ("tool.gripper_min_height", 0.0, 2.0, False, False),
+    ("tool.jaw_width", 0.0, 1.0, False, True),  # None (the footprint's width) is not checked
     ("tool.cup_diameter", 0.0, 1.0, False, True),
     ("tool.cup_coverage", 0.0, 1.0, False, True),
     ("tool.suction_max_tilt_deg", 0.0, 90.0, False, True),
@@ -146,7 +152,7 @@ _RANGES: tuple[tuple[str, float | None, float | None, bool, bool], ...] = (
 
 
 #: fields whose default ``None`` means "no limit"; JSON gives them a number or ``null``
-_OPTIONAL = ("on_support.max_distance",)
+_OPTIONAL = ("on_support.max_distance", "tool.jaw_width")
 
 
 def check_scene_config(cfg: SceneConfig) -> None:

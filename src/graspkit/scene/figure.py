@@ -53,7 +53,7 @@ def plan_figure(cloud: PointCloud, plan: PickPlan, title: str = "pick plan", max
             if j == 1:
                 ax.text(p[i], p[j], f" {o.rank}:{o.choice.tool}", fontsize=8)
                 if o.choice.tool == "gripper":  # the jaws' closing direction
-                    a = o.geometry.axes[1] * o.geometry.dimensions[1] / 2
+                    a = o.geometry.closing_axis * o.geometry.grip_width / 2
                     ax.plot([p[i] - a[i], p[i] + a[i]], [p[j] - a[j], p[j] + a[j]], "-", color=colour, lw=2)
         ax.set_aspect("equal")
         ax.set_title(name)

@@ -41,6 +41,17 @@ class ObjectGeometry:
     #: of 65 mm in the bin cell had its plane centroid 10 mm off its axis, a third of the 2F-85's
     #: spare opening on either side)
     grip_position: np.ndarray
+    #: (3,) the direction the jaws close along (in the support plane): ``axes[1]``, or with a jaw
+    #: width the turn of :func:`jaw_span` that needs the least opening
+    closing_axis: np.ndarray | None = None
+    #: m the jaws must span at ``grip_position`` along ``closing_axis``: the width, or :func:`jaw_span`
+    grip_width: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.closing_axis is None:
+            self.closing_axis = self.axes[1]
+        if self.grip_width is None:
+            self.grip_width = float(self.dimensions[1])
 
 
 def plane_basis(normal: np.ndarray) -> np.ndarray:
@@ -77,9 +88,63 @@ def rectangle_2d(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dirs, extents
 
 
-def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, seed: int = 0) -> ObjectGeometry:
+JAW_TURNS = 36  #: closing directions tried by :func:`jaw_span` (5 degrees apart), besides the width axis
+
+
+def jaw_span(points: np.ndarray, centre: np.ndarray, width_axis: np.ndarray, up: np.ndarray, jaw_width: float,
+             reach: float, margin: float, others: np.ndarray, floor: np.ndarray) -> tuple[float, np.ndarray, float] | None:
+    """What parallel jaws ``jaw_width`` wide, closing through ``centre``, must span of an object's
+    ``points`` ``(N, 3)``: for each closing direction in the plane orthogonal to ``up`` (``width_axis``
+    first, then :data:`JAW_TURNS` turns), the robust extent along it of the points within
+    ``jaw_width / 2`` of the closing line. A direction is taken only where the object is seen to end
+    and the open jaws come down on free space: in that strip, points of ``floor`` (the support seen
+    around the objects) within ``margin`` (m) beyond both ends of the extent (a hole in the depth
+    is no end: the object may go on there, unseen), and no point of ``others`` (the other objects')
+    within ``reach`` (m) of the extent's middle (a neighbour in the fingers' way, or over the part
+    of the object it hides). Returns the least span as ``(span, direction (3,), middle)``,
+    ``middle`` = the extent's middle as an offset from ``centre`` along the direction, or ``None``
+    when no direction qualifies.
+    """
+    basis = plane_basis(up)
+    rel = (points - centre) @ basis.T
+    span_max = reach + float(np.ptp(rel, axis=0).max())
+
+    def around(q: np.ndarray) -> np.ndarray:
+        q = (q - centre) @ basis.T if len(q) else np.zeros((0, 2))
+        return q[np.hypot(q[:, 0], q[:, 1]) <= span_max]
+
+    near, ground = around(others), around(floor)
+    w = width_axis @ basis.T
+    turns = np.linspace(0, np.pi, JAW_TURNS, endpoint=False)
+    dirs = np.vstack([w / np.linalg.norm(w), np.stack([np.cos(turns), np.sin(turns)], axis=1)])
+    best = None
+    for d in dirs:
+        side = np.array([-d[1], d[0]])
+        along, beside = rel @ d, rel @ side
+        inside = along[np.abs(beside) <= jaw_width / 2]
+        if len(inside) < 3:
+            continue
+        lo, hi = np.percentile(inside, _ROBUST)
+        middle = (lo + hi) / 2
+        g = ground[np.abs(ground @ side) <= jaw_width / 2] @ d
+        if not (np.any((g > hi) & (g <= hi + margin)) and np.any((g < lo) & (g >= lo - margin))):
+            continue
+        o_along = near[np.abs(near @ side) <= jaw_width / 2] @ d
+        if np.any(np.abs(o_along - middle) <= reach):
+            continue
+        if best is None or hi - lo < best[0]:
+            best = (float(hi - lo), d @ basis, float(middle))
+    return best
+
+
+def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, seed: int = 0,
+                    jaws: tuple[float, float, float] | None = None, others: np.ndarray | None = None,
+                    floor: np.ndarray | None = None) -> ObjectGeometry:
     """Geometry of one object from its world-frame points ``(N, 3)`` and the support plane ``(4,)``
-    (normal pointing up)."""
+    (normal pointing up). With ``jaws`` = (width, reach, margin) (m), the jaws' closing line and span
+    come from :func:`jaw_span` through the plane's goal (``others``: the other objects' points,
+    ``floor``: the support's), where it needs less than the footprint's width; else they are the
+    footprint's width axis and width."""
     up = support[:3] / np.linalg.norm(support[:3])
     facing, first = planes_facing(points, up, cfg.max_tilt_deg, cfg.attempts, cfg.distance, cfg.iterations, seed,
                                   cfg.engine, min_inliers=int(np.ceil(cfg.min_share * len(points))))
@@ -91,12 +156,19 @@ def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, s
     c = patch.mean(axis=0)
     # goal: the patch centroid, lifted along 'up' to the patch's highest point
     position = c + ((patch_top - c) @ up) * up
-    across = points @ axes[1]
-    lo, hi = np.percentile(across, _ROBUST)
-    grip = position + ((lo + hi) / 2 - position @ axes[1]) * axes[1]
+    empty = np.zeros((0, 3))
+    free = None if jaws is None else jaw_span(points, position, axes[1], up, *jaws,
+                                              empty if others is None else others, empty if floor is None else floor)
+    if free is None or free[0] >= dimensions[1]:  # the footprint's width unless the jaws need less
+        closing, span = axes[1], float(dimensions[1])
+        lo, hi = np.percentile(points @ closing, _ROBUST)
+        grip = position + ((lo + hi) / 2 - position @ closing) * closing
+    else:
+        span, closing, middle = free
+        grip = position + middle * closing
     return ObjectGeometry(position=position, normal=plane[:3], centroid=points.mean(axis=0), top=top,
                           dimensions=dimensions, axes=axes, plane=plane, plane_points=patch, n_points=len(points),
-                          grip_position=grip)
+                          grip_position=grip, closing_axis=closing, grip_width=span)
 
 
 def footprint_dimensions(points: np.ndarray, support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

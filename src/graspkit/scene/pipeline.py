@@ -64,6 +64,7 @@ class Segmentation:
     timings_ms: dict[str, float] = field(default_factory=dict)
     outside: list[OutsideCluster] = field(default_factory=list)  # the clusters that are no objects to pick
     extent: SupportExtent | None = None  # None: no points in the workspace
+    support_voxels: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (S, 3) the support's inliers
 
     def extent_record(self) -> dict[str, Any]:
         """The support's hull (world frame) and the outside clusters, for JSON; ``outside`` as
@@ -89,7 +90,8 @@ class PlannedObject:
              "n_points": n_points, "n_voxels": int(g.n_points),
              "cup_coverage": round(c.cup_coverage, 3), "tilt_deg": round(c.tilt_deg, 1), "alternative": c.alternative}
         if c.tool == "gripper":
-            d["closing_axis"] = _r(g.axes[1])  # the jaws close across the object's width
+            d["closing_axis"] = _r(g.closing_axis)  # across the width, or the jaws' least span
+            d["grip_width"] = round(float(g.grip_width), 4)
         return d
 
 
@@ -183,7 +185,7 @@ def segment_cloud(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_cam
     objects = [clusters[k] for k in on]
     timer.lap("labels")
     return Segmentation(labels, T_world_camera, source, support, objects, len(pts_cam), len(ws_pts), len(vox),
-                        timer.ms, outside, extent)
+                        timer.ms, outside, extent, vox[inliers])
 
 
 def plan_picks(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_camera: np.ndarray | None = None,
@@ -195,8 +197,15 @@ def plan_picks(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_camera
     timer = _Timer()
     up = seg.support_plane[:3]
     planned = []
+    tc = cfg.tool
+    # the open jaws sweep half the opening plus a clearance on either side of their middle; the
+    # support must be seen within the clearance beyond the object's ends
+    jaws = (None if tc.jaw_width is None else
+            (tc.jaw_width, tc.gripper_opening / 2 + tc.gripper_clearance, tc.gripper_clearance))
+    every = [*seg.objects, *(o.voxels for o in seg.outside)]
     for k, vox in enumerate(seg.objects):
-        geom = object_geometry(vox, seg.support_plane, cfg.plane, seed)
+        others = np.vstack([v for j, v in enumerate(every) if j != k] or [np.zeros((0, 3))]) if jaws else None
+        geom = object_geometry(vox, seg.support_plane, cfg.plane, seed, jaws, others, seg.support_voxels)
         planned.append((geom, choose_tool(geom, up, cfg.tool, cfg.cluster.voxel), k))
     planned.sort(key=lambda t: -float(t[0].top @ up))
     objects = [PlannedObject(rank, k, g, c) for rank, (g, c, k) in enumerate(planned)]

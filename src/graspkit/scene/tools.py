@@ -1,6 +1,7 @@
 """Tool choice of the multifunctional end effector (paper 001 section 4.2).
 
-The gripper when the object's width (PCA) plus clearance fits the gripper's opening; otherwise the
+The gripper when the object's width (PCA; with ``ToolConfig.jaw_width``, the jaws' span at the goal
+where that is less) plus clearance fits the gripper's opening; otherwise the
 suction cup, but only where the object offers a planar patch that covers the cup's disc; otherwise
 no tool. Every decision carries its reason, with the numbers that made it, and names the other
 tool when its rule accepts the object too (what a cell may fall back on when the first one failed).
@@ -82,13 +83,16 @@ def suction_goal(geom: ObjectGeometry, cfg: ToolConfig, spacing: float) -> tuple
 
 def choose_tool(geom: ObjectGeometry, up: np.ndarray, cfg: ToolConfig, spacing: float) -> ToolChoice:
     """Pick the tool for one object; ``spacing`` = the point spacing (voxel size) of the patch."""
-    length, width, height = (float(v) for v in geom.dimensions)
+    height = float(geom.dimensions[2])
+    width = float(geom.grip_width)  # the footprint's width, or the jaws' span at the goal (ToolConfig.jaw_width)
     tilt = float(np.degrees(np.arccos(np.clip(abs(geom.normal @ up), -1, 1))))
     need = width + cfg.gripper_clearance
     fits = need <= cfg.gripper_opening and height >= cfg.gripper_min_height
     cup_position, coverage = suction_goal(geom, cfg, spacing)  # also when the gripper is taken: the fallback
     suction_ok = coverage >= cfg.cup_coverage and tilt <= cfg.suction_max_tilt_deg
-    grip_text = (f"width {width:.3f} m + {cfg.gripper_clearance:.3f} m clearance "
+    what = (f"width {width:.3f} m" if width >= geom.dimensions[1] else
+            f"jaws' span at the goal {width:.3f} m (footprint width {geom.dimensions[1]:.3f} m)")
+    grip_text = (f"{what} + {cfg.gripper_clearance:.3f} m clearance "
                  f"{'fits' if need <= cfg.gripper_opening else 'exceeds'} the {cfg.gripper_opening:.3f} m opening")
     if need <= cfg.gripper_opening and height < cfg.gripper_min_height:
         grip_text += f", but height {height:.3f} m is below {cfg.gripper_min_height:.3f} m"
