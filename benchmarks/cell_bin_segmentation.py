@@ -11,7 +11,9 @@ cell's scene config. Against MuJoCo's segmentation render (the truth, never give
 - ``split``: objects (at least 200 pixels in view) spread over two clusters holding 20 % each;
 - ``wrong_tool``: planned objects (a tool chosen) whose tool is not paper 001's rule on the main
   object's true geometry (:func:`graspkit.cell.binpick.paper_tool`), by kind (``merged``,
-  ``fragment``, or ``whole``: one object, measured wrong) with each case listed.
+  ``fragment``, or ``whole``: one object, measured wrong) with each case listed (``measured``: the
+  footprint's length, width and height; ``grip_width``: what the tool rule read, the jaws' span at
+  the goal where the bin cell's ``jaw_width`` took it).
 
 The run's picks judge only the first choice of each picture; this reads every planned object of
 the first picture, so its rates are not the run's right-tool figure. No motion: a pile takes about
@@ -87,6 +89,7 @@ def pile_figures(seed: int, run: int) -> dict:
                 out["cases"].append({"seed": seed, "run": run, "object": names[k], "tool": planned.choice.tool,
                                      "right_tool": right, "kind": kind,
                                      "measured": np.round(planned.geometry.dimensions, 3).tolist(),
+                                     "grip_width": round(float(planned.geometry.grip_width), 3),
                                      "true": np.round(true, 3).tolist()})
         for k in range(len(names)):
             if shown[k] < 200:
