@@ -78,6 +78,8 @@ class PlannedObject(BaseModel):
     top: Vector3
     length_axis: Vector3
     closing_axis: Vector3 | None = Field(None, description="gripper only: the jaws close along it")
+    grip_width: float | None = Field(None, description="gripper only: what the jaws must span there, m (the "
+                                                       "width, or the jaws' span at the goal with tool.jaw_width)")
     n_points: int | None
     n_voxels: int
     cup_coverage: float | None
