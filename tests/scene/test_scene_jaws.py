@@ -110,3 +110,18 @@ def test_jaw_width_in_a_config_file_is_checked():
         config_from_dict({"tool": {"jaw_width": -0.01}})
     with pytest.raises(DataFormatError, match="tool.jaw_width"):
         config_from_dict({"tool": {"jaw_width": "wide"}})
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 400])
+def test_column_percentiles_are_numpys_nanpercentile(n):
+    from graspkit.scene.grasp_goal import _column_percentiles
+
+    rng = np.random.default_rng(n)
+    values = rng.normal(size=(n, 37))
+    values[rng.random(values.shape) < 0.5] = np.nan
+    values[:, 0] = np.nan  # a column with nothing in it
+    lo, hi = _column_percentiles(values, np.isfinite(values).sum(axis=0), (0.5, 99.5))
+    with np.errstate(invalid="ignore"), pytest.warns(RuntimeWarning):
+        ref = np.nanpercentile(values, (0.5, 99.5), axis=0)
+    np.testing.assert_array_equal(lo, ref[0])
+    np.testing.assert_array_equal(hi, ref[1])

@@ -107,34 +107,54 @@ def jaw_span(points: np.ndarray, centre: np.ndarray, width_axis: np.ndarray, up:
     """
     basis = plane_basis(up)
     rel = (points - centre) @ basis.T
-    span_max = reach + float(np.ptp(rel, axis=0).max())
+    half = jaw_width / 2
+    # every extent's ends lie within ``radius`` of the centre, so no point farther than these
+    # bounds (the test's reach along the line, half the strip beside it) can count
+    radius = float(np.hypot(rel[:, 0], rel[:, 1]).max())
 
-    def around(q: np.ndarray) -> np.ndarray:
+    def around(q: np.ndarray, r: float) -> np.ndarray:
         q = (q - centre) @ basis.T if len(q) else np.zeros((0, 2))
-        return q[np.hypot(q[:, 0], q[:, 1]) <= span_max]
+        return q[np.hypot(q[:, 0], q[:, 1]) <= r]
 
-    near, ground = around(others), around(floor)
+    near, ground = around(others, radius + reach + half), around(floor, radius + margin + half)
     w = width_axis @ basis.T
     turns = np.linspace(0, np.pi, JAW_TURNS, endpoint=False)
-    dirs = np.vstack([w / np.linalg.norm(w), np.stack([np.cos(turns), np.sin(turns)], axis=1)])
-    best = None
-    for d in dirs:
-        side = np.array([-d[1], d[0]])
-        along, beside = rel @ d, rel @ side
-        inside = along[np.abs(beside) <= jaw_width / 2]
-        if len(inside) < 3:
-            continue
-        lo, hi = np.percentile(inside, _ROBUST)
-        middle = (lo + hi) / 2
-        g = ground[np.abs(ground @ side) <= jaw_width / 2] @ d
-        if not (np.any((g > hi) & (g <= hi + margin)) and np.any((g < lo) & (g >= lo - margin))):
-            continue
-        o_along = near[np.abs(near @ side) <= jaw_width / 2] @ d
-        if np.any(np.abs(o_along - middle) <= reach):
-            continue
-        if best is None or hi - lo < best[0]:
-            best = (float(hi - lo), d @ basis, float(middle))
-    return best
+    dirs = np.vstack([w / np.linalg.norm(w), np.stack([np.cos(turns), np.sin(turns)], axis=1)])  # (D, 2)
+    sides = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
+    # every direction at once: (points, D) coordinates along and beside each closing line
+    along = np.where(np.abs(rel @ sides.T) <= half, rel @ dirs.T, np.nan)
+    counts = np.isfinite(along).sum(axis=0)
+    ok = counts >= 3
+    if not ok.any():
+        return None
+    lo, hi = _column_percentiles(along, counts, _ROBUST)
+    middle = (lo + hi) / 2
+    g = np.where(np.abs(ground @ sides.T) <= half, ground @ dirs.T, np.nan)  # (G, D)
+    with np.errstate(invalid="ignore"):
+        ends = (((g > hi) & (g <= hi + margin)).any(axis=0) & ((g < lo) & (g >= lo - margin)).any(axis=0))
+        o = np.where(np.abs(near @ sides.T) <= half, near @ dirs.T, np.nan)  # (O, D)
+        blocked = (np.abs(o - middle) <= reach).any(axis=0)
+    ok &= ends & ~blocked
+    if not ok.any():
+        return None
+    k = int(np.flatnonzero(ok)[np.argmin((hi - lo)[ok])])  # the first of equal spans, as in order
+    return float(hi[k] - lo[k]), dirs[k] @ basis, float(middle[k])
+
+
+def _column_percentiles(values: np.ndarray, counts: np.ndarray, q: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """NumPy's linear percentiles ``q`` of each column of ``values`` ``(N, D)`` over its ``counts``
+    finite entries (NaN elsewhere; NaN for a column without any): ``np.nanpercentile`` gives the
+    same, column by column in Python (14 ms for 37 columns of 1,000 points against 0.3 ms)."""
+    ordered = np.sort(values, axis=0)  # NaN last
+    out = []
+    cols = np.arange(values.shape[1])
+    for p in q:
+        pos = p / 100 * np.maximum(counts - 1, 0)
+        i = np.floor(pos).astype(int)
+        j = np.minimum(i + 1, np.maximum(counts - 1, 0))
+        a, b, t = ordered[i, cols], ordered[j, cols], pos - i
+        out.append(np.where(counts > 0, np.where(t >= 0.5, b - (b - a) * (1 - t), a + (b - a) * t), np.nan))
+    return out[0], out[1]
 
 
 def object_geometry(points: np.ndarray, support: np.ndarray, cfg: PlaneConfig, seed: int = 0,

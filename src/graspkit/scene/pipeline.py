@@ -203,8 +203,10 @@ def plan_picks(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_camera
     jaws = (None if tc.jaw_width is None else
             (tc.jaw_width, tc.gripper_opening / 2 + tc.gripper_clearance, tc.gripper_clearance))
     every = [*seg.objects, *(o.voxels for o in seg.outside)]
+    every_pts = np.vstack(every) if every else np.zeros((0, 3))
+    owner = np.repeat(np.arange(len(every)), [len(v) for v in every])
     for k, vox in enumerate(seg.objects):
-        others = np.vstack([v for j, v in enumerate(every) if j != k] or [np.zeros((0, 3))]) if jaws else None
+        others = every_pts[owner != k] if jaws else None
         geom = object_geometry(vox, seg.support_plane, cfg.plane, seed, jaws, others, seg.support_voxels)
         planned.append((geom, choose_tool(geom, up, cfg.tool, cfg.cluster.voxel), k))
     planned.sort(key=lambda t: -float(t[0].top @ up))
