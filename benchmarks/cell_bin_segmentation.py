@@ -24,7 +24,9 @@ a second. Usage: ``PYTHONPATH=src MUJOCO_GL=egl .venv/bin/python benchmarks/cell
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +41,7 @@ def _seeds(text: str) -> list[int]:
     return out
 
 
-def pile_figures(seed: int, run: int) -> dict:
+def pile_figures(seed: int, run: int, jaws: bool = True) -> dict:
     from graspkit.cell import binpick
     from graspkit.io.pointcloud import cloud_from_depth
     from graspkit.scene.pipeline import plan_picks
@@ -62,7 +64,12 @@ def pile_figures(seed: int, run: int) -> dict:
             owner[geoms] = k
         truth = np.where(seg >= 0, owner[np.maximum(seg, 0)], -1)
         cfg = binpick.scene_config()
-        plan = plan_picks(cloud_from_depth(picture.depth, picture.camera), cfg, picture.T_world_camera)
+        if not jaws:  # the footprint's width, as before the jaws' span
+            cfg = dataclasses.replace(cfg, tool=dataclasses.replace(cfg.tool, jaw_width=None))
+        cloud = cloud_from_depth(picture.depth, picture.camera)
+        t0 = time.perf_counter()
+        plan = plan_picks(cloud, cfg, picture.T_world_camera)
+        out["plan_ms"] = [round(1e3 * (time.perf_counter() - t0), 1)]
         labels = plan.segmentation.labels
         shown = np.bincount(truth[truth >= 0], minlength=len(names))
         for planned in plan.objects:
@@ -108,6 +115,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=_seeds, default="3-10", help="bin seeds, e.g. 3-10 or 3,5,7")
     ap.add_argument("--runs", type=int, default=5, help="runs (piles) per seed")
     ap.add_argument("--json", type=Path, help="write the figures here")
+    ap.add_argument("--no-jaws", action="store_true", help="the tool rule on the footprint's width (jaw_width None)")
     args = ap.parse_args()
     from rich.progress import track
 
@@ -116,7 +124,7 @@ def main() -> None:
     total: dict = {}
     jobs = [(s, r) for s in args.seeds for r in range(args.runs)]
     for seed, run in track(jobs, description="piles"):
-        figures = pile_figures(seed, run)
+        figures = pile_figures(seed, run, jaws=not args.no_jaws)
         for key, value in figures.items():
             if isinstance(value, dict):
                 total.setdefault(key, {})
@@ -127,6 +135,7 @@ def main() -> None:
             else:
                 total[key] = total.get(key, 0) + value
     total["piles"] = len(jobs)
+    total["plan_ms_median"] = float(np.median(total.pop("plan_ms")))  # the scene job on each first picture
     text = json.dumps(total, indent=1)
     if args.json:
         write_text(args.json, text)
