@@ -43,15 +43,9 @@ class ObjectGeometry:
     grip_position: np.ndarray
     #: (3,) the direction the jaws close along (in the support plane): ``axes[1]``, or with a jaw
     #: width the turn of :func:`jaw_span` that needs the least opening
-    closing_axis: np.ndarray | None = None
+    closing_axis: np.ndarray
     #: m the jaws must span at ``grip_position`` along ``closing_axis``: the width, or :func:`jaw_span`
-    grip_width: float | None = None
-
-    def __post_init__(self) -> None:
-        if self.closing_axis is None:
-            self.closing_axis = self.axes[1]
-        if self.grip_width is None:
-            self.grip_width = float(self.dimensions[1])
+    grip_width: float
 
 
 def plane_basis(normal: np.ndarray) -> np.ndarray:

@@ -202,9 +202,10 @@ def plan_picks(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_camera
     # support must be seen within the clearance beyond the object's ends
     jaws = (None if tc.jaw_width is None else
             (tc.jaw_width, tc.gripper_opening / 2 + tc.gripper_clearance, tc.gripper_clearance))
-    every = [*seg.objects, *(o.voxels for o in seg.outside)]
-    every_pts = np.vstack(every) if every else np.zeros((0, 3))
-    owner = np.repeat(np.arange(len(every)), [len(v) for v in every])
+    if jaws:  # every object's and outside cluster's voxels, each labelled with its cluster
+        every = [*seg.objects, *(o.voxels for o in seg.outside)]
+        every_pts = np.vstack(every) if every else np.zeros((0, 3))
+        owner = np.repeat(np.arange(len(every)), [len(v) for v in every])
     for k, vox in enumerate(seg.objects):
         others = every_pts[owner != k] if jaws else None
         geom = object_geometry(vox, seg.support_plane, cfg.plane, seed, jaws, others, seg.support_voxels)
