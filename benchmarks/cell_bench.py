@@ -158,10 +158,10 @@ def bin_figures(trials: int, pile: int, seed: int, out: str, manual_sort: bool =
     return {"bin": figures, "per_object": s["per_object"], "out": out}
 
 
-def container_figures(trials: int, picks: int, seed: int, out: str) -> dict:
+def container_figures(trials: int, picks: int, seed: int, out: str, record: bool = False) -> dict:
     from graspkit.cell.run import run_container_scenario
 
-    s = run_container_scenario(out, trials, seed, picks=picks, device="cpu")
+    s = run_container_scenario(out, trials, seed, picks=picks, device="cpu", record=record)
     keys = ("trials", "picks", "successes", "success_rate", "outcomes", "verification", "picks_per_hour_sim",
             "verify_ms", "scan_ms", "sim_time_s", "wall_s", "real_time_factor")
     figures = {k: s[k] for k in keys}
@@ -198,6 +198,8 @@ def main() -> None:
     ap.add_argument("--no-manual-bin", action="store_true",
                     help="bin: every object to the bin of its best guess (no manual-sort bin for unsure answers)")
     ap.add_argument("--model", default=None, help="bin: the material model (default: the cell's, material-station)")
+    ap.add_argument("--record", action="store_true",
+                    help="container: also write OUT/recording/, the scans and the physics' labels as a verify data set")
     ap.add_argument("--rect-only", action="store_true", help="tabletop: the trials and rect_vs_physics alone")
     ap.add_argument("--no-rect", action="store_true", help="tabletop: without the rectangle / holds judges")
     ap.add_argument("--rect-gripper", default="",
@@ -215,7 +217,7 @@ def main() -> None:
                          indent=2))
         return
     if args.scenario == "container":
-        print(json.dumps(container_figures(args.trials, args.pile, args.seed, out), indent=2))
+        print(json.dumps(container_figures(args.trials, args.pile, args.seed, out, record=args.record), indent=2))
         return
     if args.scenario == "conveyor":
         print(json.dumps(conveyor_figures(args.trials, args.pile, args.seed, out), indent=2))

@@ -48,6 +48,9 @@ def run(
                                  "reads (to fine-tune a material model on this station's pictures with --init)."),
     video: bool = typer.Option(False, "--video", help="Also write OUT/video.mp4: the report's key frames, "
                                "half a second each."),
+    record: bool = typer.Option(False, "--record", help="container: also write OUT/recording/, every scan and "
+                                "the physics' label of every pick as a verify data set (`graspkit verify "
+                                "evaluate --data OUT/recording` scores any verify model on the same picks)."),
     device: Optional[str] = common.device_option(),
     as_json: bool = common.json_option("Print the summary as JSON."),
 ) -> None:
@@ -77,6 +80,8 @@ def run(
             raise ValueError("--no-manual-bin: only the bin scenario sorts by material")
         if scenario != "bin" and station:
             raise ValueError("--station: only the bin scenario has a classification station")
+        if scenario != "container" and record:
+            raise ValueError("--record: only the container scenario has laser scans to record")
     from graspkit.runtime import track
 
     run_seed = common.settings().seed if seed is None else seed
@@ -87,7 +92,7 @@ def run(
             summary = run_container_scenario(out, trials, run_seed, picks=pile, model=model,
                                              device=common.device(device),
                                              progress=lambda it, what, n: track(it, what, total=n),
-                                             command=common.command_line(), video=video)
+                                             command=common.command_line(), video=video, record=record)
         elif scenario == "conveyor":
             from graspkit.cell.run import run_conveyor_scenario
 

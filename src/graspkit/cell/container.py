@@ -456,6 +456,17 @@ class ContainerRun:
     parcels: int
     sim_s: float
     wall_s: float
+    scans: list = field(default_factory=list)  # every state's scan, in order (seq_num run * 1000 + n)
+
+    def pick_labels(self) -> list:
+        """The picks as the verify job's labels (:class:`graspkit.io.container_scans.PickLabel`): 0
+        success, 1 failure, ``None`` for an untouched pick (not evaluated, as paper 000 leaves them);
+        the mode is the physics' outcome."""
+        from graspkit.io.container_scans import PickLabel
+
+        base = self.run * 1000
+        return [PickLabel(base + p.pick, base + p.pick + 1,
+                          None if p.outcome == "untouched" else int(not p.success), p.outcome) for p in self.picks]
 
 
 def run_container(seed: int, run: int, verifier, picks: int = 8, on_frame: Callable | None = None) -> ContainerRun:
@@ -483,6 +494,7 @@ def run_container(seed: int, run: int, verifier, picks: int = 8, on_frame: Calla
     try:
         t0 = time.perf_counter()
         before = scan(cell, data, scan_rng, run * 1000)
+        scans = [before]
         scan_ms = (time.perf_counter() - t0) * 1e3
         unreached: set[int] = set()  # parcels the pad did not reach: the unloader does not try them again
         for n in range(picks):
@@ -493,6 +505,7 @@ def run_container(seed: int, run: int, verifier, picks: int = 8, on_frame: Calla
             pick = pick_once(cell, data, ex, cup, k, rng, run, n)
             t0 = time.perf_counter()
             after = scan(cell, data, scan_rng, run * 1000 + n + 1)
+            scans.append(after)
             pick.scan_ms = scan_ms + (time.perf_counter() - t0) * 1e3
             t0 = time.perf_counter()
             res = verifier.predict((before, after))
@@ -511,7 +524,7 @@ def run_container(seed: int, run: int, verifier, picks: int = 8, on_frame: Calla
             before = after
             scan_ms = 0.0
         return ContainerRun(run=run, picks=out, parcels=len(cell.boxes), sim_s=float(data.time),
-                            wall_s=time.perf_counter() - wall0)
+                            wall_s=time.perf_counter() - wall0, scans=scans)
     finally:
         if rig is not None:
             rig.close()

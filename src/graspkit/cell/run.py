@@ -427,21 +427,49 @@ def _conveyor_report(out: Path, summary: dict, runs, frames) -> Path:
     return rep.write()
 
 
+def write_recording(folder: Path, runs, seed: int) -> None:
+    """The container runs as a verify data set, the layout ``graspkit verify simulate`` writes:
+    ``sequences/seq_<run>.tsv`` (each state's scan, ``seq_num`` = run x 1000 + state), ``labels.csv``
+    (the physics' truth of every pick: 0 success, 1 failure, empty for an untouched pick, mode =
+    the outcome) and ``manifest.json``; so that ``graspkit verify evaluate`` scores any verify model
+    on the same physical picks. The last run's table is written as it ends (the labels and manifest
+    cover every run so far), each file atomically."""
+    from graspkit.io.container_scans import write_pick_labels, write_state_table
+
+    last = runs[-1]
+    write_state_table(folder / "sequences" / f"seq_{last.run:05d}.tsv", last.scans)
+    labels = [lab for r in runs for lab in r.pick_labels()]
+    write_pick_labels(folder / "labels.csv", labels)
+    counts: dict[str, int] = {}
+    for lab in labels:
+        counts[lab.mode] = counts.get(lab.mode, 0) + 1
+    write_json(folder / "manifest.json", {"generator": "graspkit.cell.container", "seed": seed,
+                                          "sequences": len(runs), "pairs": len(labels), "outcomes": counts})
+
+
 def run_container_scenario(out: str | Path, trials: int, seed: int, picks: int = 8, model: str | None = None,
-                           device: str = "auto", progress=None, command: str = "", video: bool = False) -> dict:
+                           device: str = "auto", progress=None, command: str = "", video: bool = False,
+                           record: bool = False) -> dict:
     """``trials`` unloading sequences of the container scenario (:mod:`graspkit.cell.container`), up
     to ``picks`` picks each, every pick judged by the verify job; outputs in ``out`` (``picks.jsonl``,
-    ``summary.json``, ``index.html``; ``video``: ``video.mp4`` of run 0's key frames)."""
+    ``summary.json``, ``index.html``; ``video``: ``video.mp4`` of run 0's key frames; ``record``:
+    ``recording/``, every scan and the physics' labels as a verify data set, see
+    :func:`write_recording`)."""
     from graspkit.cell.container import run_container, summarise
 
     _check_runs(trials, picks, "picks per run")
     out = Path(out)
     verifier = load_for("verify", model, "verify-default", device)
-    runs, frames, wall = _runs(
-        trials, progress, "container runs",
-        lambda r, on_frame: run_container(seed, r, verifier, picks=picks, on_frame=on_frame),
-        lambda runs: write_text(out / "picks.jsonl", "".join(json.dumps(p.to_dict()) + "\n"
-                                                             for x in runs for p in x.picks)))
+
+    def write(runs) -> None:
+        write_text(out / "picks.jsonl", "".join(json.dumps(p.to_dict()) + "\n" for x in runs for p in x.picks))
+        if record:
+            write_recording(out / "recording", runs, seed)
+        runs[-1].scans = []  # written (or not wanted): the scans need not stay in memory
+
+    runs, frames, wall = _runs(trials, progress, "container runs",
+                               lambda r, on_frame: run_container(seed, r, verifier, picks=picks, on_frame=on_frame),
+                               write)
     summary = summarise(runs)
     summary.update({"seed": seed, "runs": trials, "picks_per_run": picks, "model": model or "verify-default",
                     **_timing(summary, wall),

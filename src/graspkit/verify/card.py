@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.2f} %"
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.2f} %"
 
 
 def model_card(outcome, hparams: dict, settings, load_info: dict, command: str, data: str | Path) -> str:
@@ -58,7 +58,7 @@ def model_card(outcome, hparams: dict, settings, load_info: dict, command: str, 
         f"| accuracy, failures | {_pct(m['accuracy_failure'])} |",
         f"| FN rate (failed grasp called success) | {_pct(m['fn_rate'])} |",
         f"| FP rate (successful grasp called failed) | {_pct(m['fp_rate'])} |",
-        f"| ROC AUC | {m['roc_auc']:.4f} |",
+        f"| ROC AUC | {'n/a' if m['roc_auc'] is None else format(m['roc_auc'], '.4f')} |",
         f"| confusion [[TN, FP], [FN, TP]] | {m['confusion']['matrix']} |",
         f"| paper's criteria met | {m['criteria_met']} |",
         "",

@@ -86,11 +86,13 @@ def evaluate_scores(scores: np.ndarray, labels: np.ndarray, threshold: float,
     out = {
         "pairs": int(s.size), "successes": n0, "failures": n1, "threshold": float(threshold),
         "accuracy": (tn + tp) / max(s.size, 1),
-        "accuracy_success": tn / n0 if n0 else float("nan"),
-        "accuracy_failure": tp / n1 if n1 else float("nan"),
-        "fn_rate": fn / n1 if n1 else float("nan"),
-        "fp_rate": fp / n0 if n0 else float("nan"),
-        "roc_auc": roc_auc(s, y),
+        # a rate over no pair of its class is undefined: None (JSON null), not NaN, which JSON cannot
+        # hold (a recording of successes alone is a user's data set, not an error)
+        "accuracy_success": tn / n0 if n0 else None,
+        "accuracy_failure": tp / n1 if n1 else None,
+        "fn_rate": fn / n1 if n1 else None,
+        "fp_rate": fp / n0 if n0 else None,
+        "roc_auc": roc_auc(s, y) if n0 and n1 else None,
         "confusion": {"rows": "true success, true failure", "cols": "predicted success, predicted failure",
                       "matrix": [[tn, fp], [fn, tp]]},
     }
@@ -178,7 +180,10 @@ def evaluate_verifier(verifier, pairs, out, load_info: dict | None = None) -> di
     m["model"] = str(v.path)
     if load_info is not None:
         m["load"] = load_info
-    m["criteria_statement"] = (f"FN {m['fn_rate']:.2%} (< 5 %) and FP {m['fp_rate']:.2%} (< 1 %) at the model's "
+    def pct(x):
+        return "n/a" if x is None else f"{x:.2%}"
+
+    m["criteria_statement"] = (f"FN {pct(m['fn_rate'])} (< 5 %) and FP {pct(m['fp_rate'])} (< 1 %) at the model's "
                                f"threshold {v.threshold:.3f}: " + ("met" if m["criteria_met"] else "NOT met"))
     m["threshold_on_this_data"] = {"threshold": best.threshold, "fn_rate": best.fn_rate, "fp_rate": best.fp_rate,
                                    "met": best.met, "note": "calibrated on the evaluated data itself (optimistic)"}
