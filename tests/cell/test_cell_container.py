@@ -79,7 +79,7 @@ def test_the_unloader_holds_the_pad_above_the_plate(cell):
 def test_cli_container_sequence_judged_by_the_verify_job(tmp_path):
     out = tmp_path / "container"
     r = CliRunner().invoke(app, ["--quiet", "cell", "run", "--scenario", "container", "--trials", "1", "--pile", "2",
-                                 "--seed", "0", "--out", str(out), "--json"])
+                                 "--seed", "0", "--out", str(out), "--json", "--record"])
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)
     for key in ("scenario", "trials", "success_rate", "per_object", "verification", "outcomes"):
@@ -96,3 +96,20 @@ def test_cli_container_sequence_judged_by_the_verify_job(tmp_path):
     assert s["verification"]["not_evaluated"] == sum(p["outcome"] == "untouched" for p in picks)
     assert s["outcomes"] == {o: sum(p["outcome"] == o for p in picks) for o in ct.OUTCOMES}
     assert "Key frames" in (out / "index.html").read_text()
+    # --record: the same picks as a verify data set; verify eval reads the scans back from the files
+    # and must reach the cell's own verdicts
+    from graspkit.io.container_scans import read_pick_labels, read_state_table
+
+    rec = out / "recording"
+    states = read_state_table(rec / "sequences" / "seq_00000.tsv")
+    assert [x.seq_num for x in states] == [0, 1, 2]
+    labels = read_pick_labels(rec / "labels.csv")
+    assert [(x.before_seq, x.after_seq, x.mode) for x in labels] == [(k, k + 1, p["outcome"]) for k, p in enumerate(picks)]
+    assert [x.label for x in labels] == [None if p["outcome"] == "untouched" else int(not p["success"]) for p in picks]
+    ev = CliRunner().invoke(app, ["--quiet", "verify", "eval", str(rec), "--out", str(tmp_path / "ev"), "--json"])
+    assert ev.exit_code == 0, ev.output
+    m = json.loads(ev.stdout)
+    assert m["confusion"]["matrix"] == [[c["tn"], c["fp"]], [c["fn"], c["tp"]]]
+    bad = CliRunner().invoke(app, ["cell", "run", "--scenario", "bin", "--trials", "1", "--out", str(tmp_path / "b"),
+                                   "--record"])
+    assert bad.exit_code != 0 and "--record" in bad.output and "Traceback" not in bad.output

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import torch
 from typer.testing import CliRunner
 
@@ -114,6 +115,39 @@ def test_simulate_p_arm_sets_the_arm_nuisance_rate(tmp_path):
     assert json.loads(res.stdout)["config"]["p_arm"] == 1.0
     res = run("verify", "simulate", "--sequences", 1, "--p-arm", 1.5, "--out", tmp_path / "bad")
     assert res.exit_code != 0 and "--p-arm" in res.output.replace("\n", "")
+
+
+def test_simulate_p_pushed_gives_pushed_its_share_and_keeps_the_others_mix(tmp_path):
+    out = tmp_path / "pushed"
+    res = run("verify", "simulate", "--n", 1, "--picks-min", 3, "--picks-max", 3, "--p-pushed", 0.4,
+              "--out", out, "--json")
+    assert res.exit_code == 0, res.output
+    mix = json.loads(res.stdout)["config"]["p_outcome"]
+    base = [0.60, 0.15, 0.10, 0.07, 0.08]  # SimConfig's mix of the five other outcomes
+    assert mix == pytest.approx([0.6 * p for p in base] + [0.4])
+    for bad in (1.0, -0.1):
+        res = run("verify", "simulate", "--sequences", 1, "--p-pushed", bad, "--out", tmp_path / f"bad{bad}")
+        assert res.exit_code != 0 and "--p-pushed" in res.output.replace("\n", "") and "Traceback" not in res.output
+
+
+def test_eval_of_one_class_reports_undefined_rates_as_null(tmp_path):
+    from graspkit.io.container_scans import PickLabel, read_pick_labels, write_pick_labels
+
+    data = tmp_path / "successes"
+    assert run("--seed", "2", "verify", "simulate", "--n", 1, "--picks-min", 4, "--picks-max", 4,
+               "--out", data).exit_code == 0
+    labels = read_pick_labels(data / "labels.csv")  # keep the successes alone, as a cell's good day records
+    write_pick_labels(data / "labels.csv", [PickLabel(x.before_seq, x.after_seq, x.label if x.label == 0 else None,
+                                                      x.mode) for x in labels])
+    n0 = sum(x.label == 0 for x in labels)
+    assert n0 > 0
+    res = run("verify", "eval", data, "--out", tmp_path / "ev", "--json")
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.stdout)
+    assert m["failures"] == 0 and m["successes"] == n0
+    assert m["fn_rate"] is None and m["roc_auc"] is None and m["accuracy_failure"] is None
+    assert m["criteria_met"] is False and "FN n/a" in m["criteria_statement"]
+    assert json.loads((tmp_path / "ev" / "metrics.json").read_text())["fn_rate"] is None
 
 
 def test_init_fine_tunes_from_a_bundle_keeping_its_transform(tiny_data, tmp_path):

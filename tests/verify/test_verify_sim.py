@@ -58,10 +58,10 @@ def _difference(before, after):
     return difference_image(project_scan(before, grid), project_scan(after, grid))
 
 
-@pytest.mark.parametrize("outcome, sign", [("success", +1), ("shifted", -1), ("dropped", -1)])
+@pytest.mark.parametrize("outcome, sign", [("success", +1), ("shifted", -1), ("dropped", -1), ("pushed", +1)])
 def test_each_outcome_changes_the_scan_the_way_it_should(outcome, sign):
-    p = [0.0] * 5
-    p[["success", "shifted", "dropped", "neighbour_pulled_down", "robot_moved"].index(outcome)] = 1.0
+    p = [0.0] * 6
+    p[["success", "shifted", "dropped", "neighbour_pulled_down", "robot_moved", "pushed"].index(outcome)] = 1.0
     cfg = SimConfig(picks=(1, 1), p_outcome=tuple(p), p_arm=0.0, p_rereflection=0.0, p_shifted_neighbour=0.0,
                     scanner=ScannerModel(range_sigma_mm=3.0, mixed_pixel_prob=0.0))
     scans, labels = simulate_sequence(1, 0, cfg)
@@ -69,7 +69,53 @@ def test_each_outcome_changes_the_scan_the_way_it_should(outcome, sign):
     g = _difference(scans[0], scans[1])
     big = np.abs(g) > 100
     assert big.sum() > 3  # something visible changed
-    assert np.sign(np.median(g[big])) == sign  # removed: farther; pulled forward / fallen: nearer
+    assert np.sign(np.median(g[big])) == sign  # removed, pushed back: farther; pulled forward / fallen: nearer
+
+
+def test_a_pushed_parcel_turns_about_its_lower_rear_edge_then_slides_back():
+    from graspkit.sim.container import push_back
+
+    box = Box(np.array([3.0, 0.2, 0.25]), np.array([0.4, 0.5, 0.5]), yaw=0.1)
+    v0 = box.mesh()[0]
+    tilt = math.radians(20)
+    tipped = box.copy()
+    push_back(tipped, tilt, 0.0)
+    v1 = tipped.mesh()[0]
+    # corners 1, 2 are the lower rear edge (local +x, -z; oriented_box_mesh's order): they stay put
+    np.testing.assert_allclose(v1[[1, 2]], v0[[1, 2]], atol=1e-12)
+    # the upper front edge (corners 4, 7) swings back and down on a circle about that edge
+    axis = np.array([math.cos(0.1), math.sin(0.1), 0.0])  # the box's +x, horizontal
+    rel0, rel1 = v0[4] - v0[1], v1[4] - v1[1]
+    assert np.linalg.norm(rel1) == pytest.approx(np.linalg.norm(rel0))
+    ang = math.atan2(rel0 @ axis, rel0[2]), math.atan2(rel1 @ axis, rel1[2])  # from the vertical, in the x-z plane
+    assert ang[1] - ang[0] == pytest.approx(tilt)
+    assert v1[:, 2].min() == pytest.approx(v0[:, 2].min())  # it rests on that edge: nothing below the support
+    slid = box.copy()
+    push_back(slid, tilt, 0.1, turn=0.05)
+    np.testing.assert_allclose(slid.center - tipped.center, 0.1 * axis, atol=1e-12)
+    assert slid.yaw == pytest.approx(0.15) and slid.tilt == pytest.approx(tilt)
+
+
+def test_a_mix_without_pushed_draws_what_it_drew_before_pushed_existed():
+    five = SimConfig(picks=(8, 8), p_outcome=(0.60, 0.15, 0.10, 0.07, 0.08))
+    six = SimConfig(picks=(8, 8), p_outcome=(0.60, 0.15, 0.10, 0.07, 0.08, 0.0))
+    assert five.p_outcome == six.p_outcome == SimConfig().p_outcome
+    a_scans, a_labels = simulate_sequence(4, 3, five)
+    b_scans, b_labels = simulate_sequence(4, 3, six)
+    assert a_labels == b_labels and all(x.equals(y) for x, y in zip(a_scans, b_scans))
+    assert not any(lab.mode.startswith("pushed") for lab in a_labels)
+    with_push = SimConfig(picks=(8, 8), p_outcome=(0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
+    assert all(lab.mode.split("+")[0] == "pushed" and lab.label == 1 for lab in simulate_sequence(4, 3, with_push)[1])
+
+
+@pytest.mark.parametrize("kwargs, field", [({"p_outcome": (0.5,) * 7}, "p_outcome"),
+                                           ({"p_outcome": (1.0, -0.1)}, "p_outcome"),
+                                           ({"p_outcome": (0.0, 0.0)}, "p_outcome"),
+                                           ({"push_m": (0.2, 0.1)}, "push_m"),
+                                           ({"push_tilt_deg": (-1.0, 5.0)}, "push_tilt_deg")])
+def test_a_bad_outcome_mix_or_range_is_refused_by_name(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        SimConfig(**kwargs)
 
 
 def test_settled_boxes_rest_on_a_support_with_their_centre_over_it():

@@ -16,6 +16,13 @@ scanner sees (``min_visible_rays`` of a coarse scan) are picked.
   is nudged by a few centimetres as it goes);
 * ``shifted`` (failure, the commonest real one): the gripper slips, the parcel is pulled forward
   3..25 cm and turned a little, and stays in its stack;
+* ``pushed`` (failure; off unless ``p_outcome`` gives it a share): the pad's approach pushes the
+  parcel back into its stack and tips it back, and the pull does not bring it out. The cell's physics
+  showed it (issue 16: two of three physical misses of the verifier were parcels pushed 10-17 cm back
+  and tipped 18-24 degrees) and paper 000 names "slightly shifted it and moved back" as 41 % of its
+  false negatives. The parcel is turned about its lower rear edge (``Box.tilt``, the top away from
+  the scanner), then slid back ``push_m``. It rests on that edge, leaning on what is behind it,
+  which it may overlap there; the scanner sees its front face and top, the part that matters.
 * ``dropped`` (failure): the parcel falls and lies elsewhere in view (floor in front of the wall,
   or on top of a lower stack);
 * ``neighbour_pulled_down`` (failure): the parcel goes, but a neighbour falls onto the floor;
@@ -54,8 +61,10 @@ from graspkit.runtime import track
 log = logging.getLogger(__name__)
 
 CONTAINERS = {"20ft": (5.898, 2.352, 2.393), "40ft": (12.032, 2.352, 2.393)}  # interior L, W, H (m)
-OUTCOMES = ("success", "shifted", "dropped", "neighbour_pulled_down", "robot_moved")
-LABEL_OF = {"success": 0, "shifted": 1, "dropped": 1, "neighbour_pulled_down": 1, "robot_moved": None}
+#: the outcomes in the order of ``SimConfig.p_outcome`` (``pushed`` came last, so that a mix without
+#: it draws exactly what it drew before it existed)
+OUTCOMES = ("success", "shifted", "dropped", "neighbour_pulled_down", "robot_moved", "pushed")
+LABEL_OF = {"success": 0, "shifted": 1, "dropped": 1, "neighbour_pulled_down": 1, "robot_moved": None, "pushed": 1}
 #: scanner yaw that looks straight into the container (middle of 30..109 deg)
 YAW_FORWARD_DEG = 69.5
 SEQ_STRIDE = 1000  # sequence k numbers its states k * SEQ_STRIDE + i
@@ -91,7 +100,7 @@ class SimConfig:
 
     picks: tuple[int, int] = (16, 26)
     containers: tuple[str, ...] = ("20ft", "40ft")
-    p_outcome: tuple[float, ...] = (0.60, 0.15, 0.10, 0.07, 0.08)  # in OUTCOMES order
+    p_outcome: tuple[float, ...] = (0.60, 0.15, 0.10, 0.07, 0.08, 0.0)  # in OUTCOMES order; shorter: the rest 0
     p_shifted_neighbour: float = 0.15
     p_arm: float = 0.06
     p_rereflection: float = 0.06
@@ -102,19 +111,35 @@ class SimConfig:
     scanner_height: tuple[float, float] = (0.35, 0.5)
     scanner_lateral: tuple[float, float] = (-0.3, 0.3)  # scanner beside the container's axis (m, sideways)
     shift_m: tuple[float, float] = (0.03, 0.25)  # how far a "shifted" parcel is pulled forward (m)
+    push_m: tuple[float, float] = (0.02, 0.15)  # how far a "pushed" parcel slides back (m), after its tilt
+    push_tilt_deg: tuple[float, float] = (3.0, 25.0)  # how far it tips back (degrees)
     p_drop_unseen: float = 0.0  # share of "dropped" parcels that fall out of the scanner's view
     interior: tuple[float, float] | None = None  # (width, height) m instead of the ISO interior
     min_visible_rays: int = 6  # a pick target shows in at least this many rays of a coarse scan
     scanner: ScannerModel = field(default_factory=ScannerModel)
 
+    def __post_init__(self) -> None:
+        p = tuple(float(x) for x in self.p_outcome)
+        if len(p) > len(OUTCOMES) or min(p, default=-1.0) < 0 or sum(p) <= 0:
+            raise ValueError(f"p_outcome: expected at most {len(OUTCOMES)} shares >= 0 ({', '.join(OUTCOMES)}) "
+                             f"with a positive sum, got {self.p_outcome}")
+        object.__setattr__(self, "p_outcome", p + (0.0,) * (len(OUTCOMES) - len(p)))
+        for name in ("shift_m", "push_m", "push_tilt_deg"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi:
+                raise ValueError(f"{name}: expected 0 <= low <= high, got {(lo, hi)}")
+
 
 @dataclass
 class Box:
-    """An upright box: ``center`` (3,) m in the container frame, ``size`` (dx, dy, dz) m, ``yaw`` rad."""
+    """A box: ``center`` (3,) m in the container frame, ``size`` (dx, dy, dz) m, ``yaw`` rad about the
+    vertical; ``tilt`` rad about its own lateral axis, the top towards +x (a ``pushed`` parcel tipped
+    back; 0 for every other box: the footprint and heights below are the upright box's)."""
 
     center: np.ndarray
     size: np.ndarray
     yaw: float = 0.0
+    tilt: float = 0.0
     row: int = 0
     kind: str = "parcel"  # parcel | fallen | bulk
 
@@ -143,6 +168,9 @@ class Box:
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         R = np.array([[math.cos(self.yaw), -math.sin(self.yaw), 0], [math.sin(self.yaw), math.cos(self.yaw), 0],
                       [0, 0, 1]])
+        if self.tilt:
+            c, s = math.cos(self.tilt), math.sin(self.tilt)
+            R = R @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # the box's +z turns towards its +x
         return oriented_box_mesh(self.center, self.size, R)
 
     def copy(self) -> Box:
@@ -477,6 +505,9 @@ def simulate_sequence(index: int, seed: int, cfg: SimConfig = SimConfig()) -> tu
             P.center[0] -= s
             P.center[1] += rng.uniform(-0.015, 0.015)
             P.yaw += rng.uniform(-0.14, 0.14)
+        elif outcome == "pushed":
+            push_back(P, math.radians(rng.uniform(*cfg.push_tilt_deg)), rng.uniform(*cfg.push_m),
+                      rng.uniform(-0.08, 0.08))
         elif outcome == "dropped" and cfg.p_drop_unseen > 0 and rng.random() < cfg.p_drop_unseen:
             del boxes[pick]  # it fell where the scanner cannot see it: the scans show a clean removal
             nuis.append("out_of_view")
@@ -539,6 +570,22 @@ def simulate_sequence(index: int, seed: int, cfg: SimConfig = SimConfig()) -> tu
             extra.append("rereflection")
         labels.append(PickLabel(base + k, base + k + 1, tr.label, "+".join([tr.outcome, *extra])))
     return scans, labels
+
+
+def push_back(box: Box, tilt: float, slide: float, turn: float = 0.0) -> None:
+    """Tip ``box`` back by ``tilt`` rad about its lower rear edge (the edge farther from the scanner,
+    +x), then slide it ``slide`` m farther along +x and turn it ``turn`` rad about the vertical."""
+    hx, hz = box.size[0] / 2, box.size[2] / 2
+    c, s = math.cos(tilt), math.sin(tilt)
+    # the centre relative to the edge is (-hx, hz) in the box's x-z plane; turned by the tilt
+    forward = hx - hx * c + hz * s  # along the box's +x
+    up = hx * s + hz * c - hz
+    cy, sy = math.cos(box.yaw), math.sin(box.yaw)
+    box.center[0] += (forward + slide) * cy
+    box.center[1] += (forward + slide) * sy
+    box.center[2] += up
+    box.tilt += tilt
+    box.yaw += turn
 
 
 def _drop_in_view(rng, boxes, pick, scanner, x_face, L, W, H, cfg) -> Box | None:

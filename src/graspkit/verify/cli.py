@@ -32,6 +32,10 @@ def simulate(
     picks_max: int = typer.Option(26, help="Most picks per sequence."),
     p_arm: float = typer.Option(0.06, "--p-arm", help="Probability that a state shows the robot arm "
                                                       "(--cells randomised: each cell draws it from a third to 3 times this)."),
+    p_pushed: float = typer.Option(0.0, "--p-pushed", help="Share of picks whose parcel the pad pushes back "
+                                   "and tips without pulling it out (a failure the cell's physics shows; "
+                                   "graspkit.sim.container); the other outcomes keep their mix. 0: the data of "
+                                   "every earlier command, unchanged."),
     cells: str = typer.Option("one", "--cells",
                               help="one: graspkit's cell for every sequence; randomised: a new cell per sequence "
                                    "(container, scanner mount and pattern, noise, parcels, outcome mix; "
@@ -51,7 +55,11 @@ def simulate(
             raise ValueError(f"--p-arm: expected a probability in [0, 1], got {p_arm}")
         if cells not in ("one", "randomised"):
             raise ValueError(f"--cells: expected one or randomised, got {cells!r}")
-        cfg = SimConfig(picks=(picks_min, picks_max), p_arm=p_arm)
+        if not 0.0 <= p_pushed < 1.0:
+            raise ValueError(f"--p-pushed: expected a share in [0, 1), got {p_pushed}")
+        base = SimConfig().p_outcome
+        mix = tuple(p * (1 - p_pushed) / sum(base[:-1]) for p in base[:-1]) + (p_pushed,) if p_pushed else base
+        cfg = SimConfig(picks=(picks_min, picks_max), p_arm=p_arm, p_outcome=mix)
         # a randomised cell draws its arm probability between a third of --p-arm and three times it
         ranges = CellRanges(p_arm=(p_arm / 3, min(3 * p_arm, 1.0))) if cells == "randomised" else None
         manifest = simulate_dataset(out, n, seed=s.seed, cfg=cfg, first_index=first_index, cells=ranges)
