@@ -31,7 +31,9 @@ verdicts are scored against what the physics did.
   it); a parcel on the plate is then taken away by the unloader's conveyor (moved out of the world).
 - **Truth** (scoring only): the pick **succeeded** when the target has left the scanner's view and
   no other parcel moved more than :data:`MOVED` (paper 000's labels: a neighbour pulled down is a
-  failure); otherwise ``shifted`` (the target still in its stack, moved), ``dropped`` (it lies on the
+  failure); otherwise ``shifted`` (the target still in its stack, drawn nearer the scanner),
+  ``pushed`` (still in its stack, pushed farther: the pad's approach pushed it back, often tipping
+  it; from the twenty-fifth session, earlier runs counted it as ``shifted``), ``dropped`` (it lies on the
   floor or elsewhere in view), ``neighbour`` (it left, another moved), ``untouched`` (nothing moved:
   the pad reached no parcel; such pairs are not evaluated, as paper 000 leaves the pairs where only
   the robot moved unlabelled).
@@ -65,7 +67,7 @@ SLIDES = ("gantry_x", "gantry_y", "gantry_z", "reach")  # the carriage's three, 
 REACH_IN = -0.7  # m: the pad drawn back over the plate (the reach slide)
 HIT_FORCE = 150.0  # N: the approach stops when the unloader presses on a parcel this hard anywhere but the pad
 UNLOADED = (-60.0, -5.0)  # m: where the unloader's conveyor puts the parcels it took (far behind the scanner)
-OUTCOMES = ("success", "shifted", "dropped", "neighbour", "untouched")
+OUTCOMES = ("success", "shifted", "pushed", "dropped", "neighbour", "untouched")
 
 
 @dataclass
@@ -297,6 +299,8 @@ class ContainerPick:
     outcome: str = "untouched"  # truth, one of OUTCOMES
     success: bool = False  # truth (label 0)
     moved: list = field(default_factory=list)  # other parcels that moved more than MOVED
+    target_moved_mm: list = field(default_factory=list)  # the target's displacement (x: away from the scanner)
+    target_turned_deg: float = 0.0  # and how far it turned
     p_failure: float | None = None  # the verify job's
     verdict: str = ""  # its outcome: success, failure, unknown
     verify_ms: float = 0.0
@@ -371,6 +375,7 @@ def pick_once(cell: ContainerCell, data, ex, cup, k: int, rng: np.random.Generat
     edge = min([front] + [float(data.xpos[cell.parcel_bodies[j]][0] - cell.boxes[j].size[0] / 2) for j in below]) - 0.01
     pick.aim = [round(front, 3), round(y_aim, 3), round(z_pad, 3)]
     before = data.xpos[cell.parcel_bodies].copy()
+    R0 = data.xmat[body].reshape(3, 3).copy()
     at = np.array([edge, y_aim, z_pad, REACH_IN])
     up = np.array([ex.target[0], y_aim, at[2], REACH_IN])
     ex.follow(time_parameterise([ex.target, up, at], max_velocity=SPEED, max_acceleration=ACCEL))
@@ -409,21 +414,27 @@ def pick_once(cell: ContainerCell, data, ex, cup, k: int, rng: np.random.Generat
     # truth
     after = data.xpos[cell.parcel_bodies]
     shift = np.linalg.norm(after - before, axis=1)
+    pick.target_moved_mm = np.round((after[k] - before[k]) * 1e3, 1).tolist()
+    R1 = data.xmat[body].reshape(3, 3)
+    pick.target_turned_deg = round(float(np.degrees(np.arccos(np.clip((np.trace(R0.T @ R1) - 1) / 2, -1, 1)))), 1)
     others = [j for j in range(len(cell.boxes)) if j != k and shift[j] > MOVED and before[j][0] > cell.scanner[0]]
     pick.moved = others
-    gone = not _in_view(cell, data, k)
-    if gone and not others:
-        pick.outcome = "success"
-    elif gone:
-        pick.outcome = "neighbour"
-    elif shift[k] <= 0.01 and not others:
-        pick.outcome = "untouched"
-    elif abs(after[k][2] - before[k][2]) > 0.1:
-        pick.outcome = "dropped"
-    else:
-        pick.outcome = "shifted"
+    pick.outcome = outcome_of(not _in_view(cell, data, k), bool(others), after[k] - before[k])
     pick.success = pick.outcome == "success"
     return pick
+
+
+def outcome_of(gone: bool, others_moved: bool, delta: np.ndarray) -> str:
+    """The truth of one pick (see the module): ``gone``, the target left the scanner's view;
+    ``others_moved``, another parcel moved more than :data:`MOVED`; ``delta`` (3,) m, the target's
+    displacement (+x from the scanner into the container, +z up)."""
+    if gone:
+        return "neighbour" if others_moved else "success"
+    if np.linalg.norm(delta) <= 0.01 and not others_moved:
+        return "untouched"
+    if abs(delta[2]) > 0.1:
+        return "dropped"
+    return "pushed" if delta[0] > 0.01 else "shifted"
 
 
 def _top(cell: ContainerCell, data, j: int) -> float:
