@@ -143,7 +143,8 @@ def bin_figures(trials: int, pile: int, seed: int, out: str, manual_sort: bool =
     s = run_bin_scenario(out, trials, seed, pile=pile, device="cpu", manual_sort=manual_sort, model=model)
     keys = ("trials", "objects", "picks", "clearance", "attempts_per_object", "right_tool_rate", "right_bin_rate",
             "manual_sort", "set_aside", "set_aside_rate", "sorted_right_rate", "material_accuracy", "material_sure",
-            "tools", "tool_changes", "fallbacks", "failures", "stops", "picks_per_hour_sim", "perception_ms", "classify_ms",
+            "tools", "tool_changes", "bin_swaps", "fallbacks", "failures", "stops", "picks_per_hour_sim", "perception_ms",
+            "classify_ms",
             "render_ms", "planning_ms", "sim_time_s", "wall_s", "real_time_factor", "verification")
     figures = {k: s[k] for k in keys}
     figures["material_model"] = s["material_model"]
