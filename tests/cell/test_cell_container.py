@@ -76,18 +76,21 @@ def test_the_unloader_holds_the_pad_above_the_plate(cell):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("gone, others, delta, expect", [
-    (True, False, (-4.0, 0.5, -1.0), "success"),
-    (True, True, (-4.0, 0.5, -1.0), "neighbour"),
-    (False, False, (0.005, 0.005, 0.0), "untouched"),   # 7 mm: nothing moved
-    (False, True, (0.0, 0.0, 0.0), "shifted"),          # only another parcel moved
-    (False, False, (-0.3, 0.1, -0.4), "dropped"),       # it fell
-    (False, False, (-0.08, 0.01, 0.0), "shifted"),      # drawn 8 cm nearer the scanner
-    (False, False, (0.098, -0.001, 0.017), "pushed"),   # seed 4 run 5 pick 0's parcel: 9.8 cm back
-    (False, False, (0.012, 0.0, 0.0), "pushed"),
+@pytest.mark.parametrize("gone, others, delta, turned, expect", [
+    (True, False, (-4.0, 0.5, -1.0), 0.0, "success"),
+    (True, True, (-4.0, 0.5, -1.0), 0.0, "neighbour"),
+    (False, False, (0.005, 0.005, 0.0), 0.0, "untouched"),   # 7 mm: nothing moved
+    (False, True, (0.0, 0.0, 0.0), 0.0, "shifted"),          # only another parcel moved
+    (False, False, (-0.3, 0.1, -0.4), 10.0, "dropped"),      # it fell
+    (False, False, (-0.08, 0.01, 0.0), 5.0, "shifted"),      # drawn 8 cm nearer the scanner
+    (False, False, (0.098, -0.001, 0.017), 23.8, "pushed"),  # seed 4 run 5 pick 0's parcel: 9.8 cm back
+    (False, False, (0.012, 0.0, 0.0), 0.0, "pushed"),
+    (False, False, (-1.175, -0.004, -0.039), 90.0, "dropped"),  # seed 10 run 4 pick 3: fell off the plate
+    (False, False, (-0.6, 0.0, 0.0), 0.0, "dropped"),        # off its stack, upright
+    (False, False, (-0.1, 0.0, 0.0), 50.0, "dropped"),       # toppled where it stood
 ])
-def test_the_truth_of_a_pick_by_hand(gone, others, delta, expect):
-    assert ct.outcome_of(gone, others, np.array(delta)) == expect
+def test_the_truth_of_a_pick_by_hand(gone, others, delta, turned, expect):
+    assert ct.outcome_of(gone, others, np.array(delta), turned) == expect
 
 
 def test_cli_container_sequence_judged_by_the_verify_job(tmp_path):

@@ -419,20 +419,22 @@ def pick_once(cell: ContainerCell, data, ex, cup, k: int, rng: np.random.Generat
     pick.target_turned_deg = round(float(np.degrees(np.arccos(np.clip((np.trace(R0.T @ R1) - 1) / 2, -1, 1)))), 1)
     others = [j for j in range(len(cell.boxes)) if j != k and shift[j] > MOVED and before[j][0] > cell.scanner[0]]
     pick.moved = others
-    pick.outcome = outcome_of(not _in_view(cell, data, k), bool(others), after[k] - before[k])
+    pick.outcome = outcome_of(not _in_view(cell, data, k), bool(others), after[k] - before[k], pick.target_turned_deg)
     pick.success = pick.outcome == "success"
     return pick
 
 
-def outcome_of(gone: bool, others_moved: bool, delta: np.ndarray) -> str:
+def outcome_of(gone: bool, others_moved: bool, delta: np.ndarray, turned_deg: float = 0.0) -> str:
     """The truth of one pick (see the module): ``gone``, the target left the scanner's view;
     ``others_moved``, another parcel moved more than :data:`MOVED`; ``delta`` (3,) m, the target's
-    displacement (+x from the scanner into the container, +z up)."""
+    displacement (+x from the scanner into the container, +z up); ``turned_deg``, how far it turned.
+    ``dropped``: it fell (more than 10 cm down or up), toppled (turned more than 45 degrees) or lies
+    more than half a metre nearer the scanner (off its stack: a parcel that fell off the plate)."""
     if gone:
         return "neighbour" if others_moved else "success"
     if np.linalg.norm(delta) <= 0.01 and not others_moved:
         return "untouched"
-    if abs(delta[2]) > 0.1:
+    if abs(delta[2]) > 0.1 or turned_deg > 45.0 or delta[0] < -0.5:
         return "dropped"
     return "pushed" if delta[0] > 0.01 else "shifted"
 
