@@ -35,7 +35,7 @@ def wilson(k: int, n: int, level: float = 0.95) -> list[float] | None:
     p = k / n
     mid = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [round(float(mid - half), 4), round(float(mid + half), 4)]
+    return [round(max(float(mid - half), 0.0), 4), round(min(float(mid + half), 1.0), 4)]
 
 
 def confusion(p: np.ndarray, labels: np.ndarray, modes: list[str], threshold: float) -> dict:
