@@ -130,6 +130,23 @@ def test_simulate_p_pushed_gives_pushed_its_share_and_keeps_the_others_mix(tmp_p
         assert res.exit_code != 0 and "--p-pushed" in res.output.replace("\n", "") and "Traceback" not in res.output
 
 
+def test_simulate_shift_min_sets_the_shortest_pull_and_the_default_is_the_old_data(tmp_path):
+    from graspkit.io.container_scans import read_pick_labels, read_state_table
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run("--seed", "5", "verify", "simulate", "--n", 1, "--picks-min", 3, "--picks-max", 3, "--out", a).exit_code == 0
+    assert run("--seed", "5", "verify", "simulate", "--n", 1, "--picks-min", 3, "--picks-max", 3, "--shift-min", 0.03,
+               "--out", b).exit_code == 0
+    assert read_pick_labels(a / "labels.csv") == read_pick_labels(b / "labels.csv")
+    assert all(x.equals(y) for x, y in zip(read_state_table(a / "sequences" / "seq_00000.tsv"),
+                                           read_state_table(b / "sequences" / "seq_00000.tsv")))
+    res = run("verify", "simulate", "--n", 1, "--shift-min", 0.01, "--out", tmp_path / "c", "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["config"]["shift_m"] == [0.01, 0.25]
+    for bad in (0.0, 0.3):
+        res = run("verify", "simulate", "--n", 1, "--shift-min", bad, "--out", tmp_path / f"bad{bad}")
+        assert res.exit_code != 0 and "--shift-min" in res.output.replace("\n", "") and "Traceback" not in res.output
+
+
 def test_eval_of_one_class_reports_undefined_rates_as_null(tmp_path):
     from graspkit.io.container_scans import PickLabel, read_pick_labels, write_pick_labels
 

@@ -36,6 +36,9 @@ def simulate(
                                    "and tips without pulling it out (a failure the cell's physics shows; "
                                    "graspkit.sim.container); the other outcomes keep their mix. 0: the data of "
                                    "every earlier command, unchanged."),
+    shift_min: float = typer.Option(0.03, "--shift-min", help="Shortest pull (m) of a 'shifted' parcel (the "
+                                    "longest is 25 cm). The cell's physics missed pulls of 1.3-2.2 cm; 0.03: the "
+                                    "data of every earlier command."),
     cells: str = typer.Option("one", "--cells",
                               help="one: graspkit's cell for every sequence; randomised: a new cell per sequence "
                                    "(container, scanner mount and pattern, noise, parcels, outcome mix; "
@@ -59,7 +62,10 @@ def simulate(
             raise ValueError(f"--p-pushed: expected a share in [0, 1), got {p_pushed}")
         base = SimConfig().p_outcome
         mix = tuple(p * (1 - p_pushed) / sum(base[:-1]) for p in base[:-1]) + (p_pushed,) if p_pushed else base
-        cfg = SimConfig(picks=(picks_min, picks_max), p_arm=p_arm, p_outcome=mix)
+        if not 0.0 < shift_min <= SimConfig().shift_m[1]:
+            raise ValueError(f"--shift-min: expected a pull in (0, {SimConfig().shift_m[1]}] m, got {shift_min}")
+        cfg = SimConfig(picks=(picks_min, picks_max), p_arm=p_arm, p_outcome=mix,
+                        shift_m=(shift_min, SimConfig().shift_m[1]))
         # a randomised cell draws its arm probability between a third of --p-arm and three times it
         ranges = CellRanges(p_arm=(p_arm / 3, min(3 * p_arm, 1.0))) if cells == "randomised" else None
         manifest = simulate_dataset(out, n, seed=s.seed, cfg=cfg, first_index=first_index, cells=ranges)
