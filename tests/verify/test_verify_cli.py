@@ -142,6 +142,8 @@ def test_simulate_shift_min_sets_the_shortest_pull_and_the_default_is_the_old_da
                                            read_state_table(b / "sequences" / "seq_00000.tsv")))
     res = run("verify", "simulate", "--n", 1, "--shift-min", 0.01, "--out", tmp_path / "c", "--json")
     assert res.exit_code == 0 and json.loads(res.stdout)["config"]["shift_m"] == [0.01, 0.25]
+    res = run("verify", "simulate", "--n", 1, "--shift-min", 0.01, "--cells", "randomised", "--out", tmp_path / "r")
+    assert res.exit_code != 0 and "randomised" in res.output.replace("\n", "") and "Traceback" not in res.output
     for bad in (0.0, 0.3):
         res = run("verify", "simulate", "--n", 1, "--shift-min", bad, "--out", tmp_path / f"bad{bad}")
         assert res.exit_code != 0 and "--shift-min" in res.output.replace("\n", "") and "Traceback" not in res.output

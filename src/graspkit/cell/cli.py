@@ -50,7 +50,7 @@ def run(
                                "half a second each."),
     record: bool = typer.Option(False, "--record", help="container: also write OUT/recording/, every scan and "
                                 "the physics' label of every pick as a verify data set (`graspkit verify "
-                                "evaluate --data OUT/recording` scores any verify model on the same picks)."),
+                                "eval OUT/recording` scores any verify model on the same picks)."),
     device: Optional[str] = common.device_option(),
     as_json: bool = common.json_option("Print the summary as JSON."),
 ) -> None:

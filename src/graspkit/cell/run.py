@@ -431,7 +431,7 @@ def write_recording(folder: Path, runs, seed: int) -> None:
     """The container runs as a verify data set, the layout ``graspkit verify simulate`` writes:
     ``sequences/seq_<run>.tsv`` (each state's scan, ``seq_num`` = run x 1000 + state), ``labels.csv``
     (the physics' truth of every pick: 0 success, 1 failure, empty for an untouched pick, mode =
-    the outcome) and ``manifest.json``; so that ``graspkit verify evaluate`` scores any verify model
+    the outcome) and ``manifest.json``; so that ``graspkit verify eval`` scores any verify model
     on the same physical picks. The last run's table is written as it ends (the labels and manifest
     cover every run so far), each file atomically."""
     from graspkit.io.container_scans import write_pick_labels, write_state_table

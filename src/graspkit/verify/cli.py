@@ -64,6 +64,9 @@ def simulate(
         mix = tuple(p * (1 - p_pushed) / sum(base[:-1]) for p in base[:-1]) + (p_pushed,) if p_pushed else base
         if not 0.0 < shift_min <= SimConfig().shift_m[1]:
             raise ValueError(f"--shift-min: expected a pull in (0, {SimConfig().shift_m[1]}] m, got {shift_min}")
+        if cells == "randomised" and shift_min != SimConfig().shift_m[0]:
+            raise ValueError("--shift-min: --cells randomised draws each cell's shortest pull from its own ranges "
+                             "(graspkit.sim.container_cells.CellRanges.shift_low)")
         cfg = SimConfig(picks=(picks_min, picks_max), p_arm=p_arm, p_outcome=mix,
                         shift_m=(shift_min, SimConfig().shift_m[1]))
         # a randomised cell draws its arm probability between a third of --p-arm and three times it
