@@ -31,8 +31,11 @@ def main() -> None:
     m = evaluate_scores(p, pairs.labels, v.threshold, pairs.modes)
     oracle = calibrate_threshold(p, pairs.labels, fn_limit=0.02, fp_limit=0.005)
     out = {"model": str(v.path), "load": info.to_dict(), "at_model_threshold": m,
-           "targets": {"fn_rate <= 0.02": m["fn_rate"] <= 0.02, "fp_rate <= 0.005": m["fp_rate"] <= 0.005,
-                       "roc_auc >= 0.995": m["roc_auc"] >= 0.995, "pairs >= 2000": m["pairs"] >= 2000},
+           # a rate of a class the set lacks is None (undefined): its target is not met
+           "targets": {"fn_rate <= 0.02": m["fn_rate"] is not None and m["fn_rate"] <= 0.02,
+                       "fp_rate <= 0.005": m["fp_rate"] is not None and m["fp_rate"] <= 0.005,
+                       "roc_auc >= 0.995": m["roc_auc"] is not None and m["roc_auc"] >= 0.995,
+                       "pairs >= 2000": m["pairs"] >= 2000},
            "best_threshold_on_this_set_for_targets": vars(oracle)}
     print(json.dumps(out, indent=2))
 
