@@ -199,9 +199,10 @@ def main() -> None:
     ap.add_argument("--no-manual-bin", action="store_true",
                     help="bin: every object to the bin of its best guess (no manual-sort bin for unsure answers)")
     ap.add_argument("--model", default=None, help="bin: the material model (default: the cell's, material-station)")
-    ap.add_argument("--no-jaws", action="store_true",
-                    help="bin: the tool rule on the footprint's width, as before the jaws' span (the bin cell's "
-                         "scene config with jaw_width None; everything else the same)")
+    ap.add_argument("--jaws", action="store_true",
+                    help="bin: the tool rule on the jaws' span at the goal (the bin cell's scene config with "
+                         "jaw_width = the 2F-85's 22 mm pads, as shipped from the twenty-fourth session until "
+                         "the twenty-fifth judged it off; everything else the same)")
     ap.add_argument("--record", action="store_true",
                     help="container: also write OUT/recording/, the scans and the physics' labels as a verify data set")
     ap.add_argument("--rect-only", action="store_true", help="tabletop: the trials and rect_vs_physics alone")
@@ -215,15 +216,16 @@ def main() -> None:
     from graspkit.cell.run import run_tabletop
 
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
-    if args.no_jaws and args.scenario != "bin":
-        ap.error("--no-jaws: only the bin scenario chooses tools by the scene job")
-    if args.no_jaws:
+    if args.jaws and args.scenario != "bin":
+        ap.error("--jaws: only the bin scenario chooses tools by the scene job")
+    if args.jaws:
         from dataclasses import replace as _replace
 
         import graspkit.cell.binpick as binpick
+        from graspkit.cell.tabletop import PAD_HALF_WIDTH
 
-        with_jaws = binpick.scene_config
-        binpick.scene_config = lambda: _replace(with_jaws(), tool=_replace(with_jaws().tool, jaw_width=None))
+        shipped = binpick.scene_config
+        binpick.scene_config = lambda: _replace(shipped(), tool=_replace(shipped().tool, jaw_width=2 * PAD_HALF_WIDTH))
     if args.scenario == "bin":
         print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out, manual_sort=not args.no_manual_bin,
                                      model=args.model),

@@ -41,7 +41,7 @@ def _seeds(text: str) -> list[int]:
     return out
 
 
-def pile_figures(seed: int, run: int, jaws: bool = True) -> dict:
+def pile_figures(seed: int, run: int, jaws: bool = False) -> dict:
     from graspkit.cell import binpick
     from graspkit.io.pointcloud import cloud_from_depth
     from graspkit.scene.pipeline import plan_picks
@@ -64,8 +64,10 @@ def pile_figures(seed: int, run: int, jaws: bool = True) -> dict:
             owner[geoms] = k
         truth = np.where(seg >= 0, owner[np.maximum(seg, 0)], -1)
         cfg = binpick.scene_config()
-        if not jaws:  # the footprint's width, as before the jaws' span
-            cfg = dataclasses.replace(cfg, tool=dataclasses.replace(cfg.tool, jaw_width=None))
+        if jaws:  # the jaws' span at the goal (the 2F-85's pads), judged off for the cell in the twenty-fifth session
+            from graspkit.cell.tabletop import PAD_HALF_WIDTH
+
+            cfg = dataclasses.replace(cfg, tool=dataclasses.replace(cfg.tool, jaw_width=2 * PAD_HALF_WIDTH))
         cloud = cloud_from_depth(picture.depth, picture.camera)
         t0 = time.perf_counter()
         plan = plan_picks(cloud, cfg, picture.T_world_camera)
@@ -115,7 +117,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=_seeds, default="3-10", help="bin seeds, e.g. 3-10 or 3,5,7")
     ap.add_argument("--runs", type=int, default=5, help="runs (piles) per seed")
     ap.add_argument("--json", type=Path, help="write the figures here")
-    ap.add_argument("--no-jaws", action="store_true", help="the tool rule on the footprint's width (jaw_width None)")
+    ap.add_argument("--jaws", action="store_true",
+                    help="the tool rule on the jaws' span at the goal (jaw_width 22 mm); default: the footprint's width, as the cell")
     args = ap.parse_args()
     from rich.progress import track
 
@@ -124,7 +127,7 @@ def main() -> None:
     total: dict = {}
     jobs = [(s, r) for s in args.seeds for r in range(args.runs)]
     for seed, run in track(jobs, description="piles"):
-        figures = pile_figures(seed, run, jaws=not args.no_jaws)
+        figures = pile_figures(seed, run, jaws=args.jaws)
         for key, value in figures.items():
             if isinstance(value, dict):
                 total.setdefault(key, {})

@@ -271,14 +271,17 @@ def scene_config():
     are this cell's (the 2F-85's measured stroke, the 30 mm cup); clusters split at
     :data:`CLUSTER_TOLERANCE`."""
     from graspkit.cell.suction import CUP_DIAMETER
-    from graspkit.cell.tabletop import PAD_HALF_WIDTH, stroke
+    from graspkit.cell.tabletop import stroke
     from graspkit.scene.config import ClusterConfig, SceneConfig, ToolConfig, Workspace
 
     ws = Workspace(x=(PICK_CENTRE[0] - 0.26, PICK_CENTRE[0] + 0.26), y=(PICK_CENTRE[1] - 0.22, PICK_CENTRE[1] + 0.22),
                    z=(-0.05, 0.35), max_range=1.0)
+    # the tool rule reads the footprint's width (paper 001). The jaws' span at the goal (jaw_width =
+    # the pads' 22 mm) was on from the twenty-fourth session and was judged off on fresh seeds 27-38:
+    # right tool 350 / 379 with it, 343 / 368 without (benchmarks/protocols/session25_bin.md);
+    # `benchmarks/cell_bench.py --jaws` runs the cell with it
     return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE),
-                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER,
-                                       jaw_width=2 * PAD_HALF_WIDTH))
+                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER))
 
 
 def suction_goal(target) -> tuple[np.ndarray, np.ndarray]:
