@@ -75,7 +75,6 @@ def test_the_unloader_holds_the_pad_above_the_plate(cell):
     assert d.geom_xpos[nose][0] + cell.model.geom_size[nose][0] == pytest.approx(front)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("gone, others, delta, turned, expect", [
     (True, False, (-4.0, 0.5, -1.0), 0.0, "success"),
     (True, True, (-4.0, 0.5, -1.0), 0.0, "neighbour"),
@@ -93,6 +92,7 @@ def test_the_truth_of_a_pick_by_hand(gone, others, delta, turned, expect):
     assert ct.outcome_of(gone, others, np.array(delta), turned) == expect
 
 
+@pytest.mark.slow
 def test_cli_container_sequence_judged_by_the_verify_job(tmp_path):
     out = tmp_path / "container"
     r = CliRunner().invoke(app, ["--quiet", "cell", "run", "--scenario", "container", "--trials", "1", "--pile", "2",
