@@ -218,14 +218,12 @@ def main() -> None:
     out = args.out or tempfile.mkdtemp(prefix="cell-bench-")
     if args.jaws and args.scenario != "bin":
         ap.error("--jaws: only the bin scenario chooses tools by the scene job")
-    if args.jaws:
-        from dataclasses import replace as _replace
+    if args.jaws:  # the bin run reads binpick.scene_config() for every pile
+        from functools import partial
 
         import graspkit.cell.binpick as binpick
-        from graspkit.cell.tabletop import PAD_HALF_WIDTH
 
-        shipped = binpick.scene_config
-        binpick.scene_config = lambda: _replace(shipped(), tool=_replace(shipped().tool, jaw_width=2 * PAD_HALF_WIDTH))
+        binpick.scene_config = partial(binpick.scene_config, jaws=True)
     if args.scenario == "bin":
         print(json.dumps(bin_figures(args.trials, args.pile, args.seed, out, manual_sort=not args.no_manual_bin,
                                      model=args.model),

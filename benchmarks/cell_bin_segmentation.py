@@ -24,7 +24,6 @@ a second. Usage: ``PYTHONPATH=src MUJOCO_GL=egl .venv/bin/python benchmarks/cell
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -63,11 +62,7 @@ def pile_figures(seed: int, run: int, jaws: bool = False) -> dict:
         for k, geoms in enumerate(cell.geoms_of):
             owner[geoms] = k
         truth = np.where(seg >= 0, owner[np.maximum(seg, 0)], -1)
-        cfg = binpick.scene_config()
-        if jaws:  # the jaws' span at the goal (the 2F-85's pads), judged off for the cell in the twenty-fifth session
-            from graspkit.cell.tabletop import PAD_HALF_WIDTH
-
-            cfg = dataclasses.replace(cfg, tool=dataclasses.replace(cfg.tool, jaw_width=2 * PAD_HALF_WIDTH))
+        cfg = binpick.scene_config(jaws=jaws)
         cloud = cloud_from_depth(picture.depth, picture.camera)
         t0 = time.perf_counter()
         plan = plan_picks(cloud, cfg, picture.T_world_camera)

@@ -54,10 +54,10 @@ def draw(out: Path, pairs, idx: np.ndarray) -> None:
 def wilson(k: int, n: int) -> list[float]:
     if n == 0:
         return [0.0, 1.0]
-    z, p = 1.96, k / n
-    c = (p + z * z / (2 * n)) / (1 + z * z / n)
-    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [round(float(c - h), 3), round(float(c + h), 3)]
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return [round(float(ci.low), 3), round(float(ci.high), 3)]
 
 
 def main() -> None:

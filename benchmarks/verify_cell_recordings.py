@@ -24,18 +24,15 @@ import platform
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import norm
+from scipy.stats import binomtest
 
 
 def wilson(k: int, n: int, level: float = 0.95) -> list[float] | None:
     """Wilson score interval of the proportion ``k / n``."""
     if n == 0:
         return None
-    z = float(norm.ppf(0.5 + level / 2))
-    p = k / n
-    mid = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [round(max(float(mid - half), 0.0), 4), round(min(float(mid + half), 1.0), 4)]
+    ci = binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+    return [round(float(ci.low), 4), round(float(ci.high), 4)]
 
 
 def confusion(p: np.ndarray, labels: np.ndarray, modes: list[str], threshold: float) -> dict:

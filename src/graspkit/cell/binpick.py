@@ -266,12 +266,13 @@ def drop_pile(br: BinRun, data, rng: np.random.Generator) -> None:
 CLUSTER_TOLERANCE = 0.012
 
 
-def scene_config():
+def scene_config(jaws: bool = False):
     """The scene job's configuration for this cell: the workspace is the table's pick area; the tools
     are this cell's (the 2F-85's measured stroke, the 30 mm cup); clusters split at
-    :data:`CLUSTER_TOLERANCE`."""
+    :data:`CLUSTER_TOLERANCE`. ``jaws``: the tool rule on the jaws' span at the goal (the pads' 22 mm;
+    off in the cell, kept for the benchmarks that judge it)."""
     from graspkit.cell.suction import CUP_DIAMETER
-    from graspkit.cell.tabletop import stroke
+    from graspkit.cell.tabletop import PAD_HALF_WIDTH, stroke
     from graspkit.scene.config import ClusterConfig, SceneConfig, ToolConfig, Workspace
 
     ws = Workspace(x=(PICK_CENTRE[0] - 0.26, PICK_CENTRE[0] + 0.26), y=(PICK_CENTRE[1] - 0.22, PICK_CENTRE[1] + 0.22),
@@ -281,7 +282,8 @@ def scene_config():
     # right tool 350 / 379 with it, 343 / 368 without (benchmarks/protocols/session25_bin.md);
     # `benchmarks/cell_bench.py --jaws` runs the cell with it
     return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE),
-                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER))
+                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER,
+                                       jaw_width=2 * PAD_HALF_WIDTH if jaws else None))
 
 
 def suction_goal(target) -> tuple[np.ndarray, np.ndarray]:

@@ -424,7 +424,7 @@ def pick_once(cell: ContainerCell, data, ex, cup, k: int, rng: np.random.Generat
     return pick
 
 
-def outcome_of(gone: bool, others_moved: bool, delta: np.ndarray, turned_deg: float = 0.0) -> str:
+def outcome_of(gone: bool, others_moved: bool, delta: np.ndarray, turned_deg: float) -> str:
     """The truth of one pick (see the module): ``gone``, the target left the scanner's view;
     ``others_moved``, another parcel moved more than :data:`MOVED`; ``delta`` (3,) m, the target's
     displacement (+x from the scanner into the container, +z up); ``turned_deg``, how far it turned.

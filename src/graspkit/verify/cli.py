@@ -60,15 +60,16 @@ def simulate(
             raise ValueError(f"--cells: expected one or randomised, got {cells!r}")
         if not 0.0 <= p_pushed < 1.0:
             raise ValueError(f"--p-pushed: expected a share in [0, 1), got {p_pushed}")
-        base = SimConfig().p_outcome
+        default = SimConfig()
+        base = default.p_outcome
         mix = tuple(p * (1 - p_pushed) / sum(base[:-1]) for p in base[:-1]) + (p_pushed,) if p_pushed else base
-        if not 0.0 < shift_min <= SimConfig().shift_m[1]:
-            raise ValueError(f"--shift-min: expected a pull in (0, {SimConfig().shift_m[1]}] m, got {shift_min}")
-        if cells == "randomised" and shift_min != SimConfig().shift_m[0]:
+        if not 0.0 < shift_min <= default.shift_m[1]:
+            raise ValueError(f"--shift-min: expected a pull in (0, {default.shift_m[1]}] m, got {shift_min}")
+        if cells == "randomised" and shift_min != default.shift_m[0]:
             raise ValueError("--shift-min: --cells randomised draws each cell's shortest pull from its own ranges "
                              "(graspkit.sim.container_cells.CellRanges.shift_low)")
         cfg = SimConfig(picks=(picks_min, picks_max), p_arm=p_arm, p_outcome=mix,
-                        shift_m=(shift_min, SimConfig().shift_m[1]))
+                        shift_m=(shift_min, default.shift_m[1]))
         # a randomised cell draws its arm probability between a third of --p-arm and three times it
         ranges = CellRanges(p_arm=(p_arm / 3, min(3 * p_arm, 1.0))) if cells == "randomised" else None
         manifest = simulate_dataset(out, n, seed=s.seed, cfg=cfg, first_index=first_index, cells=ranges)
