@@ -13,8 +13,10 @@ import graspkit.cell  # noqa: F401
 pytest.importorskip("mujoco")
 
 from graspkit.cell.motion import Unreachable  # noqa: E402
-from graspkit.cell.tabletop import (OPENING_MARGIN, PAD_HALF_WIDTH, choose_grasp, fits, no_grasp_verdict,  # noqa: E402
-                                    required_opening, stroke)
+from graspkit.cell.execute import open_jaws, tip_profile  # noqa: E402
+from graspkit.cell.tabletop import (GRASP_DEPTH, JAW_MARGIN, OBJECT_ABOVE, OPENING_MARGIN, PAD_FLOOR_MARGIN,  # noqa: E402
+                                    PAD_HALF_WIDTH, TIP_CLEARANCE, choose_grasp, closing_height, fits,
+                                    no_grasp_verdict, pads_floor, required_opening, stroke)
 
 
 def _grasp(required: float, quality: float, x: float = 0.5) -> dict:
@@ -73,6 +75,62 @@ def test_the_required_opening_ignores_what_lies_outside_the_pads_strip_and_refus
     assert required_opening(_box_points((0.5, 0.0), (0.0, 0.0), 0.0)[1:], (0.5, 0.0), (1.0, 0.0)) == 0.0  # only table
     with pytest.raises(ValueError, match="unit vector"):
         required_opening(pts, (0.5, 0.0), (2.0, 0.0))
+
+
+def _open_cup(r_out: float, wall: float, height: float, floor: float, step: float = 0.001) -> np.ndarray:
+    """What a camera straight above sees of an open cup at the origin: its rim (a ring ``wall``
+    thick at ``height``), its inside floor (at ``floor``) and the table around it (z 0)."""
+    u = np.arange(-0.2, 0.2 + 1e-9, step)
+    uu, vv = np.meshgrid(u, u)
+    rr = np.hypot(uu, vv)
+    z = np.where(rr <= r_out - wall, floor, np.where(rr <= r_out, height, 0.0))
+    return np.stack([uu, vv, z], -1).reshape(-1, 3)
+
+
+def test_the_pads_pass_over_a_cups_inside_floor_but_not_over_its_rim():
+    cup = _open_cup(r_out=0.045, wall=0.004, height=0.08, floor=0.008)  # a mug's body: 90 mm across
+    z = closing_height(0.08, 0.09)
+    assert z == pytest.approx(0.08 - GRASP_DEPTH)  # a tall object: the jaws close 3 cm below its rim
+    floor = pads_floor(z)
+    assert floor == pytest.approx(z - tip_profile()[1].max() - PAD_FLOOR_MARGIN)  # about 2.7 cm above the table
+    assert 0.008 < floor < 0.08
+    # across the wall, centred on it, closing radially: one pad comes down inside the cup (over its
+    # floor, 2.7 cm below the pads), the other outside; the far rim, 86-90 mm away, is beyond the
+    # open fingers' links (74 mm)
+    on_wall = ((0.043, 0.0), (1.0, 0.0))
+    assert not fits(required_opening(cup, *on_wall))  # without the jaws' height: the floor and far rim count
+    # the wall alone: its inner edge comes nearest the TCP at the strip's side, sqrt(41^2 - 11^2) mm out
+    inner = np.sqrt(0.041 ** 2 - PAD_HALF_WIDTH ** 2)
+    assert required_opening(cup, *on_wall, z) == pytest.approx(2 * (0.043 - inner), abs=0.0015)
+    # across the whole cup: the rim is 90 mm across either way
+    across = ((0.0, 0.0), (0.0, 1.0))
+    assert required_opening(cup, *across, z) == pytest.approx(0.090, abs=0.002)
+    assert not fits(required_opening(cup, *across, z))
+    # a wall 10 mm off the TCP: under the pad band (outer faces ~51 mm) it is read wherever it lies
+    assert required_opening(cup, (0.053, 0.0), (1.0, 0.0), z) == pytest.approx(2 * (0.053 - inner), abs=0.0015)
+
+
+def test_a_low_point_beside_the_pads_counts_only_under_them_and_a_high_one_out_to_the_links():
+    jaws = open_jaws()
+    assert 0.046 < jaws.pad_outer < 0.056  # the 2F-85 open: pads' inner faces 42.7 mm out, 8 mm thick
+    assert 0.0 <= jaws.links_above < 0.01 and 0.06 < jaws.links_outer < 0.085
+    z = 0.06
+    box = _box_points((0.5, 0.0), (0.01, 0.01), 0.0, height=0.09)  # 20 mm post between the jaws
+    for h, dist, counts in [(0.05, jaws.pad_outer + JAW_MARGIN - 0.002, True),  # under the pad
+                            (0.05, jaws.pad_outer + JAW_MARGIN + 0.002, False),  # beyond it, below the links
+                            (0.07, jaws.links_outer + JAW_MARGIN - 0.002, True),  # under a finger link
+                            (0.07, jaws.links_outer + JAW_MARGIN + 0.002, False)]:  # beyond every part
+        post = np.concatenate([box, [[0.5 + dist, 0.0, h]]])
+        need = required_opening(post, (0.5, 0.0), (1.0, 0.0), z)
+        assert need == pytest.approx(2 * dist if counts else 0.020, abs=0.0015), (h, dist)
+
+
+def test_low_objects_keep_every_point_above_the_table():
+    # a 4 cm box: the jaws close near the table, so nothing above it may be passed over
+    z = closing_height(0.04, 0.06)
+    gaps, drops = tip_profile()
+    assert z == pytest.approx(max(0.01, TIP_CLEARANCE + float(np.interp(0.06, gaps, drops))))
+    assert pads_floor(z) == OBJECT_ABOVE
 
 
 def test_stroke_is_the_2f85s_and_the_fit_keeps_the_margin():

@@ -143,6 +143,63 @@ class Executor:
         return r, l
 
 
+@dataclass(frozen=True)
+class OpenJaws:
+    """The open 2F-85 about its TCP (m), measured in the physics by :func:`open_jaws`: the pads'
+    outer faces lie ``pad_outer`` either side of the TCP along the closing line; every other part
+    of the gripper (the fingers' links, its base) lies at least ``links_above`` above the TCP (along
+    the approach axis), out to ``links_outer`` either side."""
+
+    pad_outer: float
+    links_above: float
+    links_outer: float
+
+
+def _geom_corners(m, d, g: int) -> np.ndarray:
+    """World points bounding geom ``g``: a mesh's vertices, a box's corners, else its bounding box."""
+    if m.geom_type[g] == 7:  # mjGEOM_MESH
+        k = m.geom_dataid[g]
+        local = m.mesh_vert[m.mesh_vertadr[k]:m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+    else:
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        local = signs * (m.geom_size[g] if m.geom_type[g] == 6 else m.geom_rbound[g])
+    return d.geom_xpos[g] + local @ d.geom_xmat[g].reshape(3, 3).T
+
+
+@lru_cache(maxsize=1)
+def open_jaws() -> OpenJaws:
+    """The open gripper's shape about the TCP (see :class:`OpenJaws`), measured once with the arm at
+    rest and the jaws open: what a grasp's descent must find free of the object around it."""
+    from graspkit.cell.world import GRIPPER_PREFIX, _has_ancestor, build_cell
+
+    cell = build_cell(None)
+    d = cell.new_data()
+    ex = Executor(cell, d)
+    ex.target = d.qpos[cell.arm_qpos].copy()
+    ex.grip = OPEN
+    ex.hold(0.5)
+    m = cell.model
+    R = d.site_xmat[cell.tcp_site].reshape(3, 3)
+    tcp = d.site_xpos[cell.tcp_site]
+    approach, closing = R[:, 2], R[:, 1]
+    pad_outer = 0.0
+    links_above, links_outer = np.inf, 0.0
+    pads = set(cell.pad_geoms.tolist())
+    mount = m.body(GRIPPER_PREFIX + "base_mount").id
+    for g in cell.robot_geoms:
+        if not _has_ancestor(m, int(m.geom_bodyid[g]), mount):
+            continue  # the arm and the tool changer's parts
+        rel = _geom_corners(m, d, int(g)) - tcp
+        below = float((rel @ approach).max())  # how far the part reaches beyond the TCP (down)
+        out = float(np.abs(rel @ closing).max())
+        if g in pads:
+            pad_outer = max(pad_outer, out)
+        else:  # the fingers' links and the gripper's base
+            links_above = min(links_above, -below)
+            links_outer = max(links_outer, out)
+    return OpenJaws(pad_outer, links_above, links_outer)
+
+
 @lru_cache(maxsize=1)
 def tip_profile() -> tuple[np.ndarray, np.ndarray]:
     """How far the 2F-85's pad tips reach beyond the TCP as it closes on nothing, measured once in

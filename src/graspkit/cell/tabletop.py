@@ -5,7 +5,8 @@ centre, any yaw) on the table. The camera takes one RGB-D picture (with the ster
 the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
 best :data:`TOP_K` grasps, sorted by quality, and the best one the gripper can execute is executed
 (:func:`choose_grasp`): the first whose required opening (:func:`required_opening`: the gap the
-object needs around the TCP along the closing line, robot frame, from the depth) plus
+object needs around the TCP along the closing line, robot frame, from the depth, where the open
+jaws would come down: :func:`graspkit.cell.execute.open_jaws`) plus
 :data:`OPENING_MARGIN` fits the 2F-85's stroke (:func:`stroke`, measured in the physics) and whose pre-grasp, path, descent and lift
 IK and the planner accept. The trial records the rank taken and why each better one was refused
 (``too wide``, ``unreachable``, ``no depth``, ``empty``); when none is left the trial fails without moving:
@@ -47,7 +48,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from graspkit.cell.camera import CameraRig
-from graspkit.cell.execute import CLOSED, OPEN, Executor, tip_profile
+from graspkit.cell.execute import CLOSED, OPEN, Executor, open_jaws, tip_profile
 from graspkit.cell.motion import (POSITION_TOL, Attachment, Planner, Unreachable, time_parameterise,
                                   top_down_rotation)
 from graspkit.cell.objects import object_spec
@@ -64,6 +65,12 @@ HELD_RISE = 0.10
 HOLD_S = 3.0
 MISSED_RISE = 0.02
 OBJECT_ABOVE = 0.005  # m: depth points higher than this above the table belong to the object
+#: m below the pad tips' lowest reach that a seen surface may lie and still be passed over: the
+#: camera looks down, so the column above a seen point is free; a surface this far below the pads
+#: (a mug's or cup's inside floor, the table beside a tall object) cannot touch them (depth noise
+#: and the rays' slant near the image's edge are a few mm)
+PAD_FLOOR_MARGIN = 0.005
+JAW_MARGIN = 0.003  #: m added to the open jaws' measured reach (the TCP's 1 mm, depth noise)
 PUSH_LIMIT = 0.02  # m the object may move while the gripper comes down, before closing
 TABLE_FORCE_LIMIT = 20.0  # N of a robot-table contact that counts as a collision
 TOP_K = 5  # grasps asked of the predictor (its extraction's default), best quality first
@@ -169,28 +176,59 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     smooth[~np.isfinite(world[..., 2])] = np.nan
     return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "yaw": float(rg.yaw[0]),
             "opening": float(rg.opening[0]), "top": top, "width": width,
-            "required": required_opening(smooth, rg.position[0, :2], level), "quality": float(g.quality[0]),
+            "required": required_opening(smooth, rg.position[0, :2], level, closing_height(top, width)),
+            "quality": float(g.quality[0]),
             "image": {"x": float(g.x[0]), "y": float(g.y[0]), "angle": float(g.angle[0]),
                       "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
 
 
-def required_opening(world: np.ndarray, centre, closing) -> float:
+def closing_height(top: float, width: float) -> float:
+    """The TCP's height (table frame, m) when the jaws close: :data:`GRASP_DEPTH` below the local
+    ``top``, but high enough that the pad tips, which the linkage swings forward as they close,
+    stop :data:`TIP_CLEARANCE` above the table on an object ``width`` wide."""
+    gaps, drops = tip_profile()
+    return max(top - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(width, gaps, drops)))
+
+
+def pads_floor(z_tcp: float) -> float:
+    """The lowest height (m) of a seen surface that can touch the pads of jaws closing with the TCP
+    at ``z_tcp``: the tips' deepest reach (closed) less :data:`PAD_FLOOR_MARGIN`, never below
+    :data:`OBJECT_ABOVE` (what stands above the table)."""
+    _, drops = tip_profile()
+    return max(OBJECT_ABOVE, z_tcp - float(drops.max()) - PAD_FLOOR_MARGIN)
+
+
+def required_opening(world: np.ndarray, centre, closing, z_tcp: float | None = None) -> float:
     """The gap the open jaws need around the TCP at ``centre`` (m): the jaws open symmetrically
     about it along the unit ``closing`` direction (table plane), so twice the farthest reach, on
-    either side, of the points standing above the table in the strip the pads sweep
-    (:data:`PAD_HALF_WIDTH` either side of the closing line, :func:`stroke` either side of the
-    centre: farther than a pad can be, so an object too wide is never cut down to fit). For a grasp
-    centred on the object it is the object's width there; off centre, wider. The reach is the
-    farthest point itself: any point beyond a pad's line is under that pad (percentiles cut a round
-    object's ends: the 86 mm tuna can read 80 mm at the 1st / 99th). 0 when nothing stands there."""
+    either side, of the points the open jaws would come down on in the strip the pads sweep
+    (:data:`PAD_HALF_WIDTH` either side of the closing line). For a grasp centred on the object it
+    is the object's width there; off centre, wider. The reach is the farthest point itself (percentiles
+    cut a round object's ends: the 86 mm tuna can read 80 mm at the 1st / 99th). 0 when nothing
+    stands there.
+
+    Which points count: without ``z_tcp`` (the TCP's height when the jaws close), every point
+    standing above the table out to :func:`stroke` either side. With it, the open gripper's shape
+    (:func:`graspkit.cell.execute.open_jaws`, measured in the physics): points lower than
+    :func:`pads_floor` cannot touch the pads (a cup's inside floor); up to the fingers' links (2 mm
+    above the TCP) only the pads come down, so a point counts out to their outer faces; higher
+    points count out to the links' reach. :data:`JAW_MARGIN` is added to both reaches. Both stay
+    beyond half the stroke, so an object too wide is never cut down to fit."""
     closing = np.asarray(closing, float)[:2]
     if not np.isclose(np.linalg.norm(closing), 1.0, atol=1e-6):
         raise ValueError(f"required_opening: closing must be a unit vector, got {closing.tolist()}")
     pts = np.asarray(world, float).reshape(-1, 3)
-    pts = pts[np.isfinite(pts).all(axis=1) & (pts[:, 2] > OBJECT_ABOVE)]
+    if z_tcp is None:
+        floor, reach = OBJECT_ABOVE, np.full(len(pts), stroke())
+    else:
+        jaws = open_jaws()
+        floor = pads_floor(z_tcp)
+        reach = np.where(pts[:, 2] <= z_tcp + jaws.links_above, jaws.pad_outer, jaws.links_outer) + JAW_MARGIN
+    keep = np.isfinite(pts).all(axis=1) & (pts[:, 2] > floor)
+    pts, reach = pts[keep], reach[keep]
     rel = pts[:, :2] - np.asarray(centre, float)[:2]
     along, across = rel @ closing, rel @ np.array([-closing[1], closing[0]])
-    along = along[(np.abs(across) <= PAD_HALF_WIDTH) & (np.abs(along) <= stroke())]
+    along = along[(np.abs(across) <= PAD_HALF_WIDTH) & (np.abs(along) <= reach)]
     if not len(along):
         return 0.0
     return float(2 * max(-along.min(), along.max(), 0.0))
@@ -378,8 +416,7 @@ def _plan_pick(planner: Planner, grasp: dict, start: np.ndarray | None = HOME, l
     """The approach to ``grasp``: pre-grasp IK, path from ``start`` (HOME; ``None``: no path), straight descent and
     ``lift``, checked against the table and bin; returns ``(q_pre, R, to_pre, down, up)`` or raises
     Unreachable."""
-    gaps, drops = tip_profile()
-    z = max(grasp["top"] - GRASP_DEPTH, TIP_CLEARANCE + float(np.interp(grasp["width"], gaps, drops)))
+    z = closing_height(grasp["top"], grasp["width"])
     p_grasp = np.array([grasp["x"], grasp["y"], z])
     q_pre, R = _pre_grasp(planner, p_grasp + [0, 0, APPROACH], grasp["yaw"])
     to_pre = planner.plan(start, q_pre) if start is not None else None
