@@ -192,7 +192,7 @@ def main() -> None:
     ap.add_argument("--pile", type=int, default=6, help="bin: objects per pile; conveyor: parts per run; "
                     "container: picks per run")
     ap.add_argument("--trials", type=int, default=5)
-    ap.add_argument("--objects", default="", help="comma-separated (default: the 22 of DEFAULT_TABLETOP)")
+    ap.add_argument("--objects", default="", help="comma-separated (default: the 20 of DEFAULT_TABLETOP; FIRST_TABLETOP names the first 22)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--out", default="")

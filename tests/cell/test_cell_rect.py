@@ -202,3 +202,35 @@ def test_collision_mesh_of_a_bottle_and_a_ycb_hull_where_they_lie(name):
     # and where MuJoCo puts the object: its geoms' world centres lie inside the mesh's bounds
     for g in cell.object_geoms:
         assert np.all(data.geom_xpos[g] >= v.min(0) - 1e-6) and np.all(data.geom_xpos[g] <= v.max(0) + 1e-6)
+
+
+def _box(half) -> object:
+    from graspkit.cell.objects import ObjectSpec, Primitive
+
+    return ObjectSpec("carton", 0.2, (0.6, 0.45, 0.3, 1.0), parts=(Primitive("box", half, (0, 0, half[2]), 0.2),),
+                      source="procedural")
+
+
+def test_the_labeller_with_the_2f85_finds_top_grasps_only_where_its_stroke_spans_the_object():
+    from graspkit.cell.rectcheck import cell_gripper, top_grasps_of
+    from graspkit.sim.tabletop import Gripper
+
+    g = cell_gripper()
+    assert 0.082 < g.max_opening < 0.085 and g.jaw_sizes == (0.022,)  # the 85.4 mm stroke less the IK's 2 mm
+    narrow = top_grasps_of(_box((0.03, 0.07, 0.04)), n_centres=300)  # 6 cm across: fits
+    assert narrow["labels"] > 0 and 0.06 <= narrow["opening"] <= g.max_opening
+    wide = _box((0.045, 0.06, 0.02))  # 9 x 12 cm, 4 cm tall: no horizontal chord under 9 cm
+    assert top_grasps_of(wide, n_centres=300)["labels"] == 0
+    assert top_grasps_of(wide, n_centres=300, gripper=Gripper())["labels"] > 0  # the simulator's 12 cm jaws span it
+
+
+def test_the_default_tabletop_set_is_the_first_less_the_objects_no_top_grasp_fits():
+    from graspkit.cell.objects import DEFAULT_TABLETOP, FIRST_TABLETOP, NO_TOP_GRASP
+    from graspkit.cell.rectcheck import top_grasps_of
+
+    assert len(DEFAULT_TABLETOP) >= 20  # issue 16: at least 20 YCB objects
+    assert set(DEFAULT_TABLETOP) | set(NO_TOP_GRASP) == set(FIRST_TABLETOP)
+    for name in NO_TOP_GRASP:  # the 85 mm tuna can, the 90 mm pudding box lying flat
+        assert top_grasps_of(name, n_centres=500)["labels"] == 0, name
+    for name in DEFAULT_TABLETOP:  # the mug by its wall, the scissors by a blade
+        assert top_grasps_of(name, n_centres=500)["labels"] > 0, name

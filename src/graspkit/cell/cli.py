@@ -26,7 +26,8 @@ def run(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the run (default: graspkit --seed)."),
     objects: Optional[list[str]] = typer.Option(None, "--objects", help="Objects, comma-separated or repeated: YCB "
                                                 "names (e.g. 005_tomato_soup_can) or carton / bottle; default: "
-                                                "22 YCB objects (tabletop); for bin, the pile of every run."),
+                                                "20 YCB objects (tabletop: the first set's 22 less the tuna can and pudding box, which no "
+                                                "top grasp of the 2F-85 fits); for bin, the pile of every run."),
     pile: int = typer.Option(6, "--pile", help="bin: objects per pile when --objects is not given (drawn by the "
                              "seed from cartons, bottles and YCB boxes and bottles); conveyor: parts per run; "
                              "container: picks per run."),

@@ -38,13 +38,20 @@ YCB_MASS_G: dict[str, float] = {
     "065-j_cups": 38.0, "077_rubiks_cube": 252.0,
 }
 
-#: the tabletop scenario's default set (>= 20 YCB objects whose width fits the 85 mm stroke somewhere)
-DEFAULT_TABLETOP: tuple[str, ...] = (
+#: the tabletop's first default set (sixteenth to twenty-seventh sessions), fixed before its first run
+FIRST_TABLETOP: tuple[str, ...] = (
     "005_tomato_soup_can", "007_tuna_fish_can", "008_pudding_box", "009_gelatin_box", "010_potted_meat_can",
     "011_banana", "013_apple", "014_lemon", "017_orange", "025_mug", "026_sponge", "037_scissors",
     "040_large_marker", "043_phillips_screwdriver", "044_flat_screwdriver", "055_baseball",
     "056_tennis_ball", "057_racquetball", "061_foam_brick", "062_dice", "065-d_cups", "077_rubiks_cube",
 )
+#: objects of :data:`FIRST_TABLETOP` on which the grasp simulator's labeller finds no top grasp of
+#: the 2F-85 as they rest (``benchmarks/cell_top_grasps.py``): the 85 mm tuna can and the pudding
+#: box lying flat (90 mm) are wider than its 83.4 mm usable stroke every way
+NO_TOP_GRASP: tuple[str, ...] = ("007_tuna_fish_can", "008_pudding_box")
+#: the tabletop scenario's default set: the first 22 less those no top grasp of the gripper fits
+#: (twenty-eighth session; benchmarks/protocols/session28_tabletop.md); nothing put in their place
+DEFAULT_TABLETOP: tuple[str, ...] = tuple(n for n in FIRST_TABLETOP if n not in NO_TOP_GRASP)
 
 PROCEDURAL_KINDS = ("carton", "bottle")
 

@@ -118,6 +118,50 @@ def label_scene(cell, data, picture, mask: np.ndarray, rng: np.random.Generator,
                  T_world_camera=picture.T_world_camera, mesh=world, object_index=obj, vertices=v, gripper=g)
 
 
+def cell_gripper():
+    """The 2F-85 as the grasp simulator's labeller sees a gripper: the stroke measured in the
+    physics less the IK's margin (:func:`graspkit.cell.tabletop.stroke`, ``OPENING_MARGIN``), one jaw
+    as wide as its pads (22 mm) and as thick (8 mm); the rest is the simulator's (closing 1-2 cm
+    below the local top, friction 0.4, side clearances 4-15 mm). The labeller closes on one line,
+    where the 2F-85's 19 mm pads close on whatever of the object lies along their faces, so for
+    flat objects it is the stricter of the two (its 6 mm tip clearance under a 16 mm pair of scissors)."""
+    from dataclasses import replace
+
+    from graspkit.cell.tabletop import OPENING_MARGIN, PAD_HALF_WIDTH, stroke
+    from graspkit.sim.tabletop import Gripper
+
+    return replace(Gripper(), max_opening=stroke() - OPENING_MARGIN, jaw_sizes=(2 * PAD_HALF_WIDTH,),
+                   jaw_thickness=0.008)
+
+
+def top_grasps_of(obj, n_centres: int = 2000, seed: int = 0, gripper=None) -> dict:
+    """How many antipodal top grasps of the 2F-85 (:func:`cell_gripper`, or ``gripper``) the grasp
+    simulator's labeller finds on ``obj`` (an object name, or an :class:`~graspkit.cell.objects.ObjectSpec`)
+    resting as a tabletop trial lets it rest (at the pick centre, yaw 0, settled): ``labels`` (of
+    ``n_centres`` x 12 sampled centres and angles) and the narrowest ``opening`` among them (m;
+    ``None`` without labels). An object with none cannot be picked from above by this gripper,
+    whatever the grasp model proposes."""
+    from graspkit.cell.objects import object_spec
+    from graspkit.cell.world import PICK_CENTRE, build_cell, place_object
+    from graspkit.sim.raycast import MeshScene
+    from graspkit.sim.tabletop import antipodal_grasps, table_mesh
+
+    spec = object_spec(obj, np.random.default_rng([0, 0, 9999])) if isinstance(obj, str) else obj
+    cell = build_cell(spec)
+    data = cell.new_data()
+    place_object(cell, data, float(PICK_CENTRE[0]), float(PICK_CENTRE[1]), 0.0, settle_s=0.5)
+    v, f = object_mesh(cell, data)
+    v = v.copy()
+    v[:, 2] = np.maximum(v[:, 2], 0.0)
+    world = MeshScene()
+    world.add(*table_mesh())
+    index = world.add(v, f)
+    labels = antipodal_grasps(world, index, v, gripper or cell_gripper(), np.random.default_rng(seed),
+                              n_centres=n_centres)
+    n = len(labels["opening"])
+    return {"object": spec.name, "labels": n, "opening": float(labels["opening"].min()) if n else None}
+
+
 def judge(cell, data, picture, mask: np.ndarray, candidates: Grasps, rng: np.random.Generator,
           gripper=None) -> dict:
     """Both judges on each candidate image grasp of this picture: ``labels`` (ground-truth image
@@ -180,4 +224,4 @@ def summary_block(trials, gripper=None) -> dict:
     }
 
 
-__all__ = ["PHYSICS", "confusion", "judge", "label_scene", "object_mesh", "summary_block"]
+__all__ = ["PHYSICS", "cell_gripper", "confusion", "judge", "label_scene", "object_mesh", "summary_block", "top_grasps_of"]
