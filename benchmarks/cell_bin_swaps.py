@@ -1,7 +1,8 @@
 """Issue 16, bin cell: why full bins get swapped. Runs ``benchmarks/cell_bench.py --scenario bin`` with
 its own arguments and logs every place choice to a JSON-lines file: the bin, the held object, its
-disc radius about the TCP, the surface the bin's camera reads (noise-free, before any swap, and as
-the run chose), whether the bin was swapped, and what lay in it then (name, top height in m).
+disc radius about the TCP (its farthest point), the surface the bin's camera reads under its
+footprint (noise-free, before any swap, and as the run chose), the turn chosen, whether the bin was
+swapped, and what lay in it then (name, top height in m).
 
 The wrapper renders one more noise-free picture per place choice and draws no random numbers.
 
@@ -32,17 +33,20 @@ def main() -> None:
     chosen = binpick.choose_place
 
     with open(log_path, "w") as log:
-        def logged(br, data, name, held, radius, sent=0, rng=None):
+        def logged(br, data, name, held, shapes, sent=0, rng=None):
             (bx, by), inner = bincell.ALL_BINS[name]
             seen = binpick.bin_view(br.cell, br.bin_rigs[name], data, None, held)
-            _, _, perfect = bincell.lowest_spot((bx, by), inner, radius, seen)
+            perfect = min(bincell.lowest_spot((bx, by), inner, shape, seen)[2] for shape in shapes)
             inside = [k for k in range(len(br.cell.objects)) if k != held and bincell.in_bin(br.cell, data, k) == name]
             tops = [[br.cell.objects[k].name, _height(bincell.object_points(br.cell, data, k)[:, 2].max())]
                     for k in inside]
-            out = chosen(br, data, name, held, radius, sent, rng)
+            tcp = data.site_xpos[br.cell.tcp_site]
+            radius = float(np.linalg.norm(bincell.object_points(br.cell, data, held)[:, :2] - tcp[:2], axis=1).max())
+            out = chosen(br, data, name, held, shapes, sent, rng)
             log.write(json.dumps({"bin": name, "held": None if held is None else br.cell.objects[held].name,
                                   "radius": round(radius, 3), "surface_perfect": _height(perfect),
-                                  "surface": _height(out[2]), "swapped": out[3], "inside": tops}) + "\n")
+                                  "surface": _height(out[2]), "swapped": out[3], "turn": out[4],
+                                  "inside": tops}) + "\n")
             log.flush()
             return out
 

@@ -21,8 +21,8 @@ mujoco = pytest.importorskip("mujoco")
 from faultcheck import refused  # noqa: E402
 from graspkit.cell import binpick  # noqa: E402
 from graspkit.cell.bincell import (BIN_WALL, BINS, FLOOR_DEPTH, MANUAL_BIN, MANUAL_INNER, PLACE_MARGIN,  # noqa: E402
-                                   SHOW_TCP, build_bin_cell, empty_bin, in_bin, lowest_spot, object_points,
-                                   place_spot, surface_under)
+                                   SHOW_TCP, build_bin_cell, empty_bin, footprint, in_bin, lowest_spot,
+                                   object_points, place_spot, shape_bounds, surface_under)
 from graspkit.cell.objects import object_spec  # noqa: E402
 from graspkit.cli.main import app  # noqa: E402
 from graspkit.scene.config import ToolConfig  # noqa: E402
@@ -223,6 +223,63 @@ def test_the_lowest_spot_is_on_the_floor_the_bin_camera_sees_beside_a_box():
     assert lowest_spot(c, inner, 0.125, seen)[:2] == pytest.approx(tuple(c))
 
 
+def test_a_long_objects_footprint_finds_room_beside_a_tall_object_where_its_disc_reads_the_bin_full():
+    # the twenty-seventh session's swaps: one bottle standing 18 cm tall 6 cm off the middle of a
+    # bin (floor half side 13 cm), a held object 20 x 6 cm, its farthest point 10.4 cm from the TCP
+    c, inner = np.array([0.47, 0.25]), 0.13
+    xy = _bin_floor(c, inner, 261)  # 1 mm apart
+    post = np.linalg.norm(xy - (c + [0.06, 0.0]), axis=1) <= 0.03
+    seen = np.c_[xy, np.where(post, 0.18, 0.0)]
+    held = np.array([[sx * 0.10, sy * 0.03] for sx in (-1, 1) for sy in (-1, 1)])
+    disc = float(np.linalg.norm(held, axis=1).max())
+    assert lowest_spot(c, inner, disc, seen)[2] == pytest.approx(0.18)  # every spot's disc covers the bottle
+    along_x = footprint(held)  # grown by PLACE_MARGIN: 22 x 8 cm
+    lo, hi = shape_bounds(along_x)
+    assert lo == pytest.approx([-0.11, -0.04], abs=1e-3) and hi == pytest.approx([0.11, 0.04], abs=1e-3)
+    # along x it keeps 1 cm inside the walls with the TCP within +-1 cm of the middle; along y +-8 cm:
+    # the spots 2 cm apart, centred (offsets 0, +-0.02, ... +-0.08); clear of the bottle (y 3 cm either
+    # side of the middle) only at |y| >= 0.08 (the footprint reaches 4 cm): the lowest, nearest the middle
+    x, y, h = lowest_spot(c, inner, along_x, seen)
+    assert h == pytest.approx(0.0) and abs(y - c[1]) == pytest.approx(0.08) and abs(x - c[0]) <= 0.01 + 1e-9
+    # turned a quarter (along y): x offsets -0.08 ... 0.08 (y +-0.01); clear where its +x edge (4 cm
+    # out) stays short of the bottle's side (3 cm off the middle): x <= -0.02, the nearest -0.02
+    along_y = footprint(held[:, ::-1])
+    x, y, h = lowest_spot(c, inner, along_y, seen)
+    assert h == pytest.approx(0.0) and x - c[0] == pytest.approx(-0.02) and abs(y - c[1]) == pytest.approx(0.01)
+    # a footprint wider than the floor along one axis is centred along it
+    wide = footprint(np.array([[-0.15, -0.02], [0.13, 0.02]]))
+    x, _, _ = lowest_spot(c, inner, wide, seen)
+    assert x - c[0] == pytest.approx(0.01, abs=1e-6)  # the middle of its bounds (-0.16 .. 0.14) over the bin's
+
+
+def test_held_footprints_turn_with_the_tool():
+    import mujoco
+
+    from graspkit.cell.motion import top_down_rotation
+
+    br = binpick.BinRun(["carton"], 0, 0, image_size=64)
+    try:
+        cell, d = br.cell, br.cell.new_data()
+        mujoco.mj_forward(cell.model, d)
+        tcp = d.site_xpos[cell.tcp_site].copy()
+        a = cell.object_qpos[0]
+        d.qpos[a:a + 7] = [tcp[0] + 0.05, tcp[1], tcp[2] - 0.2, 1, 0, 0, 0]  # 5 cm off the TCP along world x
+        mujoco.mj_forward(cell.model, d)
+        rel = object_points(cell, d, 0)[:, :2] - tcp[:2]
+        closing = d.site_xmat[cell.tcp_site].reshape(3, 3)[:, 1]
+        now = float(np.arctan2(closing[1], closing[0]))
+        assert top_down_rotation(now) == pytest.approx(d.site_xmat[cell.tcp_site].reshape(3, 3), abs=2e-3)  # home: within 0.1 deg of straight down
+        same, quarter, half = binpick.held_footprints(cell, d, 0, [now, now + np.pi / 2, now + np.pi])
+        lo, hi = shape_bounds(same)
+        assert lo == pytest.approx(rel.min(axis=0) - PLACE_MARGIN, abs=1e-3)
+        assert hi == pytest.approx(rel.max(axis=0) + PLACE_MARGIN, abs=1e-3)
+        turned = rel @ np.array([[0.0, 1.0], [-1.0, 0.0]])  # (x, y) -> (-y, x): a quarter turn about z
+        assert shape_bounds(quarter)[0] == pytest.approx(turned.min(axis=0) - PLACE_MARGIN, abs=1e-3)
+        assert shape_bounds(half)[1] == pytest.approx(-rel.min(axis=0) + PLACE_MARGIN, abs=1e-3)
+    finally:
+        br.close()
+
+
 def test_the_bin_camera_sees_a_box_in_the_bin_not_the_arm_above_it_and_a_swap_empties_the_bin():
     from graspkit.cell.camera import CameraRig
     from graspkit.cell.objects import ObjectSpec, Primitive
@@ -275,15 +332,15 @@ def test_a_bin_filled_near_its_rim_is_swapped_before_the_place_and_its_contents_
         mujoco.mj_forward(cell.model, d)  # a carton whose top is 3 cm under the rim, in the middle
         top = float(object_points(cell, d, 0)[:, 2].max())
         assert top == pytest.approx(BIN_WALL - 0.03)
-        x, y, surface, swapped = binpick.choose_place(br, d, "carton", None, 0.12)
+        x, y, surface, swapped, turn = binpick.choose_place(br, d, "carton", None, [0.12])
         # the disc (12 cm) covers the middle: the surface is the carton's top, within the headroom
-        assert swapped and br.emptied == {0: "carton"} and in_bin(cell, d, 0) is None
+        assert swapped and br.emptied == {0: "carton"} and in_bin(cell, d, 0) is None and turn == 0
         assert surface == pytest.approx(0.0, abs=0.003) and (x, y) == pytest.approx(tuple(c))  # seen again: empty
         # the same bin with the carton 3 cm lower (6 cm under the rim) is not full
         d.qpos[a:a + 7] = [c[0], c[1], BIN_WALL - 0.06 - 2 * cell.objects[0].parts[0].size[2], 1, 0, 0, 0]
         mujoco.mj_forward(cell.model, d)
         br.emptied.clear()
-        _, _, surface, swapped = binpick.choose_place(br, d, "carton", None, 0.12)
+        _, _, surface, swapped, _ = binpick.choose_place(br, d, "carton", None, [0.12])
         assert not swapped and surface == pytest.approx(BIN_WALL - 0.06, abs=0.003) and not br.emptied
     finally:
         br.close()

@@ -48,6 +48,8 @@ PLACE_LEVEL = 0.01
 BIN_HEADROOM = 0.04
 #: m the held object's footprint keeps from a bin's walls when it is let go (it swings a little)
 PLACE_MARGIN = 0.01
+#: the highest points under a footprint that a bin camera's reading sets aside as noise
+STRAY_POINTS = 2
 #: where the TCP holds a picked object for the classification camera (tool pointing down)
 SHOW_TCP = np.array([0.40, -0.22, 0.42])
 SHOW_CAMERA_DISTANCE = 0.32  # m from the held object, looking along -y (towards the backdrop)
@@ -220,32 +222,75 @@ def place_spot(centre, inner: float, footprint, sent: int = 0) -> tuple[float, f
     return float(mid[0]), float(mid[1])
 
 
-def surface_under(points: np.ndarray, centre, radius: float) -> float:
-    """Height of what lies within ``radius`` of ``centre`` ``(x, y)`` among a bin camera's world
-    ``points`` ``(N, 3)`` (the floor among them): their 98th percentile (a stray noisy pixel does not
-    count); infinite when fewer than 3 points are there (hidden, or no depth: not known to be free)."""
-    near = np.linalg.norm(points[:, :2] - np.asarray(centre, float)[:2], axis=1) <= radius
-    return float(np.percentile(points[near, 2], 98)) if near.sum() >= 3 else float("inf")
+def footprint(offsets: np.ndarray, margin: float = PLACE_MARGIN):
+    """The held object's footprint about the TCP: the convex hull of its points' ``(x, y)`` offsets
+    ``(N, 2)`` from the TCP, grown by ``margin`` (it swings a little as it is lowered); a shapely
+    polygon."""
+    import shapely
+
+    pts = np.asarray(offsets, float).reshape(-1, 2)
+    if not len(pts) or not np.isfinite(pts).all():
+        raise ValueError(f"footprint: expected finite (x, y) offsets, got {len(pts)} points")
+    return shapely.MultiPoint(pts).convex_hull.buffer(margin)
 
 
-def lowest_spot(centre, inner: float, radius: float, seen: np.ndarray) -> tuple[float, float, float]:
+def shape_bounds(shape) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` ``(x, y)`` offsets about the TCP of a disc radius or a footprint polygon."""
+    if isinstance(shape, (int, float, np.floating)):
+        r = float(shape)
+        return np.array([-r, -r]), np.array([r, r])
+    b = shape.bounds
+    return np.array(b[:2]), np.array(b[2:])
+
+
+def surface_under(points: np.ndarray, centre, shape) -> float:
+    """Height of what lies under ``shape`` put at ``centre`` ``(x, y)`` among a bin camera's world
+    ``points`` ``(N, 3)`` (the floor among them): ``shape`` is a radius (a disc) or a footprint
+    polygon about the TCP (:func:`footprint`). The highest once the :data:`STRAY_POINTS` highest are
+    set aside (a stray noisy pixel does not count; a percentile would, over a long object's
+    footprint, also set aside the edge of a real object: 2 % of a 22 x 8 cm footprint is a 1 cm deep
+    slice of a bottle's side); infinite when fewer than 3 points are there (hidden, or no depth: not
+    known to be free)."""
+    rel = points[:, :2] - np.asarray(centre, float)[:2]
+    if isinstance(shape, (int, float, np.floating)):
+        near = np.linalg.norm(rel, axis=1) <= float(shape)
+    else:
+        import shapely
+
+        lo, hi = shape_bounds(shape)
+        near = np.all((rel >= lo) & (rel <= hi), axis=1)  # the polygon's box first: most points lie outside
+        near[near] = shapely.contains_xy(shape, rel[near, 0], rel[near, 1])
+    if near.sum() < 3:
+        return float("inf")
+    z = points[near, 2]
+    return float(np.partition(z, len(z) - 1 - STRAY_POINTS)[len(z) - 1 - STRAY_POINTS])
+
+
+def lowest_spot(centre, inner: float, shape, seen: np.ndarray) -> tuple[float, float, float]:
     """Where the TCP lets go over a bin of floor half side ``inner`` around ``centre``, given what
     the bin's camera ``seen`` (world points ``(N, 3)`` of its floor and contents) and the held
-    object's reach ``radius`` about the TCP (a disc: the tool may turn over the bin): ``(x, y,
-    surface)``, the spot of a :data:`SPOT_STEP` grid, with the disc :data:`PLACE_MARGIN` inside the
-    walls, whose surface under the disc (:func:`surface_under`) is lowest; spots within
+    object's ``shape`` about the TCP: a radius (a disc, when the tool may turn any way over the bin)
+    or its footprint at the yaw it will be let go at (:func:`footprint`). Returns ``(x, y,
+    surface)``: the spot of a :data:`SPOT_STEP` grid, with the shape's bounds :data:`PLACE_MARGIN`
+    inside the walls, whose surface under the shape (:func:`surface_under`) is lowest; spots within
     :data:`PLACE_LEVEL` of it count as level, and the one nearest the bin's middle is taken. Without
     the camera a bin was filled at fixed spots in turn, whatever lay there: a box was let go on two
-    others, above the rim, while the bin's far side was lower. A disc wider than the floor is let go
-    over the middle."""
+    others, above the rim, while the bin's far side was lower. A shape wider than the floor is let go
+    centred over the middle (along that axis)."""
     c = np.asarray(centre, float)[:2]
-    free = inner - PLACE_MARGIN - radius
-    if free < 0:
-        return float(c[0]), float(c[1]), surface_under(seen, c, radius)
-    steps = np.arange(-free, free + 1e-9, SPOT_STEP) if free >= SPOT_STEP else np.array([0.0])
-    steps = steps - (steps.max() + steps.min()) / 2  # symmetric about the middle
-    spots = [c + (dx, dy) for dx in steps for dy in steps]
-    heights = np.array([surface_under(seen, s, radius) for s in spots])
+    lo, hi = shape_bounds(shape)
+    room = inner - PLACE_MARGIN
+    axes = []
+    for k in range(2):  # the TCP's offsets from the middle that keep the shape inside, per axis
+        a, b = -room - lo[k], room - hi[k]
+        if a > b:
+            axes.append(np.array([-(lo[k] + hi[k]) / 2]))
+            continue
+        n = int(np.floor((b - a) / SPOT_STEP + 1e-9))
+        steps = a + SPOT_STEP * np.arange(n + 1)
+        axes.append(steps + (b - steps.max()) / 2)  # centred in the free range
+    spots = [c + (dx, dy) for dx in axes[0] for dy in axes[1]]
+    heights = np.array([surface_under(seen, s, shape) for s in spots])
     level = np.flatnonzero(heights <= heights.min() + PLACE_LEVEL)
     best = min(level, key=lambda i: float(np.linalg.norm(spots[i] - c)))
     return float(spots[best][0]), float(spots[best][1]), float(heights[best])

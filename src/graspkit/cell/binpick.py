@@ -17,9 +17,10 @@ is dropped on the table. Each cycle:
    lift;
 5. the held object is shown to the classification camera (paper 001's webcam) and the **material**
    job (:data:`MATERIAL_MODEL`, its predictor) names carton or plastic;
-6. it is placed in the bin of that material, at the spot where the depth camera above that bin
-   sees the lowest surface under the held object (:func:`bin_view`, the robot filtered out;
-   :func:`~graspkit.cell.bincell.lowest_spot`); a bin filled to within
+6. it is placed in the bin of that material, at the spot and turn of the tool where the depth
+   camera above that bin sees the lowest surface under the held object's footprint (its hull about
+   the TCP at each turn :func:`reach` may take, :func:`held_footprints`; :func:`bin_view`, the robot
+   filtered out; :func:`~graspkit.cell.bincell.lowest_spot`); a bin filled to within
    :data:`~graspkit.cell.bincell.BIN_HEADROOM` of its rim there is swapped for an empty one first
    (:func:`~graspkit.cell.bincell.empty_bin`: an operator's bin change; the objects taken away count
    as sorted into it); the arm returns home.
@@ -57,8 +58,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from graspkit.cell.bincell import (ALL_BINS, BIN_CAMERA_SIZE, BIN_HEADROOM, BIN_WALL, BINS, CLASSIFY_SIZE, MANUAL,
-                                   SHOW_TCP, BinCell, build_bin_cell, empty_bin, in_bin, lowest_spot, object_points,
-                                   place_spot)
+                                   PLACE_LEVEL, SHOW_TCP, BinCell, build_bin_cell, empty_bin, footprint, in_bin,
+                                   lowest_spot, object_points, place_spot, shape_bounds)
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor
 from graspkit.cell.motion import Attachment, Kinematics, Planner, Unreachable, time_parameterise, top_down_rotation
@@ -422,25 +423,49 @@ def bin_view(cell: BinCell, rig: CameraRig, data, rng: np.random.Generator | Non
     return pts @ T[:3, :3].T + T[:3, 3]
 
 
-def choose_place(br: BinRun, data, name: str, held: int | None, radius: float, sent: int = 0,
-                 rng: np.random.Generator | None = None) -> tuple[float, float, float, bool]:
-    """Where over bin ``name`` the TCP lets go of what it holds (object ``held``, reaching
-    ``radius`` about the TCP): ``(x, y, surface, swapped)``. The lowest spot the camera above the
-    bin sees (:func:`bin_view`, :func:`~graspkit.cell.bincell.lowest_spot`); when the surface
-    there is within :data:`~graspkit.cell.bincell.BIN_HEADROOM` of the rim, the bin is swapped for
-    an empty one first (``swapped``; a sorting cell's full-bin signal to its operator: the objects
-    taken away are kept in ``br.emptied``) and seen again. When the camera sees nothing there
-    (``surface`` infinite), the ``sent``-th fixed spot."""
+def choose_place(br: BinRun, data, name: str, held: int | None, shapes, sent: int = 0,
+                 rng: np.random.Generator | None = None) -> tuple[float, float, float, bool, int]:
+    """Where over bin ``name`` the TCP lets go of what it holds (object ``held``), and turned which
+    way: ``shapes`` are the held object's shapes about the TCP at each turn the TCP may take over
+    the bin, in :func:`reach`'s order (footprints, :func:`~graspkit.cell.bincell.footprint`; or one
+    radius, a disc for any turn). Returns ``(x, y, surface, swapped, turn)``: of each shape's lowest
+    spot the camera above the bin sees (:func:`bin_view`,
+    :func:`~graspkit.cell.bincell.lowest_spot`), the lowest, the first in ``shapes``' order among
+    those within :data:`~graspkit.cell.bincell.PLACE_LEVEL` of it (``turn``: its index). When the
+    surface there is within :data:`~graspkit.cell.bincell.BIN_HEADROOM` of the rim, the bin is
+    swapped for an empty one first (``swapped``; a sorting cell's full-bin signal to its operator:
+    the objects taken away are kept in ``br.emptied``) and seen again. When the camera sees nothing
+    there (``surface`` infinite), the ``sent``-th fixed spot."""
     (bx, by), inner = ALL_BINS[name]
     rig = br.bin_rigs[name]
-    cx, cy, surface = lowest_spot((bx, by), inner, radius, bin_view(br.cell, rig, data, rng, held))
+    shapes = list(shapes)
+    if not shapes:
+        raise ValueError("choose_place: no shape of the held object given")
+
+    def best(seen):
+        options = [lowest_spot((bx, by), inner, shape, seen) for shape in shapes]
+        low = min(o[2] for o in options)
+        k = next(i for i, o in enumerate(options) if o[2] <= low + PLACE_LEVEL)
+        return (*options[k], k)
+
+    cx, cy, surface, turn = best(bin_view(br.cell, rig, data, rng, held))
     swapped = bool(np.isfinite(surface) and surface > BIN_WALL - BIN_HEADROOM)
     if swapped:
         br.emptied.update({k: name for k in empty_bin(br.cell, data, name)})
-        cx, cy, surface = lowest_spot((bx, by), inner, radius, bin_view(br.cell, rig, data, rng, held))
+        cx, cy, surface, turn = best(bin_view(br.cell, rig, data, rng, held))
     if not np.isfinite(surface):
-        cx, cy = place_spot((bx, by), inner, ((-radius, -radius), (radius, radius)), sent)
-    return cx, cy, surface, swapped
+        cx, cy = place_spot((bx, by), inner, shape_bounds(shapes[turn]), sent)
+    return cx, cy, surface, swapped, turn
+
+
+def held_footprints(cell, data, held: int, yaws) -> list:
+    """The held object's footprint about the TCP (:func:`~graspkit.cell.bincell.footprint`) were
+    the TCP turned to each of ``yaws`` (top-down, :func:`~graspkit.cell.motion.top_down_rotation`),
+    from where its points hang now."""
+    tcp = data.site_xpos[cell.tcp_site]
+    R_now = data.site_xmat[cell.tcp_site].reshape(3, 3)
+    rel = object_points(cell, data, held) - tcp
+    return [footprint((rel @ (top_down_rotation(a) @ R_now.T).T)[:, :2]) for a in yaws]
 
 
 def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, attempt: int,
@@ -662,11 +687,14 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         pick.destination = MANUAL  # not sure enough to sort it: a person will
     t0 = time.perf_counter()
     sent = sum(q.destination == pick.destination for q in previous)
-    # the held object's footprint about the TCP, as a disc: reach() may turn the tool by a quarter
-    # or half turn over the bin, so any yaw must fit
+    # the held object's footprint about the TCP at each turn reach() may give the tool over the bin,
+    # in its order; the spot and turn chosen together, and reach() asked for that turn first (a
+    # disc for any turn, as before the twenty-eighth session, covered most of a bin's floor for a
+    # long object: one tall object standing anywhere read the bin as full)
     held_points, tcp = object_points(cell, data, held), data.site_xpos[cell.tcp_site]
-    r = float(np.linalg.norm(held_points[:, :2] - tcp[:2], axis=1).max())
-    cx, cy, surface, pick.bin_swapped = choose_place(br, data, pick.destination, held, r, sent, bin_rng)
+    turns = [yaw, yaw + np.pi, yaw + np.pi / 2, yaw - np.pi / 2]
+    cx, cy, surface, pick.bin_swapped, turn = choose_place(br, data, pick.destination, held,
+                                                           held_footprints(cell, data, held, turns), sent, bin_rng)
     pick.grasp["bin_surface"] = round(surface, 3) if np.isfinite(surface) else None
     hang = float(tcp[2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
@@ -678,9 +706,11 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     try:
         attached = _attachment(cell, data, held)
         planner.snapshot(data)
-        q_above = reach(planner, above, yaw, [ex.target, HOME], attached)
+        q_above = reach(planner, above, turns[turn], [ex.target, HOME], attached)
         to_bin = planner.plan(ex.target, q_above, attached=attached)
         _, R_above = planner.kin.forward(q_above)
+        # whether the arm could take the turn the spot was chosen for (reach() falls back to others)
+        pick.grasp["place_turn_kept"] = bool(R_above[:, 0] @ top_down_rotation(turns[turn])[:, 0] > np.cos(np.radians(5)))
         lower = planner.line(q_above, [cx, cy, release_z], R_above, check=False)
     except Unreachable as exc:
         return abort("unreachable", "to the bin: " + exc.reason, t0)
