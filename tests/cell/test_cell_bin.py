@@ -223,6 +223,21 @@ def test_the_lowest_spot_is_on_the_floor_the_bin_camera_sees_beside_a_box():
     assert lowest_spot(c, inner, 0.125, seen)[:2] == pytest.approx(tuple(c))
 
 
+def test_a_bin_filled_from_its_walls_takes_the_level_spot_farthest_from_its_middle():
+    c, inner, radius = np.array([0.47, 0.25]), 0.13, 0.05
+    xy = _bin_floor(c, inner)
+    level = np.c_[xy, np.zeros(len(xy))]
+    # spots 2 cm apart, the disc 1 cm inside the walls: offsets +-0.01 ... +-0.07; the first corner
+    x, y, h = lowest_spot(c, inner, radius, level, prefer="wall")
+    assert h == pytest.approx(0.0) and (x - c[0], y - c[1]) == pytest.approx((-0.07, -0.07))
+    # a box 8 cm tall over the -x half: the level spots are x offsets 0.05 and 0.07; the farthest corner
+    seen = np.c_[xy, np.where(xy[:, 0] < c[0], 0.08, 0.0)]
+    x, y, h = lowest_spot(c, inner, radius, seen, prefer="wall")
+    assert h == pytest.approx(0.0) and (x - c[0], y - c[1]) == pytest.approx((0.07, -0.07))
+    with pytest.raises(ValueError, match="prefer"):
+        lowest_spot(c, inner, radius, seen, prefer="left")
+
+
 def test_a_long_objects_footprint_finds_room_beside_a_tall_object_where_its_disc_reads_the_bin_full():
     # the twenty-seventh session's swaps: one bottle standing 18 cm tall 6 cm off the middle of a
     # bin (floor half side 13 cm), a held object 20 x 6 cm, its farthest point 10.4 cm from the TCP

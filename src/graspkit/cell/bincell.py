@@ -41,8 +41,13 @@ SPOT_STEP = 0.02
 #: the depth camera above each bin (a sorting cell's fill camera): m above the table, picture side
 BIN_CAMERA_HEIGHT = 0.9
 BIN_CAMERA_SIZE = 96
-#: m: spots whose surfaces are this close in height count as level (the one nearest the middle is taken)
+#: m: spots whose surfaces are this close in height count as level (:data:`PLACE_PREFER` picks one)
 PLACE_LEVEL = 0.01
+#: which level spot a bin cell lets go at: ``"wall"``, the one farthest from the bin's middle (a
+#: bin filled from its corners and walls in; twenty-eighth session), or ``"middle"``, the nearest
+#: (before: the first object went to the middle, and one let go standing there left no room for a
+#: long one beside it)
+PLACE_PREFER = "wall"
 #: m: a bin is full when what lies in it under the held object's footprint reaches within this of
 #: its rim: what is let go there would rest with less than this of itself below the rim, and slide off
 BIN_HEADROOM = 0.04
@@ -266,14 +271,16 @@ def surface_under(points: np.ndarray, centre, shape) -> float:
     return float(np.partition(z, len(z) - 1 - STRAY_POINTS)[len(z) - 1 - STRAY_POINTS])
 
 
-def lowest_spot(centre, inner: float, shape, seen: np.ndarray) -> tuple[float, float, float]:
+def lowest_spot(centre, inner: float, shape, seen: np.ndarray, prefer: str = "middle") -> tuple[float, float, float]:
     """Where the TCP lets go over a bin of floor half side ``inner`` around ``centre``, given what
     the bin's camera ``seen`` (world points ``(N, 3)`` of its floor and contents) and the held
     object's ``shape`` about the TCP: a radius (a disc, when the tool may turn any way over the bin)
     or its footprint at the yaw it will be let go at (:func:`footprint`). Returns ``(x, y,
     surface)``: the spot of a :data:`SPOT_STEP` grid, with the shape's bounds :data:`PLACE_MARGIN`
     inside the walls, whose surface under the shape (:func:`surface_under`) is lowest; spots within
-    :data:`PLACE_LEVEL` of it count as level, and the one nearest the bin's middle is taken. Without
+    :data:`PLACE_LEVEL` of it count as level, and the one nearest the bin's middle is taken
+    (``prefer="middle"``) or the one farthest from it (``"wall"``; the first in the grid's order
+    among equals). Without
     the camera a bin was filled at fixed spots in turn, whatever lay there: a box was let go on two
     others, above the rim, while the bin's far side was lower. A shape wider than the floor is let go
     centred over the middle (along that axis)."""
@@ -291,8 +298,12 @@ def lowest_spot(centre, inner: float, shape, seen: np.ndarray) -> tuple[float, f
         axes.append(steps + (b - steps.max()) / 2)  # centred in the free range
     spots = [c + (dx, dy) for dx in axes[0] for dy in axes[1]]
     heights = np.array([surface_under(seen, s, shape) for s in spots])
+    if prefer not in ("middle", "wall"):
+        raise ValueError(f"lowest_spot: prefer must be 'middle' or 'wall', got {prefer!r}")
     level = np.flatnonzero(heights <= heights.min() + PLACE_LEVEL)
-    best = min(level, key=lambda i: float(np.linalg.norm(spots[i] - c)))
+    off = np.array([float(np.linalg.norm(spots[i] - c)) for i in level])
+    # the farthest: rounded to a micrometre, so that the grid's symmetric corners tie and the first wins
+    best = level[int(np.argmin(off) if prefer == "middle" else np.argmax(np.round(off, 6)))]
     return float(spots[best][0]), float(spots[best][1]), float(heights[best])
 
 

@@ -58,7 +58,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from graspkit.cell.bincell import (ALL_BINS, BIN_CAMERA_SIZE, BIN_HEADROOM, BIN_WALL, BINS, CLASSIFY_SIZE, MANUAL,
-                                   PLACE_LEVEL, SHOW_TCP, BinCell, build_bin_cell, empty_bin, footprint, in_bin,
+                                   PLACE_LEVEL, PLACE_PREFER, SHOW_TCP, BinCell, build_bin_cell, empty_bin, footprint, in_bin,
                                    lowest_spot, object_points, place_spot, shape_bounds)
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor
@@ -443,7 +443,7 @@ def choose_place(br: BinRun, data, name: str, held: int | None, shapes, sent: in
         raise ValueError("choose_place: no shape of the held object given")
 
     def best(seen):
-        options = [lowest_spot((bx, by), inner, shape, seen) for shape in shapes]
+        options = [lowest_spot((bx, by), inner, shape, seen, PLACE_PREFER) for shape in shapes]
         low = min(o[2] for o in options)
         k = next(i for i, o in enumerate(options) if o[2] <= low + PLACE_LEVEL)
         return (*options[k], k)
