@@ -43,11 +43,13 @@ BIN_CAMERA_HEIGHT = 0.9
 BIN_CAMERA_SIZE = 96
 #: m: spots whose surfaces are this close in height count as level (:data:`PLACE_PREFER` picks one)
 PLACE_LEVEL = 0.01
-#: which level spot a bin cell lets go at: ``"wall"``, the one farthest from the bin's middle (a
-#: bin filled from its corners and walls in; twenty-eighth session), or ``"middle"``, the nearest
-#: (before: the first object went to the middle, and one let go standing there left no room for a
-#: long one beside it)
-PLACE_PREFER = "wall"
+#: which level spot a bin cell lets go at: ``"middle"``, the nearest the bin's middle, or ``"wall"``,
+#: the farthest from it (a bin filled from its corners and walls in). ``"wall"`` cut the bin swaps
+#: from 19 to 4 in 113 placements (twenty-eighth session, seeds 43-46), but it let go three times
+#: as many bottles early, 17-29 cm up, where the bottle touched a wall on the way down, and in the
+#: demo's seed one such bottle fell out of the bin: it stays off until the held object keeps more
+#: room from the walls (benchmarks/protocols/session28_bin2.md)
+PLACE_PREFER = "middle"
 #: m: a bin is full when what lies in it under the held object's footprint reaches within this of
 #: its rim: what is let go there would rest with less than this of itself below the rim, and slide off
 BIN_HEADROOM = 0.04
