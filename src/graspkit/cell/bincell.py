@@ -286,6 +286,8 @@ def lowest_spot(centre, inner: float, shape, seen: np.ndarray, prefer: str = "mi
     the camera a bin was filled at fixed spots in turn, whatever lay there: a box was let go on two
     others, above the rim, while the bin's far side was lower. A shape wider than the floor is let go
     centred over the middle (along that axis)."""
+    if prefer not in ("middle", "wall"):
+        raise ValueError(f"lowest_spot: prefer must be 'middle' or 'wall', got {prefer!r}")
     c = np.asarray(centre, float)[:2]
     lo, hi = shape_bounds(shape)
     room = inner - PLACE_MARGIN
@@ -300,8 +302,6 @@ def lowest_spot(centre, inner: float, shape, seen: np.ndarray, prefer: str = "mi
         axes.append(steps + (b - steps.max()) / 2)  # centred in the free range
     spots = [c + (dx, dy) for dx in axes[0] for dy in axes[1]]
     heights = np.array([surface_under(seen, s, shape) for s in spots])
-    if prefer not in ("middle", "wall"):
-        raise ValueError(f"lowest_spot: prefer must be 'middle' or 'wall', got {prefer!r}")
     level = np.flatnonzero(heights <= heights.min() + PLACE_LEVEL)
     off = np.array([float(np.linalg.norm(spots[i] - c)) for i in level])
     # the farthest: rounded to a micrometre, so that the grid's symmetric corners tie and the first wins

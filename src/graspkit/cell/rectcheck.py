@@ -89,20 +89,28 @@ def _hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return points, f
 
 
-def label_scene(cell, data, picture, mask: np.ndarray, rng: np.random.Generator, gripper=None):
-    """The grasp simulator's :class:`~graspkit.sim.tabletop.Scene` of this picture: its ground-truth
-    image grasps, labelled from the object's collision geometry (module docstring), and its world
-    for :func:`~graspkit.sim.tabletop.grasps_hold`."""
+def _labeller_world(cell, data):
+    """The labeller's ray-cast world of this cell's state: the table plane and the object's mesh
+    (:func:`object_mesh`); ``(world, object index, vertices)``."""
     from graspkit.sim.raycast import MeshScene
-    from graspkit.sim.tabletop import Gripper, Scene, SceneConfig, antipodal_grasps, project_grasps, table_mesh
+    from graspkit.sim.tabletop import table_mesh
 
-    g = gripper or Gripper()
     v, f = object_mesh(cell, data)
     v = v.copy()
     v[:, 2] = np.maximum(v[:, 2], 0.0)  # settled contacts sink a fraction of a mm below the table plane
     world = MeshScene()
     world.add(*table_mesh())
-    obj = world.add(v, f)
+    return world, world.add(v, f), v
+
+
+def label_scene(cell, data, picture, mask: np.ndarray, rng: np.random.Generator, gripper=None):
+    """The grasp simulator's :class:`~graspkit.sim.tabletop.Scene` of this picture: its ground-truth
+    image grasps, labelled from the object's collision geometry (module docstring), and its world
+    for :func:`~graspkit.sim.tabletop.grasps_hold`."""
+    from graspkit.sim.tabletop import Gripper, Scene, SceneConfig, antipodal_grasps, project_grasps
+
+    g = gripper or Gripper()
+    world, obj, v = _labeller_world(cell, data)
     labels = antipodal_grasps(world, obj, v, g, rng)
     grasps, source = project_grasps(labels, picture.camera, picture.T_world_camera, g.jaw_sizes)
     H, W = picture.depth.shape
@@ -143,19 +151,13 @@ def top_grasps_of(obj, n_centres: int = 2000, seed: int = 0, gripper=None) -> di
     whatever the grasp model proposes."""
     from graspkit.cell.objects import object_spec
     from graspkit.cell.world import PICK_CENTRE, build_cell, place_object
-    from graspkit.sim.raycast import MeshScene
-    from graspkit.sim.tabletop import antipodal_grasps, table_mesh
+    from graspkit.sim.tabletop import antipodal_grasps
 
     spec = object_spec(obj, np.random.default_rng([0, 0, 9999])) if isinstance(obj, str) else obj
     cell = build_cell(spec)
     data = cell.new_data()
     place_object(cell, data, float(PICK_CENTRE[0]), float(PICK_CENTRE[1]), 0.0, settle_s=0.5)
-    v, f = object_mesh(cell, data)
-    v = v.copy()
-    v[:, 2] = np.maximum(v[:, 2], 0.0)
-    world = MeshScene()
-    world.add(*table_mesh())
-    index = world.add(v, f)
+    world, index, v = _labeller_world(cell, data)
     labels = antipodal_grasps(world, index, v, gripper or cell_gripper(), np.random.default_rng(seed),
                               n_centres=n_centres)
     n = len(labels["opening"])
