@@ -267,6 +267,16 @@ def test_a_long_objects_footprint_finds_room_beside_a_tall_object_where_its_disc
     assert x - c[0] == pytest.approx(0.01, abs=1e-6)  # the middle of its bounds (-0.16 .. 0.14) over the bin's
 
 
+def test_a_footprint_of_no_points_or_of_broken_points_is_refused():
+    for bad in (np.zeros((0, 2)), np.array([[0.0, 0.01], [np.nan, 0.02]])):
+        with pytest.raises(ValueError, match="footprint: expected finite"):
+            footprint(bad)
+    # one point still has a footprint: the margin's disc about it
+    lo, hi = shape_bounds(footprint(np.array([[0.02, -0.01]])))
+    assert lo == pytest.approx([0.02 - PLACE_MARGIN, -0.01 - PLACE_MARGIN], abs=1e-4)
+    assert hi == pytest.approx([0.02 + PLACE_MARGIN, -0.01 + PLACE_MARGIN], abs=1e-4)
+
+
 def test_held_footprints_turn_with_the_tool():
     import mujoco
 
