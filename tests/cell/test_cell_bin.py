@@ -294,7 +294,8 @@ def test_held_footprints_turn_with_the_tool():
         closing = d.site_xmat[cell.tcp_site].reshape(3, 3)[:, 1]
         now = float(np.arctan2(closing[1], closing[0]))
         assert top_down_rotation(now) == pytest.approx(d.site_xmat[cell.tcp_site].reshape(3, 3), abs=2e-3)  # home: within 0.1 deg of straight down
-        same, quarter, half = binpick.held_footprints(cell, d, 0, [now, now + np.pi / 2, now + np.pi])
+        same, quarter, half = binpick.held_footprints(cell, d, object_points(cell, d, 0),
+                                                      [now, now + np.pi / 2, now + np.pi])
         lo, hi = shape_bounds(same)
         assert lo == pytest.approx(rel.min(axis=0) - PLACE_MARGIN, abs=1e-3)
         assert hi == pytest.approx(rel.max(axis=0) + PLACE_MARGIN, abs=1e-3)

@@ -62,7 +62,8 @@ from graspkit.cell.bincell import (ALL_BINS, BIN_CAMERA_SIZE, BIN_HEADROOM, BIN_
                                    lowest_spot, object_points, place_spot, shape_bounds)
 from graspkit.cell.camera import CameraRig
 from graspkit.cell.execute import CLOSED, OPEN, Executor
-from graspkit.cell.motion import Attachment, Kinematics, Planner, Unreachable, time_parameterise, top_down_rotation
+from graspkit.cell.motion import (Attachment, Kinematics, Planner, Unreachable, rotation_angle, time_parameterise,
+                                  top_down_rotation)
 from graspkit.cell.objects import DEFAULT_BIN, object_spec
 from graspkit.cell.world import HOME, PICK_CENTRE
 
@@ -368,6 +369,11 @@ def plan_approach(br: BinRun, target):
         br.set_tool(active)
 
 
+def reach_turns(yaw: float) -> list[float]:
+    """The tool's turns :func:`reach` tries, in its order: ``yaw``, a half turn, a quarter either way."""
+    return [yaw, yaw + np.pi, yaw + np.pi / 2, yaw - np.pi / 2]
+
+
 def reach(planner: Planner, p, yaw: float, seeds, attached=None) -> np.ndarray:
     """Arm joints with the TCP at ``p`` pointing down, turned ``yaw`` about the vertical or, when that
     collides or has no IK, a quarter or half turn more (what the TCP holds hangs below it, so any
@@ -376,7 +382,7 @@ def reach(planner: Planner, p, yaw: float, seeds, attached=None) -> np.ndarray:
 
     last = None
     seeds = list(seeds) + [seed_towards(planner.kin, p[:2])]
-    for a in (yaw, yaw + np.pi, yaw + np.pi / 2, yaw - np.pi / 2):
+    for a in reach_turns(yaw):
         # the solution nearest the first seed; when it collides, each seed's own (another elbow or
         # shoulder: over the plastic bin the one nearest the carrying pose put the upper arm into
         # the bin's wall at every turn of the tool, while the one from the base turned towards the
@@ -458,13 +464,13 @@ def choose_place(br: BinRun, data, name: str, held: int | None, shapes, sent: in
     return cx, cy, surface, swapped, turn
 
 
-def held_footprints(cell, data, held: int, yaws) -> list:
+def held_footprints(cell, data, points: np.ndarray, yaws) -> list:
     """The held object's footprint about the TCP (:func:`~graspkit.cell.bincell.footprint`) were
     the TCP turned to each of ``yaws`` (top-down, :func:`~graspkit.cell.motion.top_down_rotation`),
-    from where its points hang now."""
+    from where its ``points`` (world, :func:`~graspkit.cell.bincell.object_points`) hang now."""
     tcp = data.site_xpos[cell.tcp_site]
     R_now = data.site_xmat[cell.tcp_site].reshape(3, 3)
-    rel = object_points(cell, data, held) - tcp
+    rel = np.asarray(points, float) - tcp
     return [footprint((rel @ (top_down_rotation(a) @ R_now.T).T)[:, :2]) for a in yaws]
 
 
@@ -692,9 +698,10 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
     # disc for any turn, as before the twenty-eighth session, covered most of a bin's floor for a
     # long object: one tall object standing anywhere read the bin as full)
     held_points, tcp = object_points(cell, data, held), data.site_xpos[cell.tcp_site]
-    turns = [yaw, yaw + np.pi, yaw + np.pi / 2, yaw - np.pi / 2]
+    turns = reach_turns(yaw)
     cx, cy, surface, pick.bin_swapped, turn = choose_place(br, data, pick.destination, held,
-                                                           held_footprints(cell, data, held, turns), sent, bin_rng)
+                                                           held_footprints(cell, data, held_points, turns), sent,
+                                                           bin_rng)
     pick.grasp["bin_surface"] = round(surface, 3) if np.isfinite(surface) else None
     hang = float(tcp[2] - data.xpos[cell.object_bodies[held]][2]) + 0.05
     above = np.array([cx, cy, BIN_WALL + max(0.12, hang + 0.08)])
@@ -710,7 +717,7 @@ def pick_once(br: BinRun, data, ex: Executor, scene_cfg, material, run: int, att
         to_bin = planner.plan(ex.target, q_above, attached=attached)
         _, R_above = planner.kin.forward(q_above)
         # whether the arm could take the turn the spot was chosen for (reach() falls back to others)
-        pick.grasp["place_turn_kept"] = bool(R_above[:, 0] @ top_down_rotation(turns[turn])[:, 0] > np.cos(np.radians(5)))
+        pick.grasp["place_turn_kept"] = bool(rotation_angle(R_above, top_down_rotation(turns[turn])) < np.radians(5))
         lower = planner.line(q_above, [cx, cy, release_z], R_above, check=False)
     except Unreachable as exc:
         return abort("unreachable", "to the bin: " + exc.reason, t0)

@@ -214,15 +214,13 @@ def tip_profile() -> tuple[np.ndarray, np.ndarray]:
     ex.target = d.qpos[cell.arm_qpos].copy()
     ex.grip = CLOSED
     m = cell.model
-    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     gaps, drops = [], []
     for _ in range(300):
         ex.hold(m.opt.timestep)
         approach = d.site_xmat[cell.tcp_site].reshape(3, 3)[:, 2]
         closing = d.site_xmat[cell.tcp_site].reshape(3, 3)[:, 1]
         tcp = d.site_xpos[cell.tcp_site]
-        reach = max(float(np.max((d.geom_xpos[g] + (corners * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T - tcp)
-                                 @ approach)) for g in cell.pad_geoms)
+        reach = max(float(np.max((_geom_corners(m, d, int(g)) - tcp) @ approach)) for g in cell.pad_geoms)
         right, left = cell.pad_geoms[0], cell.pad_geoms[2]
         sep = abs(float((d.geom_xpos[right] - d.geom_xpos[left]) @ closing))
         gaps.append(sep - m.geom_size[right][1] - m.geom_size[left][1])
