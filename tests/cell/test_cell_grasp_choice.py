@@ -236,8 +236,9 @@ def test_in_the_cell_a_grasp_along_the_cartons_long_side_is_refused_and_the_next
         (box,) = object_spec("carton", np.random.default_rng([2, 0, 9999])).parts  # TabletopCell's own draw
         short, long = 2 * min(box.size[:2]), 2 * max(box.size[:2])
         assert short + OPENING_MARGIN < stroke() < long - 0.01  # seed 2's carton (60 x 144 mm) makes the case
-        both = run_trial(tc, _Turned(predictor, keep=True), 2, 0, 0)
-        alone = run_trial(tc, _Turned(predictor, keep=False), 2, 0, 0)
+        # the choice among the given grasps alone (no fallback list: its peaks are the model's, not turned)
+        both = run_trial(tc, _Turned(predictor, keep=True), 2, 0, 0, fallback=False)
+        alone = run_trial(tc, _Turned(predictor, keep=False), 2, 0, 0, fallback=False)
     finally:
         tc.close()
     assert both.refused[0]["rank"] == 0 and both.refused[0]["why"] == "too wide", both.to_dict()
@@ -248,3 +249,47 @@ def test_in_the_cell_a_grasp_along_the_cartons_long_side_is_refused_and_the_next
     assert alone.rank is None and alone.cause == "no_fitting_grasp" and not alone.held, alone.to_dict()
     assert alone.execution_s == 0.0 and alone.grasp == {} and len(alone.refused) == 1  # nothing moved
     assert "stroke" in alone.reason
+
+
+def _two_blob_prediction(frame_A):
+    """Quality maps with two peaks 10 px apart (one peak for the extraction's 20 px spacing), angle 0
+    everywhere, width 20 px; the prediction as the predictor gives it (its grasps by the bundle's settings)."""
+    from types import SimpleNamespace
+
+    from graspkit.grasp.extract import ExtractionSettings, extract_grasps
+    from graspkit.grasp.transform import Frame
+
+    S = 64
+    yy, xx = np.mgrid[0:S, 0:S].astype(float)
+    q = 0.9 * np.exp(-((xx - 30) ** 2 + (yy - 32) ** 2) / 8) + 0.6 * np.exp(-((xx - 40) ** 2 + (yy - 32) ** 2) / 8)
+    maps = {"quality": q, "cos": np.ones((S, S)), "sin": np.zeros((S, S)), "width": np.full((S, S), 20.0)}
+    predictor = SimpleNamespace(extraction=ExtractionSettings(), transform=SimpleNamespace(width_scale=1.0, jaw_ratio=0.5))
+    frame = Frame(np.asarray(frame_A, float), S)
+    first = frame.inverse().map_grasps(extract_grasps(maps, 1.0, 0.5, predictor.extraction))
+    return predictor, SimpleNamespace(grasps=first, maps=maps, frame=frame, workspace=None)
+
+
+@pytest.mark.parametrize("A", [[[1, 0, 0], [0, 1, 0]], [[0.5, 0, -10], [0, 0.5, 4]]])
+def test_the_fallback_candidates_follow_the_predictors_own_with_the_second_peak(A):
+    from graspkit.cell.tabletop import candidates
+
+    predictor, prediction = _two_blob_prediction(A)
+    first = prediction.grasps
+    assert len(first) == 1  # the 20 px spacing keeps only the better peak
+    grasps, n = candidates(predictor, prediction)
+    assert n == 1
+    # the predictor's grasp comes first, unchanged
+    for f in ("x", "y", "angle", "opening", "quality"):
+        assert getattr(grasps, f)[0] == pytest.approx(getattr(first, f)[0])
+    # the finer spacing finds the second peak, at (40, 32) input pixels: in the image, A^-1 of it
+    M = np.linalg.inv(np.vstack([A, [0, 0, 1]]))
+    x2, y2 = (M @ [40, 32, 1])[:2]
+    second = [i for i in range(n, len(grasps)) if abs(grasps.x[i] - x2) < 1 and abs(grasps.y[i] - y2) < 1]
+    assert second, (grasps.x, grasps.y, x2, y2)
+    assert grasps.quality[second[0]] < grasps.quality[0]
+    # none of the extra ones repeats the first (within 2 px and 10 degrees)
+    d = np.hypot(grasps.x[n:] - first.x[0], grasps.y[n:] - first.y[0])
+    assert np.all(d > 2.0)
+    # without the fallback the list is the predictor's alone
+    only, m = candidates(predictor, prediction, fallback=False)
+    assert m == 1 and len(only) == 1 and only.x[0] == first.x[0]

@@ -3,7 +3,8 @@
 One object at a time lies at a random pose (position within :data:`POSITION_SPREAD` of the pick
 centre, any yaw) on the table. The camera takes one RGB-D picture (with the stereo sensor model),
 the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
-best :data:`TOP_K` grasps, sorted by quality, and the best one the gripper can execute is executed
+best :data:`TOP_K` grasps, sorted by quality (then, when none of them does, the peaks of a finer
+extraction, :func:`candidates`), and the best one the gripper can execute is executed
 (:func:`choose_grasp`): the first whose required opening (:func:`required_opening`: the gap the
 object needs around the TCP along the closing line, robot frame, from the depth, where the open
 jaws would come down: :func:`graspkit.cell.execute.open_jaws`) plus
@@ -43,7 +44,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -74,6 +75,15 @@ JAW_MARGIN = 0.003  #: m added to the open jaws' measured reach (the TCP's 1 mm,
 PUSH_LIMIT = 0.02  # m the object may move while the gripper comes down, before closing
 TABLE_FORCE_LIMIT = 20.0  # N of a robot-table contact that counts as a collision
 TOP_K = 5  # grasps asked of the predictor (its extraction's default), best quality first
+#: when none of those fits, more peaks of the same quality maps: the extraction keeps peaks 20 px
+#: apart (a mug, 60-80 px across, gets one or two, often both across its body), so the cell also
+#: reads up to FALLBACK_TOP_K peaks FALLBACK_PEAK_DISTANCE px apart with the bundle's other settings
+#: (its plateau centre then looks that far around a peak) and tries those not already among the
+#: first (FALLBACK_SAME_PX and FALLBACK_SAME_ANGLE) after them, best quality first
+FALLBACK_PEAK_DISTANCE = 6
+FALLBACK_TOP_K = 15
+FALLBACK_SAME_PX = 2.0
+FALLBACK_SAME_ANGLE = np.deg2rad(10.0)
 #: m the open gap must exceed the required opening: the IK puts the TCP within POSITION_TOL (1 mm)
 #: of its target, so along the closing line one pad may come down 1 mm nearer its side of the
 #: object; both pads stay outside it only if the gap is the required opening plus twice that
@@ -90,7 +100,8 @@ class Trial:
     cause: str | None
     held: bool
     grasp: dict = field(default_factory=dict)  # image grasp + robot grasp
-    rank: int | None = None  # the executed grasp's place in the predictor's list (0: its best)
+    rank: int | None = None  # the executed grasp's place in the candidates' list (0: the predictor's best)
+    first_candidates: int = 0  # how many of the candidates are the predictor's (the rest: the finer extraction's)
     refused: list = field(default_factory=list)  # the better grasps passed over: rank, required opening, why
     reason: str = ""  # the planner's reason for an unreachable target
     render_ms: float = 0.0  # the simulated camera's picture (software OpenGL; not perception)
@@ -182,6 +193,32 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
                       "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
 
 
+def candidates(predictor, prediction, fallback: bool = True):
+    """The image grasps the cell tries, in order: the predictor's own (``prediction.grasps``, best
+    quality first), then, with ``fallback``, the peaks of a finer extraction of the same maps
+    (:data:`FALLBACK_PEAK_DISTANCE`, :data:`FALLBACK_TOP_K`) that are not already listed, best first.
+    Returns ``(grasps, n_first)``: the :class:`graspkit.geometry.Grasps` and how many are the predictor's."""
+    from graspkit.geometry.grasp import Grasps, angle_difference
+    from graspkit.grasp.extract import extract_grasps
+
+    first = prediction.grasps
+    if not fallback:
+        return first, len(first)
+    settings = replace(predictor.extraction, min_distance=FALLBACK_PEAK_DISTANCE, top_k=FALLBACK_TOP_K)
+    more = prediction.frame.inverse().map_grasps(extract_grasps(
+        prediction.maps, predictor.transform.width_scale, predictor.transform.jaw_ratio, settings,
+        prediction.workspace))
+    if len(first) and len(more):
+        near = np.hypot(more.x[:, None] - first.x[None], more.y[:, None] - first.y[None]) <= FALLBACK_SAME_PX
+        same = near & (angle_difference(more.angle[:, None], first.angle[None]) <= FALLBACK_SAME_ANGLE)
+        more = more[np.flatnonzero(~same.any(axis=1))]
+    if not len(more):
+        return first, len(first)
+    both = Grasps(*(np.concatenate([getattr(first, f), getattr(more, f)]) for f in
+                    ("x", "y", "angle", "opening", "jaw", "quality")))
+    return both, len(first)
+
+
 def closing_height(top: float, width: float) -> float:
     """The TCP's height (table frame, m) when the jaws close: :data:`GRASP_DEPTH` below the local
     ``top``, but high enough that the pad tips, which the linkage swings forward as they close,
@@ -235,11 +272,13 @@ def required_opening(world: np.ndarray, centre, closing, z_tcp: float | None = N
 
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
-              on_frame: Callable | None = None, rect: bool = True, rect_gripper=None) -> Trial:
+              on_frame: Callable | None = None, rect: bool = True, rect_gripper=None,
+              fallback: bool = True) -> Trial:
     """One pick of ``tc``'s object at a random pose (see the module's protocol). ``rect``: also
     judge the model's candidates by the rectangle metric and the holds-check
     (:func:`graspkit.cell.rectcheck.judge`; its own generator, so the trial is the same without);
-    ``rect_gripper``: the judges' :class:`graspkit.sim.tabletop.Gripper` (default: the simulator's)."""
+    ``rect_gripper``: the judges' :class:`graspkit.sim.tabletop.Gripper` (default: the simulator's);
+    ``fallback``: after the predictor's grasps, try a finer extraction's (:func:`candidates`)."""
     wall0 = time.perf_counter()
     cell = tc.cell
     rng = np.random.default_rng([seed, index, trial])
@@ -255,6 +294,8 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     result.render_ms = (time.perf_counter() - t0) * 1e3
     t0 = time.perf_counter()
     prediction = predictor.predict((picture.rgb, picture.depth), top_k=TOP_K)
+    grasps, result.first_candidates = candidates(predictor, prediction, fallback)
+    prediction = replace(prediction, grasps=grasps)
     result.perception_ms = (time.perf_counter() - t0) * 1e3
     if rect:
         from graspkit.cell.rectcheck import judge
@@ -528,6 +569,9 @@ def summarise(trials: list[Trial], sim_time_s: float | None = None, rect_gripper
         # the rank of the grasp executed (0: the model's best), and trials where none was executed
         "ranks": {**{str(r): sum(t.rank == r for t in trials) for r in sorted({t.rank for t in trials if t.rank is not None})},
                   "none": sum(t.rank is None for t in trials)},
+        # trials whose executed grasp came from the finer extraction (none of the predictor's was taken)
+        "fallback": {"executed": sum(t.rank is not None and t.rank >= t.first_candidates for t in trials),
+                     "successes": sum(t.success and t.rank >= t.first_candidates for t in trials)},
         "per_object": per,
         "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
         "sim_time_s": round(sim, 2),
