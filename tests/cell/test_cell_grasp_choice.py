@@ -293,3 +293,78 @@ def test_the_fallback_candidates_follow_the_predictors_own_with_the_second_peak(
     # without the fallback the list is the predictor's alone
     only, m = candidates(predictor, prediction, fallback=False)
     assert m == 1 and len(only) == 1 and only.x[0] == first.x[0]
+
+
+def _top_down_picture(shapes, size: int = 320, height: float = 0.45):
+    """A camera 0.45 m straight above (0, 0.5) and what it sees: the table (z 0) and ``shapes``, each
+    ``(inside(x, y) -> bool array, top z)``, depth by ray (a pixel sees a shape's top where its ray
+    meets the top inside the shape's outline)."""
+    from types import SimpleNamespace
+
+    from graspkit.geometry import PinholeCamera
+
+    cam = PinholeCamera.from_fov(50.0, size, size)
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # camera x = world x, camera y = world -y, looking down
+    T[:3, 3] = [0.0, 0.5, height]
+    ys, xs = np.mgrid[0:size, 0:size].astype(float)
+    rx, ry = (xs - cam.cx) / cam.fx, (ys - cam.cy) / cam.fy  # ray per unit depth, camera frame
+    depth = np.full((size, size), height)
+    for inside, top in shapes:
+        z = height - top
+        wx, wy = rx * z, 0.5 - ry * z
+        hit = inside(wx, wy) & (z < depth)
+        depth[hit] = z
+    return SimpleNamespace(camera=cam, depth=depth.astype(np.float32), T_world_camera=T)
+
+
+def _image_grasp(picture, x: float, y: float, z: float, angle: float, opening_px: float = 60.0):
+    """A one-grasp prediction at world point (x, y, z), image angle ``angle``."""
+    from graspkit.geometry import Grasps
+    from graspkit.grasp.inference import Prediction
+
+    T = np.linalg.inv(picture.T_world_camera)
+    u, v = picture.camera.project((T[:3, :3] @ [x, y, z] + T[:3, 3])[None])
+    g = Grasps.from_arrays(u, v, [angle], [opening_px], [20.0], [1.0])
+    return Prediction(grasps=g, maps={}, frame=None, ms_forward=0.0, ms_total=0.0)
+
+
+def test_a_grasp_off_a_round_objects_axis_moves_onto_it_and_a_long_bar_is_not_moved():
+    from graspkit.cell.tabletop import centre_across, centred_grasp, grasp_in_world, picture_cloud
+
+    r, h, cx, cy = 0.035, 0.06, 0.01, 0.49  # a 70 mm cylinder, 60 mm tall
+    pic = _top_down_picture([(lambda x, y: (x - cx) ** 2 + (y - cy) ** 2 <= r * r, h)])
+    cloud = picture_cloud(pic)
+    # closing along world x (image angle 0), 20 mm off the axis in y: the pads' strip (11 mm either
+    # side of the line) comes within 9 mm of the axis, where the chord is 2 sqrt(35^2 - 9^2) = 67.6 mm
+    pred = _image_grasp(pic, cx, cy + 0.02, h, 0.0)
+    here = grasp_in_world(pred, pic, 0, cloud)
+    assert here["required"] == pytest.approx(2 * np.sqrt(r ** 2 - (0.02 - PAD_HALF_WIDTH) ** 2), abs=0.003)
+    one, shift = centre_across(pred, pic, 0, here, cloud)
+    assert abs(shift) == pytest.approx(0.02, abs=0.002)
+    g, moved, s = centred_grasp(pred, pic, 0, cloud)
+    assert moved is not None and s == shift
+    assert (g["x"], g["y"]) == (pytest.approx(cx, abs=0.002), pytest.approx(cy, abs=0.002))
+    assert g["required"] == pytest.approx(2 * r, abs=0.004)  # through the axis: the diameter, which fits
+    # a bar 200 mm long across the closing line goes on beyond the 80 mm reach: its middle is unknown
+    bar = _top_down_picture([(lambda x, y: (np.abs(x - cx) <= 0.02) & (np.abs(y - cy) <= 0.1), 0.03)])
+    pb = _image_grasp(bar, cx, cy + 0.03, 0.03, 0.0)
+    cb = picture_cloud(bar)
+    assert centre_across(pb, bar, 0, grasp_in_world(pb, bar, 0, cb), cb) is None
+
+
+def test_a_move_that_would_not_fit_the_stroke_is_not_made():
+    from graspkit.cell.tabletop import centre_across, centred_grasp, fits, grasp_in_world, picture_cloud, stroke
+
+    r, h, cx, cy = 0.044, 0.05, 0.0, 0.5  # 88 mm across: only a chord off the axis fits the jaws
+    pic = _top_down_picture([(lambda x, y: (x - cx) ** 2 + (y - cy) ** 2 <= r * r, h)])
+    cloud = picture_cloud(pic)
+    pred = _image_grasp(pic, cx, cy + 0.03, h, 0.0)  # the strip's inner edge 19 mm off the axis: a 79 mm chord
+    here = grasp_in_world(pred, pic, 0, cloud)
+    assert here["required"] == pytest.approx(2 * np.sqrt(r ** 2 - (0.03 - PAD_HALF_WIDTH) ** 2), abs=0.003)
+    assert fits(here["required"]) and not fits(2 * r)
+    assert 2 * r > stroke()
+    one, shift = centre_across(pred, pic, 0, here, cloud)  # the move itself is found ...
+    assert abs(shift) == pytest.approx(0.03, abs=0.003)
+    g, moved, s = centred_grasp(pred, pic, 0, cloud)  # ... and not made
+    assert moved is None and s == 0.0 and g == here

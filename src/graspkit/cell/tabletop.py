@@ -4,7 +4,9 @@ One object at a time lies at a random pose (position within :data:`POSITION_SPRE
 centre, any yaw) on the table. The camera takes one RGB-D picture (with the stereo sensor model),
 the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
 best :data:`TOP_K` grasps, sorted by quality (then, when none of them does, the peaks of a finer
-extraction, :func:`candidates`), and the best one the gripper can execute is executed
+extraction, :func:`candidates`), each moved to the middle of the object across its closing line
+where the move is known and still fits (:func:`centred_grasp`), and the best one the gripper can
+execute is executed
 (:func:`choose_grasp`): the first whose required opening (:func:`required_opening`: the gap the
 object needs around the TCP along the closing line, robot frame, from the depth, where the open
 jaws would come down: :func:`graspkit.cell.execute.open_jaws`) plus
@@ -54,6 +56,7 @@ from graspkit.cell.motion import (POSITION_TOL, Attachment, Planner, Unreachable
                                   top_down_rotation)
 from graspkit.cell.objects import object_spec
 from graspkit.cell.world import BIN_CENTRE, BIN_INNER, BIN_WALL, HOME, PICK_CENTRE, Cell, build_cell, place_object
+from graspkit.geometry.grasp import Grasps, angle_difference
 
 POSITION_SPREAD = 0.05  # m, half side of the square the object's centre is drawn in
 APPROACH = 0.12  # m above the grasp height: the pre-grasp
@@ -84,6 +87,12 @@ FALLBACK_PEAK_DISTANCE = 6
 FALLBACK_TOP_K = 15
 FALLBACK_SAME_PX = 2.0
 FALLBACK_SAME_ANGLE = np.deg2rad(10.0)
+#: each grasp moves across its closing line to the middle of the object between the open jaws when
+#: that object ends within CENTRE_REACH (m) of the centre on both sides (CENTRE_EDGE of it: beyond,
+#: the object may go on out of the band) and the move is at least CENTRE_MIN_SHIFT (m)
+CENTRE_REACH = 0.08
+CENTRE_EDGE = 0.95
+CENTRE_MIN_SHIFT = 0.002
 #: m the open gap must exceed the required opening: the IK puts the TCP within POSITION_TOL (1 mm)
 #: of its target, so along the closing line one pad may come down 1 mm nearer its side of the
 #: object; both pads stay outside it only if the gap is the required opening plus twice that
@@ -102,6 +111,7 @@ class Trial:
     grasp: dict = field(default_factory=dict)  # image grasp + robot grasp
     rank: int | None = None  # the executed grasp's place in the candidates' list (0: the predictor's best)
     first_candidates: int = 0  # how many of the candidates are the predictor's (the rest: the finer extraction's)
+    centred_mm: float = 0.0  # how far the executed grasp was moved across its closing line (centred)
     refused: list = field(default_factory=list)  # the better grasps passed over: rank, required opening, why
     reason: str = ""  # the planner's reason for an unreachable target
     render_ms: float = 0.0  # the simulated camera's picture (software OpenGL; not perception)
@@ -139,19 +149,62 @@ class TabletopCell:
         self.rig.close()
 
 
-def grasp_in_world(prediction, picture, k: int = 0) -> dict:
+@dataclass(frozen=True)
+class PictureCloud:
+    """One picture's depth as world points, computed once for all its grasps: ``world`` ``(H, W, 3)``
+    (NaN where the camera saw nothing) and ``smooth``, the same with heights 3 x 3 median-filtered
+    (the stereo model leaves isolated pixels a few mm above the table far from the object, seen:
+    7-10 per picture, which the fit's farthest-point reach would take for the object; a median keeps
+    anything 2 px, 2.6 mm at the table, or larger)."""
+
+    world: np.ndarray
+    smooth: np.ndarray
+    px_per_m: float  # pixels per metre at the nearest depth seen: no point nearer the camera
+
+    def window(self, x: float, y: float, radius_m: float) -> tuple[slice, slice]:
+        """Rows and columns of the pixels that can show a point within ``radius_m`` (m, in the
+        plane across the view) of the one seen at pixel ``(x, y)``: a metre covers at most
+        ``px_per_m`` pixels anywhere in the picture."""
+        r = int(np.ceil(radius_m * self.px_per_m)) + 2
+        H, W = self.world.shape[:2]
+        c, row = int(round(x)), int(round(y))
+        return slice(max(row - r, 0), min(row + r + 1, H)), slice(max(c - r, 0), min(c + r + 1, W))
+
+
+def picture_cloud(picture) -> PictureCloud:
+    """:class:`PictureCloud` of ``picture`` (its camera, depth and camera pose)."""
+    from scipy.ndimage import median_filter
+
+    pts = picture.camera.depth_to_points(picture.depth, organised=True)
+    world = pts @ picture.T_world_camera[:3, :3].T + picture.T_world_camera[:3, 3]
+    smooth = world.copy()
+    smooth[..., 2] = median_filter(np.nan_to_num(world[..., 2], nan=0.0), size=3)
+    smooth[~np.isfinite(world[..., 2])] = np.nan
+    seen = picture.depth[picture.depth > 0]
+    nearest = float(seen.min()) if len(seen) else 1.0
+    return PictureCloud(world, smooth, max(picture.camera.fx, picture.camera.fy) / nearest)
+
+
+#: m around a grasp's centre that its conversion reads: the open jaws' links reach 74.1 mm along the
+#: closing line (execute.open_jaws), the centring band 80 mm across it
+WINDOW_M = 0.12
+
+
+def grasp_in_world(prediction, picture, k: int = 0, cloud: PictureCloud | None = None) -> dict:
     """The ``k``-th image grasp as a top-down robot grasp: centre ``(x, y)``, yaw, opening, and the
     highest table-frame point seen between the jaws (``top``), the object's width between the jaws
     (``width``, for the height rule) and the opening it needs around the TCP (``required``, for the fit);
-    ``{}`` when unusable."""
+    ``{}`` when unusable. ``cloud``: the picture's :func:`picture_cloud`, when already made."""
     from graspkit.geometry.robot import image_to_robot_grasps
 
     g = prediction.grasps[k:k + 1]
     cam, depth = picture.camera, picture.depth
+    cloud = cloud if cloud is not None else picture_cloud(picture)
+    # the pixels that can show a point within WINDOW_M of the centre (and the grasp's rectangle)
+    rows, cols = cloud.window(g.x[0], g.y[0], max(WINDOW_M, np.hypot(g.opening[0], g.jaw[0]) / 2 / cloud.px_per_m))
+    world, smooth = cloud.world[rows, cols], cloud.smooth[rows, cols]
     # the highest point between the jaws (the grasp's rectangle), from the noisy depth
-    pts = cam.depth_to_points(depth, organised=True)
-    world = pts @ picture.T_world_camera[:3, :3].T + picture.T_world_camera[:3, 3]
-    ys, xs = np.mgrid[0:cam.height, 0:cam.width]
+    ys, xs = np.mgrid[rows, cols]
     u = np.array([np.cos(g.angle[0]), -np.sin(g.angle[0])])  # closing direction on screen (y down)
     rel = np.stack([xs - g.x[0], ys - g.y[0]], axis=-1)
     along, across = rel @ u, rel @ np.array([-u[1], u[0]])
@@ -177,20 +230,61 @@ def grasp_in_world(prediction, picture, k: int = 0) -> dict:
     width = float(np.ptp(np.percentile(above[:, :2] @ rg.closing[0, :2], [2, 98]))) if len(above) else 0.0
     # the jaws close level (top-down grasp): the closing line is the closing direction on the table
     level = rg.closing[0, :2] / np.linalg.norm(rg.closing[0, :2])
-    # for the fit, heights 3 x 3 median-filtered: the stereo model leaves isolated pixels a few mm
-    # above the table far from the object (seen: 7-10 per picture), which the farthest-point reach
-    # would take for the object; a median keeps anything 2 px (2.6 mm at the table) or larger
-    from scipy.ndimage import median_filter
-
-    smooth = world.copy()
-    smooth[..., 2] = median_filter(np.nan_to_num(world[..., 2], nan=0.0), size=3)
-    smooth[~np.isfinite(world[..., 2])] = np.nan
-    return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "yaw": float(rg.yaw[0]),
-            "opening": float(rg.opening[0]), "top": top, "width": width,
+    # for the fit, the median-filtered heights (PictureCloud)
+    return {"x": float(rg.position[0, 0]), "y": float(rg.position[0, 1]), "z": float(rg.position[0, 2]),
+            "yaw": float(rg.yaw[0]), "opening": float(rg.opening[0]), "top": top, "width": width,
             "required": required_opening(smooth, rg.position[0, :2], level, closing_height(top, width)),
             "quality": float(g.quality[0]),
             "image": {"x": float(g.x[0]), "y": float(g.y[0]), "angle": float(g.angle[0]),
                       "opening_px": float(g.opening[0]), "jaw_px": float(g.jaw[0])}}
+
+
+def centre_across(prediction, picture, k: int, grasp: dict, cloud: PictureCloud):
+    """Rank ``k``'s image grasp moved across its closing line to the middle of the object between
+    the open jaws, or ``None`` when it stays: the object's points (more than :data:`OBJECT_ABOVE`
+    above the table) within half the stroke of the grasp centre along the closing line are taken,
+    and their extent across the line (1st to 99th percentile); when it ends within
+    :data:`CENTRE_REACH` on both sides the centre moves to its middle. ``grasp``: rank ``k``'s
+    :func:`grasp_in_world`. A round object (a cup) grasped off its axis is squeezed out sideways:
+    the contact normals lean from the closing line by more than the friction cone; through its
+    axis they do not."""
+    u = np.array([np.cos(grasp["yaw"]), np.sin(grasp["yaw"])])
+    w = np.array([-u[1], u[0]])
+    g = prediction.grasps[k:k + 1]
+    rows, cols = cloud.window(g.x[0], g.y[0], WINDOW_M)
+    pts = cloud.smooth[rows, cols].reshape(-1, 3)
+    pts = pts[np.isfinite(pts[:, 2]) & (pts[:, 2] > OBJECT_ABOVE)]
+    rel = pts[:, :2] - [grasp["x"], grasp["y"]]
+    along, across = rel @ u, rel @ w
+    band = across[(np.abs(along) <= stroke() / 2) & (np.abs(across) <= CENTRE_REACH)]
+    if len(band) < 10:
+        return None
+    lo, hi = np.percentile(band, [1, 99])
+    if hi >= CENTRE_EDGE * CENTRE_REACH or lo <= -CENTRE_EDGE * CENTRE_REACH:
+        return None  # the object goes on beyond the reach: its middle is not known here
+    shift = 0.5 * float(lo + hi)
+    if abs(shift) < CENTRE_MIN_SHIFT:
+        return None
+    target = np.array([grasp["x"] + shift * w[0], grasp["y"] + shift * w[1], grasp["z"]])
+    T = np.linalg.inv(picture.T_world_camera)
+    cx, cy = picture.camera.project((T[:3, :3] @ target + T[:3, 3])[None])
+    return Grasps.from_arrays(cx, cy, g.angle, g.opening, g.jaw, g.quality), shift
+
+
+def centred_grasp(prediction, picture, k: int, cloud: PictureCloud) -> tuple[dict, object, float]:
+    """Rank ``k``'s :func:`grasp_in_world`, moved by :func:`centre_across` where the moved grasp
+    still fits the stroke (a wall grasp of a mug, moved onto the mug's axis, would not, and stays).
+    Returns ``(grasp, image_grasp, shift)``: the robot grasp, the moved image grasp (``None`` when it
+    stays) and the move across the closing line (m, 0 when it stays)."""
+    here = grasp_in_world(prediction, picture, k, cloud)
+    moved = centre_across(prediction, picture, k, here, cloud) if here else None
+    if moved is None:
+        return here, None, 0.0
+    one, shift = moved
+    there = grasp_in_world(replace(prediction, grasps=one), picture, 0, cloud)
+    if there and there["required"] > 0 and fits(there["required"]):
+        return there, one, shift
+    return here, None, 0.0
 
 
 def candidates(predictor, prediction, fallback: bool = True):
@@ -198,7 +292,6 @@ def candidates(predictor, prediction, fallback: bool = True):
     quality first), then, with ``fallback``, the peaks of a finer extraction of the same maps
     (:data:`FALLBACK_PEAK_DISTANCE`, :data:`FALLBACK_TOP_K`) that are not already listed, best first.
     Returns ``(grasps, n_first)``: the :class:`graspkit.geometry.Grasps` and how many are the predictor's."""
-    from graspkit.geometry.grasp import Grasps, angle_difference
     from graspkit.grasp.extract import extract_grasps
 
     first = prediction.grasps
@@ -273,12 +366,13 @@ def required_opening(world: np.ndarray, centre, closing, z_tcp: float | None = N
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
               on_frame: Callable | None = None, rect: bool = True, rect_gripper=None,
-              fallback: bool = True) -> Trial:
+              fallback: bool = True, centre: bool = True) -> Trial:
     """One pick of ``tc``'s object at a random pose (see the module's protocol). ``rect``: also
     judge the model's candidates by the rectangle metric and the holds-check
     (:func:`graspkit.cell.rectcheck.judge`; its own generator, so the trial is the same without);
     ``rect_gripper``: the judges' :class:`graspkit.sim.tabletop.Gripper` (default: the simulator's);
-    ``fallback``: after the predictor's grasps, try a finer extraction's (:func:`candidates`)."""
+    ``fallback``: after the predictor's grasps, try a finer extraction's (:func:`candidates`);
+    ``centre``: move each grasp to the middle of the object across its closing line (:func:`centred`)."""
     wall0 = time.perf_counter()
     cell = tc.cell
     rng = np.random.default_rng([seed, index, trial])
@@ -296,23 +390,24 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     prediction = predictor.predict((picture.rgb, picture.depth), top_k=TOP_K)
     grasps, result.first_candidates = candidates(predictor, prediction, fallback)
     prediction = replace(prediction, grasps=grasps)
+    cloud = picture_cloud(picture)
     result.perception_ms = (time.perf_counter() - t0) * 1e3
-    if rect:
-        from graspkit.cell.rectcheck import judge
-
-        t0 = time.perf_counter()
-        result.rect = judge(cell, data, picture, np.isin(tc.rig.segmentation(data), cell.object_geoms),
-                            prediction.grasps,
-                            np.random.default_rng([seed, index, trial, 16]), rect_gripper)
-        result.rect["judge_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
     planner = tc.planner
     planner.snapshot(data)
     timers = {"perception": 0.0, "planning": 0.0}
+    # the image grasps as tried: a grasp the choice reached and centred is replaced by its move
+    tried = {f: getattr(grasps, f).copy() for f in ("x", "y", "angle", "opening", "jaw", "quality")}
+    shifts = np.zeros(len(grasps))
 
     def convert(k: int) -> dict:
         t = time.perf_counter()
         try:
-            return grasp_in_world(prediction, picture, k)
+            if not centre:
+                return grasp_in_world(prediction, picture, k, cloud)
+            g, moved, shifts[k] = centred_grasp(prediction, picture, k, cloud)
+            if moved is not None:
+                tried["x"][k], tried["y"][k] = moved.x[0], moved.y[0]
+            return g
         finally:
             timers["perception"] += (time.perf_counter() - t) * 1e3
 
@@ -327,6 +422,15 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     result.perception_ms += timers["perception"]
     result.planning_ms = timers["planning"]
     result.refused = refused
+    prediction = replace(prediction, grasps=Grasps(**tried))
+    if rect:  # the candidates as tried (the world has not moved since the picture)
+        from graspkit.cell.rectcheck import judge
+
+        t0 = time.perf_counter()
+        result.rect = judge(cell, data, picture, np.isin(tc.rig.segmentation(data), cell.object_geoms),
+                            prediction.grasps,
+                            np.random.default_rng([seed, index, trial, 16]), rect_gripper)
+        result.rect["judge_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
     if on_frame is not None:
         shown = prediction.grasps[rank:rank + 1] if rank is not None else prediction.grasps[:1]
         on_frame("camera", picture.rgb, shown if len(prediction.grasps) else None)
@@ -335,6 +439,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
         result.wall_s = time.perf_counter() - wall0
         return result
     result.rank, result.grasp = rank, grasp
+    result.centred_mm = round(float(shifts[rank]) * 1e3, 1)
     if result.rect.get("rectangle"):
         result.rectangle_ok, result.holds_ok = result.rect["rectangle"][rank], result.rect["holds"][rank]
     q_pre, R, to_pre, down, up = motion
