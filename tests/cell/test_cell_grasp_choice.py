@@ -237,8 +237,10 @@ def test_in_the_cell_a_grasp_along_the_cartons_long_side_is_refused_and_the_next
         short, long = 2 * min(box.size[:2]), 2 * max(box.size[:2])
         assert short + OPENING_MARGIN < stroke() < long - 0.01  # seed 2's carton (60 x 144 mm) makes the case
         # the choice among the given grasps alone (no fallback list: its peaks are the model's, not turned)
-        both = run_trial(tc, _Turned(predictor, keep=True), 2, 0, 0, fallback=False)
-        alone = run_trial(tc, _Turned(predictor, keep=False), 2, 0, 0, fallback=False)
+        both = run_trial(tc, _Turned(predictor, keep=True), 2, 0, 0, fallback=False, slide=False)
+        alone = run_trial(tc, _Turned(predictor, keep=False), 2, 0, 0, fallback=False, slide=False)
+        # slid along its closing line (the carton's long side), no offset lets a pad miss the top
+        slid = run_trial(tc, _Turned(predictor, keep=False), 2, 0, 0, fallback=False)
     finally:
         tc.close()
     assert both.refused[0]["rank"] == 0 and both.refused[0]["why"] == "too wide", both.to_dict()
@@ -249,6 +251,8 @@ def test_in_the_cell_a_grasp_along_the_cartons_long_side_is_refused_and_the_next
     assert alone.rank is None and alone.cause == "no_fitting_grasp" and not alone.held, alone.to_dict()
     assert alone.execution_s == 0.0 and alone.grasp == {} and len(alone.refused) == 1  # nothing moved
     assert "stroke" in alone.reason
+    assert slid.rank is None and slid.cause == "no_fitting_grasp" and slid.execution_s == 0.0
+    assert [r["rank"] for r in slid.refused] == [0, 1] and slid.refused[1]["why"] == "too wide"
 
 
 def _two_blob_prediction(frame_A):
@@ -368,3 +372,33 @@ def test_a_move_that_would_not_fit_the_stroke_is_not_made():
     assert abs(shift) == pytest.approx(0.03, abs=0.003)
     g, moved, s = centred_grasp(pred, pic, 0, cloud)  # ... and not made
     assert moved is None and s == 0.0 and g == here
+
+
+def test_a_grasp_across_a_mug_too_wide_slides_onto_its_wall_and_one_across_a_solid_disc_does_not():
+    from graspkit.cell.tabletop import SLIDE_SPAN, fits, grasp_in_world, picture_cloud, slide_along
+
+    cx, cy, r_out, r_in, h = 0.0, 0.5, 0.0465, 0.040, 0.08  # the YCB mug's body: 93 mm across, 6.5 mm wall
+
+    def ring(x, y):
+        rho = np.hypot(x - cx, y - cy)
+        return (rho >= r_in) & (rho <= r_out)
+
+    mug = _top_down_picture([(ring, h), (lambda x, y: np.hypot(x - cx, y - cy) < r_in, 0.008)])
+    cloud = picture_cloud(mug)
+    pred = _image_grasp(mug, cx, cy, h, 0.0)
+    here = grasp_in_world(pred, mug, 0, cloud)
+    assert not fits(here["required"])  # across the body
+    g, moved, t = slide_along(pred, mug, 0, cloud)
+    assert moved is not None
+    # the far wall leaves the links' reach (74.1 + 3 mm) once the centre is about 37-40 mm off the
+    # axis, and the near wall then stands between the jaws
+    assert 0.036 <= abs(t) <= 0.052, t
+    assert fits(g["required"]) and 0 < g["required"] < 0.03, g["required"]
+    assert np.hypot(g["x"] - cx, g["y"] - cy) == pytest.approx(abs(t), abs=0.003)
+    # a solid disc as wide: a pad would come down on it wherever the grasp slides
+    disc = _top_down_picture([(lambda x, y: np.hypot(x - cx, y - cy) <= r_out, h)])
+    cd = picture_cloud(disc)
+    pd = _image_grasp(disc, cx, cy, h, 0.0)
+    g2, moved2, t2 = slide_along(pd, disc, 0, cd)
+    assert moved2 is None and t2 == 0.0 and not fits(g2["required"])
+    assert SLIDE_SPAN >= r_out  # the search reaches beyond the disc's edge

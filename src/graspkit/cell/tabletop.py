@@ -5,8 +5,9 @@ centre, any yaw) on the table. The camera takes one RGB-D picture (with the ster
 the grasp job's default model (``graspkit.load("grasp-default")``, its public predictor) gives its
 best :data:`TOP_K` grasps, sorted by quality (then, when none of them does, the peaks of a finer
 extraction, :func:`candidates`), each moved to the middle of the object across its closing line
-where the move is known and still fits (:func:`centred_grasp`), and the best one the gripper can
-execute is executed
+where the move is known and still fits (:func:`centred_grasp`; when none fits, the first ones
+slid along their closing lines, :func:`slide_along`), and the best one the gripper can execute is
+executed
 (:func:`choose_grasp`): the first whose required opening (:func:`required_opening`: the gap the
 object needs around the TCP along the closing line, robot frame, from the depth, where the open
 jaws would come down: :func:`graspkit.cell.execute.open_jaws`) plus
@@ -93,6 +94,12 @@ FALLBACK_SAME_ANGLE = np.deg2rad(10.0)
 CENTRE_REACH = 0.08
 CENTRE_EDGE = 0.95
 CENTRE_MIN_SHIFT = 0.002
+#: when no candidate fits, the first SLIDE_RANKS are slid along their closing lines, SLIDE_STEP (m)
+#: at a time out to SLIDE_SPAN either way, nearest first, until the open jaws fit: one pad then comes
+#: down beside the object and the other into a hollow the camera sees (a mug's or cup's wall)
+SLIDE_RANKS = 3
+SLIDE_STEP = 0.004
+SLIDE_SPAN = 0.06
 #: m the open gap must exceed the required opening: the IK puts the TCP within POSITION_TOL (1 mm)
 #: of its target, so along the closing line one pad may come down 1 mm nearer its side of the
 #: object; both pads stay outside it only if the gap is the required opening plus twice that
@@ -112,6 +119,7 @@ class Trial:
     rank: int | None = None  # the executed grasp's place in the candidates' list (0: the predictor's best)
     first_candidates: int = 0  # how many of the candidates are the predictor's (the rest: the finer extraction's)
     centred_mm: float = 0.0  # how far the executed grasp was moved across its closing line (centred)
+    slid_mm: float = 0.0  # how far it was slid along its closing line (slide_along; 0: not slid)
     refused: list = field(default_factory=list)  # the better grasps passed over: rank, required opening, why
     reason: str = ""  # the planner's reason for an unreachable target
     render_ms: float = 0.0  # the simulated camera's picture (software OpenGL; not perception)
@@ -287,6 +295,32 @@ def centred_grasp(prediction, picture, k: int, cloud: PictureCloud) -> tuple[dic
     return here, None, 0.0
 
 
+def slide_along(prediction, picture, k: int, cloud: PictureCloud) -> tuple[dict, object, float]:
+    """Rank ``k``'s grasp (:func:`centred_grasp`) slid along its closing line to the nearest offset
+    (:data:`SLIDE_STEP` apart, out to :data:`SLIDE_SPAN` either way) where the open jaws fit with
+    something between them. On a solid object too wide for the stroke no offset fits (a pad would
+    come down on it); on a hollow one the pad on the inside comes down below the pads' floor, and a
+    grasp of the wall fits. Returns ``(grasp, image_grasp, offset)``: the slid robot grasp, its image
+    grasp and the offset (m); the unslid grasp, ``None`` and 0 when no offset fits."""
+    here, moved, _ = centred_grasp(prediction, picture, k, cloud)
+    if not here:
+        return here, None, 0.0
+    g = moved if moved is not None else prediction.grasps[k:k + 1]
+    u = np.array([np.cos(here["yaw"]), np.sin(here["yaw"])])
+    T = np.linalg.inv(picture.T_world_camera)
+    steps = int(round(SLIDE_SPAN / SLIDE_STEP))
+    for t in (SLIDE_STEP * i * sign for i in range(1, steps + 1) for sign in (-1, 1)):
+        target = np.array([here["x"] + t * u[0], here["y"] + t * u[1], here["z"]])
+        cx, cy = picture.camera.project((T[:3, :3] @ target + T[:3, 3])[None])
+        if not (0 <= cx[0] < picture.camera.width and 0 <= cy[0] < picture.camera.height):
+            continue
+        one = Grasps.from_arrays(cx, cy, g.angle, g.opening, g.jaw, g.quality)
+        there = grasp_in_world(replace(prediction, grasps=one), picture, 0, cloud)
+        if there and there["required"] > 0 and fits(there["required"]):
+            return there, one, float(t)
+    return here, None, 0.0
+
+
 def candidates(predictor, prediction, fallback: bool = True):
     """The image grasps the cell tries, in order: the predictor's own (``prediction.grasps``, best
     quality first), then, with ``fallback``, the peaks of a finer extraction of the same maps
@@ -366,13 +400,15 @@ def required_opening(world: np.ndarray, centre, closing, z_tcp: float | None = N
 
 def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
               on_frame: Callable | None = None, rect: bool = True, rect_gripper=None,
-              fallback: bool = True, centre: bool = True) -> Trial:
+              fallback: bool = True, centre: bool = True, slide: bool = True) -> Trial:
     """One pick of ``tc``'s object at a random pose (see the module's protocol). ``rect``: also
     judge the model's candidates by the rectangle metric and the holds-check
     (:func:`graspkit.cell.rectcheck.judge`; its own generator, so the trial is the same without);
     ``rect_gripper``: the judges' :class:`graspkit.sim.tabletop.Gripper` (default: the simulator's);
     ``fallback``: after the predictor's grasps, try a finer extraction's (:func:`candidates`);
-    ``centre``: move each grasp to the middle of the object across its closing line (:func:`centred`)."""
+    ``centre``: move each grasp to the middle of the object across its closing line
+    (:func:`centred_grasp`); ``slide``: when none fits, slide the first ones along their closing
+    lines (:func:`slide_along`)."""
     wall0 = time.perf_counter()
     cell = tc.cell
     rng = np.random.default_rng([seed, index, trial])
@@ -395,16 +431,23 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     planner = tc.planner
     planner.snapshot(data)
     timers = {"perception": 0.0, "planning": 0.0}
-    # the image grasps as tried: a grasp the choice reached and centred is replaced by its move
-    tried = {f: getattr(grasps, f).copy() for f in ("x", "y", "angle", "opening", "jaw", "quality")}
-    shifts = np.zeros(len(grasps))
+    # the image grasps as tried: a grasp the choice reached and moved is replaced by its move; after
+    # the n candidates come their first SLIDE_RANKS again, slid along their closing lines
+    n = len(grasps)
+    slides = min(SLIDE_RANKS, n) if slide else 0
+    tried = {f: np.concatenate([getattr(grasps, f), getattr(grasps, f)[:slides]])
+             for f in ("x", "y", "angle", "opening", "jaw", "quality")}
+    shifts, offsets = np.zeros(n + slides), np.zeros(n + slides)
 
     def convert(k: int) -> dict:
         t = time.perf_counter()
         try:
-            if not centre:
+            if k >= n:
+                g, moved, offsets[k] = slide_along(prediction, picture, k - n, cloud)
+            elif centre:
+                g, moved, shifts[k] = centred_grasp(prediction, picture, k, cloud)
+            else:
                 return grasp_in_world(prediction, picture, k, cloud)
-            g, moved, shifts[k] = centred_grasp(prediction, picture, k, cloud)
             if moved is not None:
                 tried["x"][k], tried["y"][k] = moved.x[0], moved.y[0]
             return g
@@ -418,7 +461,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
         finally:
             timers["planning"] += (time.perf_counter() - t) * 1e3
 
-    rank, grasp, motion, refused = choose_grasp(len(prediction.grasps), convert, plan)
+    rank, grasp, motion, refused = choose_grasp(n + slides, convert, plan)
     result.perception_ms += timers["perception"]
     result.planning_ms = timers["planning"]
     result.refused = refused
@@ -440,6 +483,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
         return result
     result.rank, result.grasp = rank, grasp
     result.centred_mm = round(float(shifts[rank]) * 1e3, 1)
+    result.slid_mm = round(float(offsets[rank]) * 1e3, 1)
     if result.rect.get("rectangle"):
         result.rectangle_ok, result.holds_ok = result.rect["rectangle"][rank], result.rect["holds"][rank]
     q_pre, R, to_pre, down, up = motion
@@ -674,9 +718,13 @@ def summarise(trials: list[Trial], sim_time_s: float | None = None, rect_gripper
         # the rank of the grasp executed (0: the model's best), and trials where none was executed
         "ranks": {**{str(r): sum(t.rank == r for t in trials) for r in sorted({t.rank for t in trials if t.rank is not None})},
                   "none": sum(t.rank is None for t in trials)},
-        # trials whose executed grasp came from the finer extraction (none of the predictor's was taken)
-        "fallback": {"executed": sum(t.rank is not None and t.rank >= t.first_candidates for t in trials),
-                     "successes": sum(t.success and t.rank >= t.first_candidates for t in trials)},
+        # trials whose executed grasp came from the finer extraction (none of the predictor's was
+        # taken), and those whose grasp was slid along its closing line (none of the list fitted)
+        "fallback": {"executed": sum(t.rank is not None and t.rank >= t.first_candidates and not t.slid_mm
+                                     for t in trials),
+                     "successes": sum(t.success and t.rank >= t.first_candidates and not t.slid_mm for t in trials)},
+        "slid": {"executed": sum(t.rank is not None and bool(t.slid_mm) for t in trials),
+                 "successes": sum(t.success and bool(t.slid_mm) for t in trials)},
         "per_object": per,
         "picks_per_hour_sim": round(ok / sim * 3600, 1) if sim > 0 else 0.0,
         "sim_time_s": round(sim, 2),
