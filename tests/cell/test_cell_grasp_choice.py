@@ -402,3 +402,20 @@ def test_a_grasp_across_a_mug_too_wide_slides_onto_its_wall_and_one_across_a_sol
     g2, moved2, t2 = slide_along(pd, disc, 0, cd)
     assert moved2 is None and t2 == 0.0 and not fits(g2["required"])
     assert SLIDE_SPAN >= r_out  # the search reaches beyond the disc's edge
+
+
+def test_the_summary_counts_the_trials_the_fallback_and_the_slide_decided():
+    from graspkit.cell.tabletop import Trial, summarise
+
+    def t(rank, first, slid, success):
+        return Trial(object="x", trial=0, success=success, cause=None if success else "missed", held=success,
+                     rank=rank, first_candidates=first, slid_mm=slid)
+
+    trials = [t(0, 5, 0.0, True),  # the model's best
+              t(6, 5, 0.0, True), t(7, 5, 0.0, False),  # the finer extraction's
+              t(9, 7, -40.0, True), t(2, 1, 44.0, False),  # slid (rank 2 of a 1 + 2 list, then slid)
+              Trial(object="x", trial=1, success=False, cause="no_fitting_grasp", held=False)]
+    s = summarise(trials)
+    assert s["fallback"] == {"executed": 2, "successes": 1}
+    assert s["slid"] == {"executed": 2, "successes": 1}
+    assert s["ranks"]["none"] == 1

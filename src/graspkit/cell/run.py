@@ -169,7 +169,10 @@ def _report(out: Path, summary: dict, results, frames) -> Path:
         f"{summary['successes']} successes ({summary['success_rate']:.1%}); held 10 cm for 3 s in "
         f"{summary['held_rate']:.1%}. Picks per hour (simulated time): {summary['picks_per_hour_sim']}. "
         f"Perception median {summary['perception_ms']['median']} ms; simulation ran "
-        f"{summary['real_time_factor']}x real time.", "trials")
+        f"{summary['real_time_factor']}x real time. When none of the model's grasps fitted, a finer "
+        f"extraction's decided {summary['fallback']['executed']} trials ({summary['fallback']['successes']} "
+        f"succeeded) and a grasp slid along its closing line {summary['slid']['executed']} "
+        f"({summary['slid']['successes']} succeeded).", "trials")
     o = rep.section("Per object")
     o.table(["object", "trials", "held", "successes", "success rate"],
             [[n, e["trials"], e["held"], e["successes"], e["success_rate"]] for n, e in summary["per_object"].items()])
@@ -187,11 +190,11 @@ def _report(out: Path, summary: dict, results, frames) -> Path:
         for label, image in shots:
             k.image(f"{name}-{label}", image, caption=f"{name}, trial 0, {label} - {verdict}")
     t = rep.section("Trials")
-    t.table(["object", "trial", "success", "cause", "grasp rank (refused)", "perception ms", "planning ms",
-             "execution s (sim)"],
+    t.table(["object", "trial", "success", "cause", "grasp rank (refused)", "moved mm (centred, slid)",
+             "perception ms", "planning ms", "execution s (sim)"],
             [[r.object, r.trial, r.success, r.cause or "",
               ("-" if r.rank is None else str(r.rank)) + "".join(f" {x['rank']}: {x['why']}" for x in r.refused),
-              round(r.perception_ms, 1), round(r.planning_ms, 1),
+              f"{r.centred_mm:g}, {r.slid_mm:g}", round(r.perception_ms, 1), round(r.planning_ms, 1),
               round(r.execution_s, 2)] for r in results])
     return rep.write()
 
