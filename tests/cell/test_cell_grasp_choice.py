@@ -419,3 +419,23 @@ def test_the_summary_counts_the_trials_the_fallback_and_the_slide_decided():
     assert s["fallback"] == {"executed": 2, "successes": 1}
     assert s["slid"] == {"executed": 2, "successes": 1}
     assert s["ranks"]["none"] == 1
+
+
+def test_the_window_holds_every_pixel_that_shows_a_point_within_its_reach():
+    """A second count: every pixel whose point lies within the radius of the grasp centre's point
+    (across the view) falls inside the window, for centres all over a picture of a tall box."""
+    from graspkit.cell.tabletop import picture_cloud
+
+    # a 20 cm tall box off the camera's axis: its top is seen at 0.25 m, the table at 0.45 m
+    pic = _top_down_picture([(lambda x, y: (np.abs(x - 0.07) <= 0.03) & (np.abs(y - 0.45) <= 0.04), 0.2)])
+    cloud = picture_cloud(pic)
+    world = cloud.world
+    H, W = world.shape[:2]
+    rng = np.random.default_rng(5)
+    for x, y in rng.uniform(0, [W - 1, H - 1], (25, 2)):
+        r, c = int(round(y)), int(round(x))
+        near = np.hypot(world[..., 0] - world[r, c, 0], world[..., 1] - world[r, c, 1]) <= 0.06
+        rows, cols = cloud.window(x, y, 0.06)
+        inside = np.zeros((H, W), bool)
+        inside[rows, cols] = True
+        assert not np.any(near & ~inside), (x, y)

@@ -167,13 +167,19 @@ class PictureCloud:
 
     world: np.ndarray
     smooth: np.ndarray
-    px_per_m: float  # pixels per metre at the nearest depth seen: no point nearer the camera
+    px_per_m: float  # pixels per metre across the view at the nearest depth seen (focal length / depth)
+    depth_ratio: float  # the farthest depth seen over the nearest
+    principal: tuple[float, float]  # the camera's principal point (px)
 
     def window(self, x: float, y: float, radius_m: float) -> tuple[slice, slice]:
-        """Rows and columns of the pixels that can show a point within ``radius_m`` (m, in the
-        plane across the view) of the one seen at pixel ``(x, y)``: a metre covers at most
-        ``px_per_m`` pixels anywhere in the picture."""
-        r = int(np.ceil(radius_m * self.px_per_m)) + 2
+        """Rows and columns of every pixel that can show a point within ``radius_m`` (m, across the
+        view) of the one seen at pixel ``(x, y)``. A point at depth ``Z`` and lateral offset ``X``
+        is seen at ``f X / Z``; for two points ``|f X1/Z1 - f X2/Z2| <= f |X1 - X2| / Z_min + |p2 -
+        c| (Z_max / Z_min - 1)``, with ``p2`` the second one's pixel and ``c`` the principal point:
+        the size term and the perspective of depths between the nearest and the farthest seen. The
+        cell's camera looks straight down, so "across the view" is the table's plane."""
+        off = float(np.hypot(x - self.principal[0], y - self.principal[1]))
+        r = int(np.ceil(radius_m * self.px_per_m + off * (self.depth_ratio - 1.0))) + 2
         H, W = self.world.shape[:2]
         c, row = int(round(x)), int(round(y))
         return slice(max(row - r, 0), min(row + r + 1, H)), slice(max(c - r, 0), min(c + r + 1, W))
@@ -188,13 +194,15 @@ def picture_cloud(picture) -> PictureCloud:
     smooth = world.copy()
     smooth[..., 2] = median_filter(np.nan_to_num(world[..., 2], nan=0.0), size=3)
     smooth[~np.isfinite(world[..., 2])] = np.nan
-    seen = picture.depth[picture.depth > 0]
-    nearest = float(seen.min()) if len(seen) else 1.0
-    return PictureCloud(world, smooth, max(picture.camera.fx, picture.camera.fy) / nearest)
+    cam = picture.camera
+    seen = picture.depth[np.isfinite(picture.depth) & (picture.depth > 0)]
+    nearest, farthest = (float(seen.min()), float(seen.max())) if len(seen) else (1.0, 1.0)
+    return PictureCloud(world, smooth, max(cam.fx, cam.fy) / nearest, farthest / nearest, (cam.cx, cam.cy))
 
 
 #: m around a grasp's centre that its conversion reads: the open jaws' links reach 74.1 mm along the
-#: closing line (execute.open_jaws), the centring band 80 mm across it
+#: closing line and the pads' strip is 11 mm either side (execute.open_jaws; 78 mm), the centring
+#: band half the stroke along and 80 mm across (91 mm)
 WINDOW_M = 0.12
 
 
