@@ -377,7 +377,8 @@ def test_a_move_that_would_not_fit_the_stroke_is_not_made():
 def test_a_grasp_across_a_mug_too_wide_slides_onto_its_wall_and_one_across_a_solid_disc_does_not():
     from graspkit.cell.tabletop import SLIDE_SPAN, fits, grasp_in_world, picture_cloud, slide_along
 
-    cx, cy, r_out, r_in, h = 0.0, 0.5, 0.0465, 0.040, 0.08  # the YCB mug's body: 93 mm across, 6.5 mm wall
+    # a mug like the YCB one, 93 mm across; the 6.5 mm wall is the test's own
+    cx, cy, r_out, r_in, h = 0.0, 0.5, 0.0465, 0.040, 0.08
 
     def ring(x, y):
         rho = np.hypot(x - cx, y - cy)
