@@ -63,6 +63,7 @@ def test_cli_run_writes_trials_summary_and_report(tmp_path):
     (["--scenario", "container", "--model", "grasp-default"], ["--model", "grasp model", "verify model"]),
     (["--scenario", "conveyor", "--model", "verify-default"], ["--model", "verify model", "points model"]),
     (["--scenario", "container", "--station"], ["--station", "bin"]),
+    (["--scenario", "bin", "--as-predicted"], ["--as-predicted", "tabletop"]),
 ])
 def test_cli_refuses_bad_input_naming_the_option(tmp_path, args, names):
     r = runner.invoke(app, ["cell", "run", "--out", str(tmp_path / "o"), *args])

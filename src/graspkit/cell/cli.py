@@ -52,6 +52,9 @@ def run(
     record: bool = typer.Option(False, "--record", help="container: also write OUT/recording/, every scan and "
                                 "the physics' label of every pick as a verify data set (`graspkit verify "
                                 "eval OUT/recording` scores any verify model on the same picks)."),
+    as_predicted: bool = typer.Option(False, "--as-predicted", help="tabletop: execute only the model's own "
+                                      "grasps as predicted (paper 004's protocol to the letter): no finer "
+                                      "extraction's grasps, no centring across the closing line, no slide along it."),
     device: Optional[str] = common.device_option(),
     as_json: bool = common.json_option("Print the summary as JSON."),
 ) -> None:
@@ -83,6 +86,8 @@ def run(
             raise ValueError("--station: only the bin scenario has a classification station")
         if scenario != "container" and record:
             raise ValueError("--record: only the container scenario has laser scans to record")
+        if scenario != "tabletop" and as_predicted:
+            raise ValueError("--as-predicted: only the tabletop executes the grasp model's grasps")
     from graspkit.runtime import track
 
     run_seed = common.settings().seed if seed is None else seed
@@ -112,7 +117,7 @@ def run(
 
             summary = run_tabletop(out, trials, run_seed, names, model=model, device=common.device(device),
                                    image_size=image_size, progress=lambda it, what, n: track(it, what, total=n),
-                                   command=common.command_line(), video=video)
+                                   command=common.command_line(), video=video, as_predicted=as_predicted)
     if scenario == "container":
         from graspkit.cell.run import percent as _pct
 

@@ -57,13 +57,14 @@ def _draw_grasp(rgb: np.ndarray, grasps) -> np.ndarray:
 def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | None = None,
                  model: str | None = None, device: str = "auto", image_size: int = 320,
                  progress=None, command: str = "", video: bool = False, rect: bool = True,
-                 rect_gripper=None) -> dict:
+                 rect_gripper=None, as_predicted: bool = False) -> dict:
     """Run ``trials`` picks of each object (default: :data:`DEFAULT_TABLETOP`), write the outputs in
     ``out`` and return the summary. ``progress(iterable, description, total)`` wraps the trial loop;
     ``video``: also ``out/video.mp4``, the key frames of each object's first trial; ``rect``: judge
     each picture's grasps by the rectangle metric and the holds-check too
     (:mod:`graspkit.cell.rectcheck`; the summary's ``rect_vs_physics``), with ``rect_gripper`` (a
-    :class:`graspkit.sim.tabletop.Gripper`; default: the grasp simulator's)."""
+    :class:`graspkit.sim.tabletop.Gripper`; default: the grasp simulator's); ``as_predicted``: only the
+    model's own grasps, unmoved (``run_trial``'s ``fallback``, ``centre`` and ``slide`` off)."""
     from graspkit.cell.tabletop import TabletopCell, run_trial, summarise
 
     if trials < 1:
@@ -89,7 +90,8 @@ def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | N
             shots.append((label, _draw_grasp(image, grasps) if label == "camera" else image))
 
         r = run_trial(cell, predictor, seed, k, t, on_frame=on_frame if keep else None, rect=rect,
-                      rect_gripper=rect_gripper)
+                      rect_gripper=rect_gripper, fallback=not as_predicted, centre=not as_predicted,
+                      slide=not as_predicted)
         if keep:
             frames[name] = (shots, r)
         results.append(r)
@@ -97,7 +99,8 @@ def run_tabletop(out: str | Path, trials: int, seed: int, objects: list[str] | N
         cell.close()
     wall = time.perf_counter() - wall0
     summary = summarise(results, rect_gripper=rect_gripper)
-    summary.update({"seed": seed, "trials_per_object": trials, "objects": names, **_timing(summary, wall),
+    summary.update({"seed": seed, "trials_per_object": trials, "objects": names, "as_predicted": as_predicted,
+                    **_timing(summary, wall),
                     "model": model or "grasp-default", "out": str(out), "command": command})
     _write_trials(out, results)
     if video:
