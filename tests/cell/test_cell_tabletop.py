@@ -37,6 +37,23 @@ def test_carton_is_picked_held_and_placed_and_the_trial_repeats():
 
 
 @pytest.mark.slow
+def test_an_object_the_jaws_do_not_let_go_over_the_bin_is_not_released_not_dropped(monkeypatch):
+    """The release's own check: jaws that stay shut over the bin (the release's OPEN made CLOSED)
+    carry the carton up again as the gripper backs off; the trial says so, not "dropped"."""
+    import graspkit.cell.tabletop as tabletop
+    from graspkit.models.registry import load
+
+    predictor = load("grasp-default", device="cpu")
+    tc = tabletop.TabletopCell("carton", 0, seed=3)
+    monkeypatch.setattr(tabletop, "OPEN", tabletop.CLOSED)  # the release reads it (and _retreat, not reached)
+    try:
+        r = tabletop.run_trial(tc, predictor, 3, 0, 0)
+    finally:
+        tc.close()
+    assert r.held and not r.success and r.cause == "not released", r.to_dict()
+
+
+@pytest.mark.slow
 def test_cli_run_writes_trials_summary_and_report(tmp_path):
     out = tmp_path / "run"
     r = runner.invoke(app, ["cell", "run", "--scenario", "tabletop", "--trials", "1", "--seed", "3",

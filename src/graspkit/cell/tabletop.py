@@ -34,7 +34,8 @@ fitted but could not be reached, ``missed`` when none had depth or anything betw
    in the bin. Failure causes: ``no_fitting_grasp``, ``unreachable``, ``collided`` (before closing the gripper pushed
    the object more than :data:`PUSH_LIMIT` or pressed on the table), ``missed`` (it never rose
    :data:`MISSED_RISE`), ``slipped`` (it rose, but was not held for the 3 s), ``dropped in
-   transport`` (held, but not in the bin after placing).
+   transport`` (held, but not in the bin after placing), ``not released`` (the open gripper carried
+   it up again as it backed off from the release: :data:`NOT_RELEASED_RISE`).
 
 Each trial's times: perception (the network and the grasp's conversion; wall clock; the
 picture's rendering is timed apart as ``render_ms``), planning (IK and paths;
@@ -105,7 +106,10 @@ SLIDE_SPAN = 0.06
 #: object; both pads stay outside it only if the gap is the required opening plus twice that
 OPENING_MARGIN = 2 * POSITION_TOL
 PAD_HALF_WIDTH = 0.011  # m: the 2F-85 pad boxes' half-size across the closing line (Menagerie's 11 x 4 x 9.4 mm)
-CAUSES = ("no_fitting_grasp", "unreachable", "collided", "missed", "slipped", "dropped in transport")
+#: m the object may rise with the gripper as it backs up after the release and still count as
+#: let go; more, and it went up hooked on a finger (``not released``)
+NOT_RELEASED_RISE = 0.02
+CAUSES = ("no_fitting_grasp", "unreachable", "collided", "missed", "slipped", "dropped in transport", "not released")
 
 
 @dataclass
@@ -523,7 +527,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
 
     t0 = time.perf_counter()
     try:
-        placed = _transport(ex, planner, R)
+        placed, released = _transport(ex, planner, R)
     except Unreachable as exc:
         result.planning_ms += (time.perf_counter() - t0) * 1e3
         result.cause, result.reason = "unreachable", "transport: " + exc.reason
@@ -533,7 +537,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     result.planning_ms += ex.planning_ms
     ex.frame("placed")
     result.success = placed
-    result.cause = None if placed else "dropped in transport"
+    result.cause = None if placed else "dropped in transport" if released else "not released"
     result.execution_s = ex.time
     result.wall_s = time.perf_counter() - wall0
     return result
@@ -657,9 +661,11 @@ def _check_env(planner: Planner, path) -> None:
                 raise Unreachable(f"the grasp pose collides ({a} with {b})")
 
 
-def _transport(ex: Executor, planner: Planner, R) -> bool:
-    """Carry the held object over the bin, lower it, release, retreat home; ``True`` when it then
-    lies inside the bin. Planning time is kept on ``ex.planning_ms``."""
+def _transport(ex: Executor, planner: Planner, R) -> tuple[bool, bool]:
+    """Carry the held object over the bin, lower it, release, retreat home. Returns ``(placed,
+    released)``: whether it then lies inside the bin, and whether it stayed behind when the open
+    gripper backed up (it rose less than :data:`NOT_RELEASED_RISE`; a mug held by its wall can stay
+    hooked on the finger that was inside it). Planning time is kept on ``ex.planning_ms``."""
     cell, data = ex.cell, ex.data
     t0 = time.perf_counter()
     p_tcp, R_tcp = ex.tcp()
@@ -683,10 +689,12 @@ def _transport(ex: Executor, planner: Planner, R) -> bool:
     t1 = time.perf_counter()
     back = planner.line(lower[-1], above, R, check=False)
     ex.planning_ms += (time.perf_counter() - t1) * 1e3
+    let_go = float(data.xpos[cell.object_body][2])
     ex.follow(time_parameterise(back, line=True))
+    released = bool(data.xpos[cell.object_body][2] - let_go < NOT_RELEASED_RISE)
     ex.follow(time_parameterise([back[-1], HOME]))
     p = data.xpos[cell.object_body]
-    return bool(np.all(np.abs(p[:2] - BIN_CENTRE) < BIN_INNER) and p[2] < BIN_WALL)
+    return bool(np.all(np.abs(p[:2] - BIN_CENTRE) < BIN_INNER) and p[2] < BIN_WALL), released
 
 
 def _retreat(ex: Executor, planner: Planner, R) -> None:
