@@ -665,7 +665,7 @@ def _transport(ex: Executor, planner: Planner, R) -> tuple[bool, bool]:
     """Carry the held object over the bin, lower it, release, retreat home. Returns ``(placed,
     released)``: whether it then lies inside the bin, and whether it stayed behind when the open
     gripper backed up (it rose less than :data:`NOT_RELEASED_RISE`; a mug held by its wall can stay
-    hooked on the finger that was inside it). Planning time is kept on ``ex.planning_ms``."""
+    hanging on a finger's pad and coupler). Planning time is kept on ``ex.planning_ms``."""
     cell, data = ex.cell, ex.data
     t0 = time.perf_counter()
     p_tcp, R_tcp = ex.tcp()
