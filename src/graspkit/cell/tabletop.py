@@ -285,10 +285,18 @@ def centre_across(prediction, picture, k: int, grasp: dict, cloud: PictureCloud)
     shift = 0.5 * float(lo + hi)
     if abs(shift) < CENTRE_MIN_SHIFT:
         return None
-    target = np.array([grasp["x"] + shift * w[0], grasp["y"] + shift * w[1], grasp["z"]])
+    one = _image_grasp_at(picture, g, [grasp["x"] + shift * w[0], grasp["y"] + shift * w[1], grasp["z"]])
+    return None if one is None else (one, shift)
+
+
+def _image_grasp_at(picture, g, target):
+    """Image grasp ``g`` (one) moved to where the camera sees the world point ``target``; ``None``
+    when that lies outside the picture."""
     T = np.linalg.inv(picture.T_world_camera)
-    cx, cy = picture.camera.project((T[:3, :3] @ target + T[:3, 3])[None])
-    return Grasps.from_arrays(cx, cy, g.angle, g.opening, g.jaw, g.quality), shift
+    cx, cy = picture.camera.project((T[:3, :3] @ np.asarray(target, float) + T[:3, 3])[None])
+    if not (0 <= cx[0] < picture.camera.width and 0 <= cy[0] < picture.camera.height):
+        return None
+    return Grasps.from_arrays(cx, cy, g.angle, g.opening, g.jaw, g.quality)
 
 
 def centred_grasp(prediction, picture, k: int, cloud: PictureCloud) -> tuple[dict, object, float]:
@@ -319,14 +327,11 @@ def slide_along(prediction, picture, k: int, cloud: PictureCloud) -> tuple[dict,
         return here, None, 0.0
     g = moved if moved is not None else prediction.grasps[k:k + 1]
     u = np.array([np.cos(here["yaw"]), np.sin(here["yaw"])])
-    T = np.linalg.inv(picture.T_world_camera)
     steps = int(round(SLIDE_SPAN / SLIDE_STEP))
     for t in (SLIDE_STEP * i * sign for i in range(1, steps + 1) for sign in (-1, 1)):
-        target = np.array([here["x"] + t * u[0], here["y"] + t * u[1], here["z"]])
-        cx, cy = picture.camera.project((T[:3, :3] @ target + T[:3, 3])[None])
-        if not (0 <= cx[0] < picture.camera.width and 0 <= cy[0] < picture.camera.height):
+        one = _image_grasp_at(picture, g, [here["x"] + t * u[0], here["y"] + t * u[1], here["z"]])
+        if one is None:
             continue
-        one = Grasps.from_arrays(cx, cy, g.angle, g.opening, g.jaw, g.quality)
         there = grasp_in_world(replace(prediction, grasps=one), picture, 0, cloud)
         if there and there["required"] > 0 and fits(there["required"]):
             return there, one, float(t)
@@ -443,12 +448,12 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     planner = tc.planner
     planner.snapshot(data)
     timers = {"perception": 0.0, "planning": 0.0}
-    # the image grasps as tried: a grasp the choice reached and moved is replaced by its move; after
-    # the n candidates come their first SLIDE_RANKS again, slid along their closing lines
+    # the image grasps as tried: after the n candidates come their first SLIDE_RANKS again, slid
+    # along their closing lines; a grasp the choice reached and moved has its centre replaced
     n = len(grasps)
     slides = min(SLIDE_RANKS, n) if slide else 0
-    tried = {f: np.concatenate([getattr(grasps, f), getattr(grasps, f)[:slides]])
-             for f in ("x", "y", "angle", "opening", "jaw", "quality")}
+    order = np.r_[np.arange(n), np.arange(slides)]
+    tried_x, tried_y = grasps.x[order], grasps.y[order]
     shifts, offsets = np.zeros(n + slides), np.zeros(n + slides)
 
     def convert(k: int) -> dict:
@@ -461,7 +466,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
             else:
                 return grasp_in_world(prediction, picture, k, cloud)
             if moved is not None:
-                tried["x"][k], tried["y"][k] = moved.x[0], moved.y[0]
+                tried_x[k], tried_y[k] = moved.x[0], moved.y[0]
             return g
         finally:
             timers["perception"] += (time.perf_counter() - t) * 1e3
@@ -477,7 +482,7 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     result.perception_ms += timers["perception"]
     result.planning_ms = timers["planning"]
     result.refused = refused
-    prediction = replace(prediction, grasps=Grasps(**tried))
+    prediction = replace(prediction, grasps=replace(grasps[order], x=tried_x, y=tried_y))
     if rect:  # the candidates as tried (the world has not moved since the picture)
         from graspkit.cell.rectcheck import judge
 
