@@ -18,6 +18,8 @@ glare, blur and sensor noise. Every image is a pure function of ``(seed, index)`
 
 from __future__ import annotations
 
+import os
+
 import colorsys
 import logging
 from collections.abc import Callable, Iterator
@@ -392,8 +394,9 @@ def render_material_image(material: str, rng: np.random.Generator, size: int = I
 
 
 #: ``studio``: this module's first simulator; ``photo``: :mod:`.material_photos` as a camera above a
-#: platform sees them; ``framed``: the same, each picture framed on its object
-STYLES = ("studio", "photo", "framed")
+#: platform sees them; ``framed``: the same, each picture framed on its object; ``rendered``:
+#: :mod:`.material_render`'s 3-D objects path-traced by Mitsuba 3
+STYLES = ("studio", "photo", "framed", "rendered")
 
 
 def _renderer(style: str) -> Callable[[str, np.random.Generator, int], MaterialSample]:
@@ -407,6 +410,10 @@ def _renderer(style: str) -> Callable[[str, np.random.Generator, int], MaterialS
         from graspkit.sim.material_photos import render_framed_photo
 
         return render_framed_photo
+    if style == "rendered":
+        from graspkit.sim.material_render import render_scene
+
+        return render_scene
     raise ValueError(f"style: expected one of {', '.join(STYLES)}, got {style!r}")
 
 
@@ -452,10 +459,17 @@ def write_material_dataset(out_dir: str | Path, n: int, seed: int, materials: tu
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        # fork: the workers inherit the imported simulator instead of importing it again
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            rows_it = pool.map(_write_one, jobs, chunksize=16)
-            rows = list(progress(rows_it) if progress else rows_it)
+        # fork: the workers inherit the imported simulator instead of importing it again; each
+        # renderer process traces on its own share of the cores (Mitsuba is imported in the workers)
+        before = os.environ.get("GRASPKIT_RENDER_THREADS")
+        os.environ["GRASPKIT_RENDER_THREADS"] = before or str(max(1, (os.cpu_count() or 1) // workers))
+        try:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                rows_it = pool.map(_write_one, jobs, chunksize=16)
+                rows = list(progress(rows_it) if progress else rows_it)
+        finally:
+            if before is None:
+                del os.environ["GRASPKIT_RENDER_THREADS"]
     lines = ["file,class,kind"] + [",".join(r) for r in rows]
     write_text(out / "index.csv", "\n".join(lines) + "\n")
     write_json(out / "dataset.json", {"simulator": "graspkit.sim.material_images", "style": style, "n": n, "seed": seed,
