@@ -25,7 +25,7 @@ trace the light:
 
 Every range is a field of :class:`RenderOptions`; a picture is a pure function of ``(seed, index,
 options)`` (Mitsuba's sampler is seeded from the picture's generator). One picture costs about
-0.3 s on two cores at 24 samples per pixel.
+0.4 s on two cores (16 samples per pixel, 48 for clear plastic).
 """
 
 from __future__ import annotations
@@ -591,8 +591,8 @@ def _scene_dict(rng: np.random.Generator, parts: list[Part], opts: RenderOptions
     # a ceiling lamp: warm or cool, large (a panel) or small (a bulb), anywhere overhead
     warm = rng.uniform(-0.25, 0.2)
     lamp_rgb = np.array([1 + warm, 1.0, 1 - warm]) * rng.uniform(0.8, 1.2)
-    lamp_h = rng.uniform(1.2, 2.5)
-    lamp_size = rng.uniform(0.3, 1.5)
+    lamp_h = max(rng.uniform(1.2, 2.5), float(eye[2]) + 0.3)  # above the camera: never between it and the object
+    lamp_size = rng.uniform(0.8, 2.0)  # ceiling panels: large sources (small bright ones leave clear plastic speckled)
     lamp_at = np.array([*rng.uniform(-1.2, 1.2, 2), lamp_h])
     power = rng.uniform(1.0, 4.0) * (lamp_h / lamp_size) ** 2  # about the same light at the object, whatever its size
     scene["lamp"] = {"type": "rectangle", "to_world": T().translate(lamp_at.tolist()).rotate([1, 0, 0], 180).scale(
@@ -605,9 +605,9 @@ def _scene_dict(rng: np.random.Generator, parts: list[Part], opts: RenderOptions
         at = np.array([3.0 * np.cos(a), 3.0 * np.sin(a), rng.uniform(0.8, 2.0)])
         # a rectangle emits along its +z: look_at turns +z towards the object
         scene["window"] = {"type": "rectangle", "to_world": T().look_at(origin=at.tolist(), target=[0.0, 0.0, 0.0],
-                                                                      up=[0.0, 0.0, 1.0]) @ T().scale([0.6, 0.8, 1.0]),
+                                                                      up=[0.0, 0.0, 1.0]) @ T().scale([1.2, 1.6, 1.0]),
                            "emitter": {"type": "area", "radiance": {"type": "rgb", "value": (
-                               np.array([0.9, 0.97, 1.1]) * rng.uniform(15, 45)).tolist()}}}
+                               np.array([0.9, 0.97, 1.1]) * rng.uniform(4, 12)).tolist()}}}
     for k, part in enumerate(parts):
         scene[f"part{k}"] = _mesh(mi, dr, f"part{k}", part)
     return scene
@@ -625,10 +625,13 @@ def despeckle(linear: np.ndarray, ratio: float = 3.0) -> np.ndarray:
 
 
 def _expose(linear: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Automatic exposure: the 95th percentile of luminance to 0.75-1.0 of white, then sRGB."""
+    """Automatic exposure: the 95th percentile of luminance to 0.65-0.95 of white, then sRGB (the
+    camera's gain, glare and vignetting follow, as in the photo style)."""
     lum = linear @ np.array([0.2126, 0.7152, 0.0722])
     ref = float(np.percentile(lum, 95))
-    return _srgb(linear * (rng.uniform(0.75, 1.0) / max(ref, 1e-6)))
+    if not ref > 1e-5:  # no light reached the camera: a scene the simulator got wrong, not a picture
+        raise RuntimeError("rendered picture is black (no light reached the camera)")
+    return _srgb(linear * (rng.uniform(0.65, 0.95) / max(ref, 1e-6)))
 
 
 def render_scene(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE,
