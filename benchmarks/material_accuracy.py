@@ -1,7 +1,7 @@
 """Material figures: the shipped classifier on held-out simulated images (target >= 98 %, per class)
 and its inference time (target < 5 ms per image); plus a colour-only baseline, to show that colour
 is no shortcut in the simulated images.
-Run: .venv/bin/python benchmarks/material_accuracy.py [--n 1000] [--seed 424242] [--style photo|framed|studio] [--model M]
+Run: .venv/bin/python benchmarks/material_accuracy.py [--n 1000] [--seed 424242] [--style photo|framed|rendered|studio] [--model M]
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=424242, help="a seed the training set (seed 0) did not use")
     ap.add_argument("--model", default=None)
-    ap.add_argument("--style", default="photo", help="simulator style of the held-out images (photo | framed | studio)")
+    ap.add_argument("--style", default="photo", help="simulator style of the held-out images (photo | framed | rendered | studio)")
     ap.add_argument("--timing-only", action="store_true", help="skip the accuracy figures (64 images for timing)")
     args = ap.parse_args()
     clf = MaterialClassifier.load(args.model, device="cpu")

@@ -14,7 +14,7 @@ vs real, cross-validated AUC: 1.0 means the domains are told apart at a glance).
 This reads statistics of the real photos, never a trained model's accuracy on them: it says where
 the domains differ, not which simulator setting scores best.
 
-Run: .venv/bin/python benchmarks/material_gap.py [--style photo|studio] [--n 400] [--seed 515151]
+Run: .venv/bin/python benchmarks/material_gap.py [--style photo|framed|rendered|studio] [--n 400] [--seed 515151]
      [--real ../shared/realdata/trashnet] [--png docs/material_gap.png] [--sheet SHEET.png] [--json]
 """
 
@@ -161,7 +161,7 @@ def sheet(images: list[np.ndarray], labels: np.ndarray, path: Path, per_class: i
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--style", default="photo", help="simulator style (photo | studio)")
+    ap.add_argument("--style", default="photo", help="simulator style (photo | framed | rendered | studio)")
     ap.add_argument("--n", type=int, default=400)
     ap.add_argument("--seed", type=int, default=515151)
     ap.add_argument("--real", type=Path, default=Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "trashnet")
