@@ -20,5 +20,16 @@ for src in "${@:1:$#-1}"; do
     done
   done
 done
+# what the joined set is made of, for the model card: each part's own dataset.json
+"$(dirname "$0")/../.venv/bin/python" - "$tmp" "${@:1:$#-1}" <<'PY'
+import json, sys
+from pathlib import Path
+out, srcs = Path(sys.argv[1]), sys.argv[2:]
+parts = []
+for s in srcs:
+    f = Path(s) / "dataset.json"
+    parts.append({"name": Path(s).name, **(json.loads(f.read_text()) if f.is_file() else {})})
+(out / "dataset.json").write_text(json.dumps({"simulator": "graspkit.sim.material_images", "parts": parts}, indent=1) + "\n")
+PY
 mv "$tmp" "$out"
 echo "$out: $(find "$out" -name '*.png' | wc -l) pictures"

@@ -218,3 +218,16 @@ def test_stored_temperature_and_unsure_threshold_shape_the_answers(trained, tmp_
     update_bundle(tmp_path / "broken", {"config.json": cfg})
     r = runner.invoke(app, ["material", "predict", str(tmp_path / "x.png"), "--model", str(tmp_path / "broken")])
     assert r.exit_code == 2 and "inference.temperature" in r.output
+
+
+def test_the_card_of_a_model_trained_on_joined_sets_says_how_to_make_each():
+    from graspkit.material.train import _made_by, _simulate_command
+
+    joined = {"simulator": "graspkit.sim.material_images",
+              "parts": [{"name": "R", "style": "rendered", "n": 40, "seed": 31, "classes": ["carton", "plastic"]},
+                        {"name": "F", "style": "framed", "n": 20, "seed": 30, "classes": ["carton", "plastic"]}]}
+    assert _made_by(joined) == " (simulated sets joined: R: rendered style, seed 31, F: framed style, seed 30)"
+    lines = _simulate_command(joined, "MIX").split("\n")
+    assert lines[0] == "graspkit --seed 31 material simulate --style rendered --n 40 --classes carton,plastic --out R"
+    assert lines[1].strip().startswith("graspkit --seed 30 material simulate --style framed --n 20")
+    assert lines[2].strip() == "benchmarks/material_mix.sh R F MIX"

@@ -245,12 +245,19 @@ def _f(v: float | None) -> str:
 def _made_by(dataset: dict | None) -> str:
     if not dataset:
         return ""
+    if "parts" in dataset:  # joined by benchmarks/material_mix.sh
+        return " (simulated sets joined: " + ", ".join(
+            f"{p.get('name', '?')}: {p.get('style', '?')} style, seed {p.get('seed', '?')}" for p in dataset["parts"]) + ")"
     return f" (simulated by `{dataset['simulator']}`, seed {dataset['seed']})"
 
 
 def _simulate_command(dataset: dict | None, data: str) -> str:
     if not dataset:
         return f"# images in {data} (not made by `graspkit material simulate`)"
+    if "parts" in dataset:
+        return "\n    ".join([_simulate_command(p, p.get("name", "?")) if "seed" in p else f"# {p.get('name', '?')}: not simulated"
+                               for p in dataset["parts"]]
+                              + [f"benchmarks/material_mix.sh {' '.join(p.get('name', '?') for p in dataset['parts'])} {data}"])
     return (f"graspkit --seed {dataset['seed']} material simulate --style {dataset.get('style', 'studio')} --n {dataset['n']} "
             f"--classes {','.join(dataset['classes'])} --out {data}")
 
