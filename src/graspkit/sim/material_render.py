@@ -453,7 +453,7 @@ def _tray(rng: np.random.Generator, opts: RenderOptions, look: str, parts: list[
     bsdf = _plastic_bsdf(rng, look, thin=True)
     V, F, UV = revolve(r, z, 64, squash=rng.uniform(0.55, 1.0), shape_exp=rng.uniform(3, 8))
     out = [Part(V, F, UV, bsdf)]
-    if rng.random() < 0.5:  # a clamshell's lid, hinged open beside it, or a price sticker
+    if rng.random() < 0.5:  # a price sticker on its floor
         parts.append("price sticker")
         s = rng.uniform(0.025, 0.045)
         q = np.array([[-s, -s * 0.6, 0.0], [s, -s * 0.6, 0.0], [s, s * 0.6, 0.0], [-s, s * 0.6, 0.0]]) + [0, 0, 0.0015]
