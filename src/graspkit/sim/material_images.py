@@ -18,10 +18,9 @@ glare, blur and sensor noise. Every image is a pure function of ``(seed, index)`
 
 from __future__ import annotations
 
-import os
-
 import colorsys
 import logging
+import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
