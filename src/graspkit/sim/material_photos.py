@@ -52,6 +52,15 @@ FRAMINGS = ("platform", "object")
 PROBE_VIEW_M = 1.5
 
 
+def check_weights(name: str, weights: dict[str, float], known: tuple[str, ...]) -> None:
+    """A weight table of an options class: only ``known`` keys, non-negative weights, a positive sum."""
+    bad = [k for k in weights if k not in known]
+    if bad:
+        raise ValueError(f"{name}: unknown {bad[0]!r}; expected some of {', '.join(known)}")
+    if not weights or any(not (v >= 0) for v in weights.values()) or sum(weights.values()) <= 0:
+        raise ValueError(f"{name}: expected non-negative weights with a positive sum, got {weights}")
+
+
 @dataclass(frozen=True)
 class PhotoOptions:
     """The ranges of the ``photo`` style (every ``(lo, hi)`` is drawn uniformly per image)."""
@@ -93,16 +102,11 @@ class PhotoOptions:
     closeup_extent: tuple[float, float] = (1.0, 1.8)
 
     def __post_init__(self) -> None:
-        for name in ("backgrounds", "carton_kinds", "boards", "plastic_kinds", "plastics"):
-            w = getattr(self, name)
-            known = {"backgrounds": BACKGROUNDS, "carton_kinds": ("sheet", "box", "torn"),
-                     "boards": ("kraft", "white", "printed"), "plastic_kinds": ("bottle", "lid", "tray", "cup", "bag"),
-                     "plastics": ("clear", "white", "coloured", "amber")}[name]
-            bad = [k for k in w if k not in known]
-            if bad:
-                raise ValueError(f"{name}: unknown {bad[0]!r}; expected some of {', '.join(known)}")
-            if not w or any(not (v >= 0) for v in w.values()) or sum(w.values()) <= 0:
-                raise ValueError(f"{name}: expected non-negative weights with a positive sum, got {w}")
+        known = {"backgrounds": BACKGROUNDS, "carton_kinds": ("sheet", "box", "torn"),
+                 "boards": ("kraft", "white", "printed"), "plastic_kinds": ("bottle", "lid", "tray", "cup", "bag"),
+                 "plastics": ("clear", "white", "coloured", "amber")}
+        for name, names in known.items():
+            check_weights(name, getattr(self, name), names)
         if self.framing not in FRAMINGS:
             raise ValueError(f"framing: expected one of {', '.join(FRAMINGS)}, got {self.framing!r}")
         for name in ("object_extent", "closeup_extent"):
@@ -610,6 +614,22 @@ def _camera(rng: np.random.Generator, img: np.ndarray, opts: PhotoOptions) -> np
     return img
 
 
+def defocus_and_noise(rng: np.random.Generator, img: np.ndarray, opts: PhotoOptions, px_scale: float = 1) -> np.ndarray:
+    """The lens and the sensor: a Gaussian defocus of :attr:`PhotoOptions.blur_px` (times ``px_scale``
+    for a picture drawn larger than the output), then noise that grows with the signal (shot noise)."""
+    img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), px_scale * rng.uniform(*opts.blur_px))
+    return img + rng.normal(0, rng.uniform(*opts.noise), img.shape).astype(np.float32) * np.sqrt(np.clip(img, 0.05, 1))
+
+
+def jpeg(rng: np.random.Generator, out: np.ndarray, opts: PhotoOptions) -> np.ndarray:
+    """A uint8 RGB picture JPEG-compressed at a drawn quality in a share :attr:`PhotoOptions.jpeg_p`."""
+    if rng.random() < opts.jpeg_p:
+        q = int(rng.integers(opts.jpeg_quality[0], opts.jpeg_quality[1] + 1))
+        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, q])
+        out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    return out
+
+
 def object_extent(mask: np.ndarray) -> float:
     """The longer side of the box round ``mask`` (> 0.5) as a share of the frame's side along it
     (1: the object spans the frame; 0 for an empty mask)."""
@@ -677,14 +697,9 @@ def render_photo(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE
         scene = scene * (1 - rng.uniform(0.15, 0.45) * shadow[..., None])
     scene = _over(scene, obj, mask)
     scene = _camera(rng, scene, options)
-    scene = cv2.GaussianBlur(scene.astype(np.float32), (0, 0), 2 * rng.uniform(*options.blur_px))
-    scene = scene + rng.normal(0, rng.uniform(*options.noise), scene.shape).astype(np.float32) * \
-        np.sqrt(np.clip(scene, 0.05, 1))  # shot noise grows with the signal
+    scene = defocus_and_noise(rng, scene, options, px_scale=2)  # drawn at twice the output size
     out = cv2.resize((np.clip(scene, 0, 1) * 255 + 0.5).astype(np.uint8), (size, size), interpolation=cv2.INTER_AREA)
-    if rng.random() < options.jpeg_p:
-        q = int(rng.integers(options.jpeg_quality[0], options.jpeg_quality[1] + 1))
-        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, q])
-        out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    out = jpeg(rng, out, options)
     return MaterialSample(image=np.ascontiguousarray(out), material=material, kind=f"{kind}/{bg_kind}")
 
 
@@ -693,5 +708,6 @@ def render_framed_photo(material: str, rng: np.random.Generator, size: int = IMA
     return render_photo(material, rng, size, FRAMED_OPTIONS)
 
 
-__all__ = ["BACKGROUNDS", "DEFAULT_OPTIONS", "FRAMED_OPTIONS", "FRAMINGS", "PhotoOptions", "draw_object", "object_extent",
+__all__ = ["BACKGROUNDS", "DEFAULT_OPTIONS", "FRAMED_OPTIONS", "FRAMINGS", "PhotoOptions", "check_weights", "defocus_and_noise",
+           "draw_object", "jpeg", "object_extent",
            "render_framed_photo", "render_photo"]

@@ -39,7 +39,7 @@ import numpy as np
 from graspkit.sim.material_images import IMAGE_SIZE, MaterialSample
 from graspkit.sim.material_photos import (BACKGROUNDS, DEFAULT_OPTIONS, PhotoOptions, _background, _barcode,
                                           _board_colour, _camera, _carton_surface, _decorate_carton, _Frame, _hsv,
-                                          _pick, _plastic_colour, _text_layer)
+                                          _pick, _plastic_colour, _text_layer, check_weights, defocus_and_noise, jpeg)
 from graspkit.sim.material_images import _smooth_noise as _noise
 
 CARTON_KINDS = ("box", "sheet", "folded")
@@ -82,12 +82,7 @@ class RenderOptions:
         known = {"carton_kinds": CARTON_KINDS, "boards": BOARDS, "plastic_kinds": PLASTIC_KINDS,
                  "plastics": PLASTIC_LOOKS, "backgrounds": BACKGROUNDS}
         for name, names in known.items():
-            w = getattr(self, name)
-            bad = [k for k in w if k not in names]
-            if bad:
-                raise ValueError(f"{name}: unknown {bad[0]!r}; expected some of {', '.join(names)}")
-            if not w or any(not (v >= 0) for v in w.values()) or sum(w.values()) <= 0:
-                raise ValueError(f"{name}: expected non-negative weights with a positive sum, got {w}")
+            check_weights(name, getattr(self, name), names)
         for name, lo_ok, hi_ok in (("object_extent", 0.05, 4), ("closeup_extent", 0.05, 4), ("tilt_deg", 0, 60),
                                    ("fov_deg", 10, 100)):
             lo, hi = getattr(self, name)
@@ -222,6 +217,11 @@ def _rotation(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
     return Rz @ Ry @ Rx
 
 
+def turned(parts: list[Part], R: np.ndarray, offset=0.0) -> list[Part]:
+    """The parts rotated by ``R`` (3 x 3) about the origin, then moved by ``offset``."""
+    return [Part(p.vertices @ R.T + offset, p.faces, p.uv, p.bsdf) for p in parts]
+
+
 def rest_on_support(parts: list[Part], yaw: float) -> list[Part]:
     """Turn the object by ``yaw`` about z and lift it so that its lowest point touches z = 0 with its
     footprint centred on the origin."""
@@ -229,7 +229,7 @@ def rest_on_support(parts: list[Part], yaw: float) -> list[Part]:
     allv = np.concatenate([p.vertices for p in parts]) @ R.T
     lo, hi = allv.min(0), allv.max(0)
     off = np.array([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
-    return [Part(p.vertices @ R.T + off, p.faces, p.uv, p.bsdf) for p in parts]
+    return turned(parts, R, off)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -421,8 +421,7 @@ def _bottle(rng: np.random.Generator, opts: RenderOptions, look: str, parts: lis
                         {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": _bitmap(_label_texture(rng))}}))
     lying = rng.random() < 0.85
     if lying:
-        R_ = _rotation(0.0, np.pi / 2)
-        out = [Part(p.vertices @ R_.T, p.faces, p.uv, p.bsdf) for p in out]
+        out = turned(out, _rotation(0.0, np.pi / 2))
     parts.append("lying" if lying else "standing")
     return out
 
@@ -439,8 +438,7 @@ def _cup(rng: np.random.Generator, opts: RenderOptions, look: str, parts: list[s
     rim = revolve(np.array([r1, r1 + 0.003, r1 + 0.003]), np.array([h, h, h - 0.004]), 48)
     out.append(Part(rim[0], rim[1], None, bsdf))
     if rng.random() < 0.4:
-        R_ = _rotation(0.0, np.pi / 2 + rng.uniform(-0.3, 0.3))  # on its side
-        out = [Part(p.vertices @ R_.T, p.faces, p.uv, p.bsdf) for p in out]
+        out = turned(out, _rotation(0.0, np.pi / 2 + rng.uniform(-0.3, 0.3)))  # on its side
         parts.append("on its side")
     return out
 
@@ -460,8 +458,7 @@ def _tray(rng: np.random.Generator, opts: RenderOptions, look: str, parts: list[
         out.append(Part(q, np.array([[0, 1, 2], [0, 2, 3]]), np.array([[0, 0], [1, 0], [1, 1], [0, 1]]) * 0.5,
                         {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": _bitmap(_label_texture(rng))}}))
     if rng.random() < 0.5:  # upside down
-        R_ = _rotation(0.0, np.pi)
-        out = [Part(p.vertices @ R_.T, p.faces, p.uv, p.bsdf) for p in out]
+        out = turned(out, _rotation(0.0, np.pi))
     return out
 
 
@@ -486,9 +483,10 @@ def _bag(rng: np.random.Generator, opts: RenderOptions, look: str, parts: list[s
     bumps = _noise(wr, (n, n), rng.uniform(2.0, 5.0)) + 0.5 * _noise(wr, (n, n), rng.uniform(0.8, 1.5))
     edge = _noise(wr, (1, 64), 4.0).ravel()
     bsdf = _plastic_bsdf(rng, look, thin=True)
+    aspect = rng.uniform(0.5, 1.0)
 
     def point(u, v):
-        x, y = (u - 0.5) * size, (v - 0.5) * size * rng_aspect
+        x, y = (u - 0.5) * size, (v - 0.5) * size * aspect
         ang = np.arctan2(y, x)
         k = ((ang + np.pi) / (2 * np.pi) * 63).astype(int)
         shrink = 1 - 0.25 * np.clip(np.abs(edge[k]), 0, 1) * (np.hypot(u - 0.5, v - 0.5) * 2) ** 2
@@ -496,7 +494,6 @@ def _bag(rng: np.random.Generator, opts: RenderOptions, look: str, parts: list[s
         z = amp * (1.2 + bumps[iu, iv] * 0.8) * (1 - (2 * np.abs(u - 0.5)) ** 3) * (1 - (2 * np.abs(v - 0.5)) ** 3)
         return np.stack([x * shrink, y * shrink, np.maximum(z, 0.001)], -1)
 
-    rng_aspect = rng.uniform(0.5, 1.0)
     V, F, UV = grid_surface(n, n, point)
     return [Part(V, F, UV, bsdf)]
 
@@ -657,17 +654,13 @@ def render_scene(material: str, rng: np.random.Generator, size: int = IMAGE_SIZE
     img = cv2.fastNlMeansDenoisingColored((np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8), None,
                                           options.denoise, options.denoise, 3, 9).astype(np.float32) / 255.0
     img = _camera(rng, img, cam)
-    img = cv2.GaussianBlur(img, (0, 0), rng.uniform(*cam.blur_px))
-    img = img + rng.normal(0, rng.uniform(*cam.noise), img.shape).astype(np.float32) * np.sqrt(np.clip(img, 0.05, 1))
+    img = defocus_and_noise(rng, img, cam)
     out = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
     if squash:
         out = cv2.resize(out, (size, size), interpolation=cv2.INTER_AREA)
-    if rng.random() < cam.jpeg_p:
-        q = int(rng.integers(cam.jpeg_quality[0], cam.jpeg_quality[1] + 1))
-        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, q])
-        out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    out = jpeg(rng, out, cam)
     return MaterialSample(image=np.ascontiguousarray(out), material=material, kind="/".join(parts_desc + [bg_kind]))
 
 
 __all__ = ["BUILDERS", "DEFAULT_RENDER_OPTIONS", "Part", "RenderOptions", "despeckle", "frame_extent", "grid_surface", "look_at",
-           "place_camera", "project", "render_scene", "rest_on_support", "revolve"]
+           "place_camera", "project", "render_scene", "rest_on_support", "revolve", "turned"]
