@@ -126,6 +126,9 @@ def test_rendered_pictures_are_a_pure_function_of_seed_and_index(tmp_path):
     assert a.image.shape == (48, 48, 3) and a.image.dtype == np.uint8
     np.testing.assert_array_equal(a.image, b.image)
     assert not np.array_equal(a.image, c.image)
+    import drjit as dr
+
+    assert dr.thread_count() == 1  # more tracing threads add block borders in a varying order
     assert a.kind.split("/")[0] in ("bottle", "cup", "tray", "lid", "bag")
     # the style through the data set writer, one process and two: the same files
     one, two = tmp_path / "one", tmp_path / "two"

@@ -28,7 +28,7 @@ def simulate(
     classes: str = typer.Option("carton,plastic", help="Comma-separated materials to draw (simulated: carton, plastic)."),
     style: str = typer.Option("photo", help="photo: real waste under a camera above a platform (docs/material.md); "
                                             "framed: the same, each picture framed on its object; rendered: 3-D objects "
-                                            "path-traced by Mitsuba 3 (about 0.4 s a picture on 2 cores); studio: the first "
+                                            "path-traced by Mitsuba 3 (0.8 s a picture on one core; use --workers); studio: the first "
                                             "simulator (one palette for both classes, dark walls)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Processes drawing the pictures (the pictures are the "
                                                            "same whatever their number)."),

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import colorsys
 import logging
-import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -458,17 +457,10 @@ def write_material_dataset(out_dir: str | Path, n: int, seed: int, materials: tu
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        # fork: the workers inherit the imported simulator instead of importing it again; each
-        # renderer process traces on its own share of the cores (Mitsuba is imported in the workers)
-        before = os.environ.get("GRASPKIT_RENDER_THREADS")
-        os.environ["GRASPKIT_RENDER_THREADS"] = before or str(max(1, (os.cpu_count() or 1) // workers))
-        try:
-            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-                rows_it = pool.map(_write_one, jobs, chunksize=16)
-                rows = list(progress(rows_it) if progress else rows_it)
-        finally:
-            if before is None:
-                del os.environ["GRASPKIT_RENDER_THREADS"]
+        # fork: the workers inherit the imported simulator instead of importing it again
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            rows_it = pool.map(_write_one, jobs, chunksize=16)
+            rows = list(progress(rows_it) if progress else rows_it)
     lines = ["file,class,kind"] + [",".join(r) for r in rows]
     write_text(out / "index.csv", "\n".join(lines) + "\n")
     write_json(out / "dataset.json", {"simulator": "graspkit.sim.material_images", "style": style, "n": n, "seed": seed,

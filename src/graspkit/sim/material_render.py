@@ -24,13 +24,13 @@ trace the light:
   balance, vignetting, defocus, sensor noise, the 4:3 squash, JPEG).
 
 Every range is a field of :class:`RenderOptions`; a picture is a pure function of ``(seed, index,
-options)`` (Mitsuba's sampler is seeded from the picture's generator). One picture costs about
-0.4 s on two cores (16 samples per pixel, 48 for clear plastic).
+options)`` (Mitsuba's sampler is seeded from the picture's generator, and it traces on one thread:
+see :func:`_mi`). One picture costs about 0.8 s on one core (16 samples per pixel, 48 for clear
+plastic), 0.4 s a picture with two processes on two cores.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 
 import cv2
@@ -115,9 +115,10 @@ def _mi():
 
     if mi.variant() != "scalar_rgb":
         mi.set_variant("scalar_rgb")  # the JIT variants need a matching LLVM; scalar runs anywhere
-        threads = os.environ.get("GRASPKIT_RENDER_THREADS")
-        if threads:
-            dr.set_thread_count(int(threads))
+        # one tracing thread: with more, image blocks add their filter borders into the film in the
+        # order the threads finish, and a picture differs by a grey level now and then; the cores are
+        # used by processes instead (`material simulate --workers N`)
+        dr.set_thread_count(1)
     return mi, dr
 
 
