@@ -154,6 +154,7 @@ TRAINER = textwrap.dedent("""
     from graspkit.nn.bundle import make_config, save_bundle
     real_save = train_mod.save_checkpoint
     def slow_save(*a, **k):  # the window a kill can fall into: a checkpoint being written
+        print("saving", flush=True)  # the test counts these to kill inside training, under any load
         time.sleep(0.02)
         return real_save(*a, **k)
     train_mod.save_checkpoint = slow_save
@@ -184,7 +185,12 @@ def test_kill_9_during_training_then_resume_gives_the_uninterrupted_model(tmp_pa
         if attempt == 3:
             assert proc.wait(timeout=300) == 0
             break
-        time.sleep(float(rng.uniform(2.2, 3.4)))  # the first epoch starts ~2 s after "ready"
+        # kill after a random number of checkpoint saves have begun, a random moment later (inside
+        # or just after that save): counted from the trainer's output, not timed, so that a loaded
+        # machine cannot make every kill fall before training starts or after it ends
+        for _ in range(int(rng.integers(2, 25))):
+            assert proc.stdout.readline().strip() == "saving", "the trainer ended before the kill"
+        time.sleep(float(rng.uniform(0.0, 0.04)))
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         if (ckpt / "last").exists():
