@@ -1,7 +1,7 @@
 """Material figures: the shipped classifier on held-out simulated images (target >= 98 %, per class)
 and its inference time (target < 5 ms per image); plus a colour-only baseline, to show that colour
 is no shortcut in the simulated images.
-Run: .venv/bin/python benchmarks/material_accuracy.py [--n 1000] [--seed 424242] [--style photo|framed|rendered|studio] [--model M]
+Run: .venv/bin/python benchmarks/material_accuracy.py [--n 1000] [--seed 424242] [--style photo|framed|rendered|studio] [--model M] [--workers 2]
 """
 
 from __future__ import annotations
@@ -69,10 +69,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=424242, help="a seed the training set (seed 0) did not use")
     ap.add_argument("--model", default=None)
     ap.add_argument("--style", default="photo", help="simulator style of the held-out images (photo | framed | rendered | studio)")
+    ap.add_argument("--workers", type=int, default=1, help="processes drawing the held-out images (the same images whatever their number)")
     ap.add_argument("--timing-only", action="store_true", help="skip the accuracy figures (64 images for timing)")
     args = ap.parse_args()
     clf = MaterialClassifier.load(args.model, device="cpu")
-    samples = list(material_samples(64 if args.timing_only else args.n, args.seed, tuple(clf.classes), style=args.style))
+    samples = list(material_samples(64 if args.timing_only else args.n, args.seed, tuple(clf.classes), style=args.style,
+                                    workers=args.workers))
     images = np.stack([s.image for s in samples])
     labels = np.array([clf.classes.index(s.material) for s in samples])
     torch.set_num_threads(1)

@@ -1,6 +1,7 @@
 """The carton/plastic image simulator: deterministic, varied, and without a colour shortcut."""
 
 import numpy as np
+import pytest
 
 from graspkit.sim.material_images import material_samples, render_material_image, write_material_dataset
 
@@ -36,8 +37,6 @@ def test_mean_colour_is_no_shortcut():
 
 
 def test_unknown_material_and_dataset_layout(tmp_path):
-    import pytest
-
     with pytest.raises(ValueError, match="no image simulator for material 'glass'"):
         render_material_image("glass", np.random.default_rng(0))
     write_material_dataset(tmp_path, 4, seed=1)
@@ -55,3 +54,16 @@ def test_workers_write_the_same_files(tmp_path):
     assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
     for rel in files:
         assert (one / rel).read_bytes() == (two / rel).read_bytes(), rel
+
+
+def test_workers_draw_the_same_samples_in_order():
+    """material_samples in two processes yields the same images, classes and kinds, in index order,
+    as the loop in this process."""
+    one = list(material_samples(6, seed=5, style="framed"))
+    two = list(material_samples(6, seed=5, style="framed", workers=2))
+    assert [s.material for s in two] == ["carton", "plastic"] * 3
+    for a, b in zip(one, two):
+        assert (a.material, a.kind) == (b.material, b.kind)
+        np.testing.assert_array_equal(a.image, b.image)
+    with pytest.raises(ValueError, match="workers"):
+        next(material_samples(2, seed=5, workers=0))

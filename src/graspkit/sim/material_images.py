@@ -415,12 +415,30 @@ def _renderer(style: str) -> Callable[[str, np.random.Generator, int], MaterialS
     raise ValueError(f"style: expected one of {', '.join(STYLES)}, got {style!r}")
 
 
+def _draw_one(job: tuple[int, int, tuple[str, ...], int, str]) -> MaterialSample:
+    i, seed, materials, size, style = job
+    return _renderer(style)(materials[i % len(materials)], np.random.default_rng([seed, i]), size)
+
+
+def _in_processes(fn: Callable, jobs: Iterator, workers: int) -> Iterator:
+    """``map(fn, jobs)`` in ``workers`` forked processes (they inherit the imported simulator instead
+    of importing it again), results in the jobs' order."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        yield from pool.map(fn, jobs, chunksize=16)
+
+
 def material_samples(n: int, seed: int, materials: tuple[str, ...] = MATERIALS,
-                     size: int = IMAGE_SIZE, style: str = "studio") -> Iterator[MaterialSample]:
-    """``n`` images, classes in turn (balanced); image ``i`` depends only on ``(seed, i)`` (and the style)."""
-    render = _renderer(style)
-    for i in range(n):
-        yield render(materials[i % len(materials)], np.random.default_rng([seed, i]), size)
+                     size: int = IMAGE_SIZE, style: str = "studio", workers: int = 1) -> Iterator[MaterialSample]:
+    """``n`` images, classes in turn (balanced); image ``i`` depends only on ``(seed, i)`` (and the style),
+    so ``workers`` > 1 processes give the same images in the same order."""
+    _renderer(style)  # an unknown style fails here, before any process starts
+    if workers < 1:
+        raise ValueError(f"workers: expected at least 1, got {workers}")
+    jobs = ((i, seed, tuple(materials), size, style) for i in range(n))
+    yield from (map(_draw_one, jobs) if workers == 1 else _in_processes(_draw_one, jobs, workers))
 
 
 def _write_one(job: tuple[Path, int, int, tuple[str, ...], str]) -> list[str]:
@@ -454,13 +472,8 @@ def write_material_dataset(out_dir: str | Path, n: int, seed: int, materials: tu
         rows_it: Iterator[list[str]] = map(_write_one, jobs)
         rows = list(progress(rows_it) if progress else rows_it)
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        # fork: the workers inherit the imported simulator instead of importing it again
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            rows_it = pool.map(_write_one, jobs, chunksize=16)
-            rows = list(progress(rows_it) if progress else rows_it)
+        rows_it = _in_processes(_write_one, jobs, workers)
+        rows = list(progress(rows_it) if progress else rows_it)
     lines = ["file,class,kind"] + [",".join(r) for r in rows]
     write_text(out / "index.csv", "\n".join(lines) + "\n")
     write_json(out / "dataset.json", {"simulator": "graspkit.sim.material_images", "style": style, "n": n, "seed": seed,
