@@ -315,14 +315,17 @@ def centred_grasp(prediction, picture, k: int, cloud: PictureCloud) -> tuple[dic
     return here, None, 0.0
 
 
-def slide_along(prediction, picture, k: int, cloud: PictureCloud) -> tuple[dict, object, float]:
-    """Rank ``k``'s grasp (:func:`centred_grasp`) slid along its closing line to the nearest offset
-    (:data:`SLIDE_STEP` apart, out to :data:`SLIDE_SPAN` either way) where the open jaws fit with
-    something between them. On a solid object too wide for the stroke no offset fits (a pad would
-    come down on it); on a hollow one the pad on the inside comes down below the pads' floor, and a
-    grasp of the wall fits. Returns ``(grasp, image_grasp, offset)``: the slid robot grasp, its image
-    grasp and the offset (m); the unslid grasp, ``None`` and 0 when no offset fits."""
-    here, moved, _ = centred_grasp(prediction, picture, k, cloud)
+def slide_along(prediction, picture, k: int, cloud: PictureCloud,
+                start: tuple[dict | None, object] | None = None) -> tuple[dict, object, float]:
+    """Rank ``k``'s grasp slid along its closing line to the nearest offset (:data:`SLIDE_STEP`
+    apart, out to :data:`SLIDE_SPAN` either way) where the open jaws fit with something between
+    them. On a solid object too wide for the stroke no offset fits (a pad would come down on it); on
+    a hollow one the pad on the inside comes down below the pads' floor, and a grasp of the wall
+    fits. The slide starts from ``start`` = ``(robot grasp, moved image grasp or None)`` when given
+    (the rank as the choice already converted it), else from :func:`centred_grasp`. Returns
+    ``(grasp, image_grasp, offset)``: the slid robot grasp, its image grasp and the offset (m); the
+    unslid grasp, ``None`` and 0 when no offset fits."""
+    here, moved = start if start is not None else centred_grasp(prediction, picture, k, cloud)[:2]
     if not here:
         return here, None, 0.0
     g = moved if moved is not None else prediction.grasps[k:k + 1]
@@ -456,15 +459,24 @@ def run_trial(tc: TabletopCell, predictor, seed: int, index: int, trial: int,
     tried_x, tried_y = grasps.x[order], grasps.y[order]
     shifts, offsets = np.zeros(n + slides), np.zeros(n + slides)
 
+    converted: dict[int, tuple[dict | None, object]] = {}  # rank -> (robot grasp, moved image grasp)
+
+    def first_form(k: int) -> tuple[dict | None, object]:
+        if k not in converted:
+            if centre:
+                g, moved, shifts[k] = centred_grasp(prediction, picture, k, cloud)
+                converted[k] = (g, moved)
+            else:
+                converted[k] = (grasp_in_world(prediction, picture, k, cloud), None)
+        return converted[k]
+
     def convert(k: int) -> dict:
         t = time.perf_counter()
         try:
-            if k >= n:
-                g, moved, offsets[k] = slide_along(prediction, picture, k - n, cloud)
-            elif centre:
-                g, moved, shifts[k] = centred_grasp(prediction, picture, k, cloud)
+            if k >= n:  # a slide starts from the rank as tried first (centred or not, as chosen)
+                g, moved, offsets[k] = slide_along(prediction, picture, k - n, cloud, start=first_form(k - n))
             else:
-                return grasp_in_world(prediction, picture, k, cloud)
+                g, moved = first_form(k)
             if moved is not None:
                 tried_x[k], tried_y[k] = moved.x[0], moved.y[0]
             return g
