@@ -108,17 +108,16 @@ def test_token_is_required_when_set(predictors):
 
 
 def test_a_full_queue_answers_503_with_retry_after(predictors):
-    gate = threading.Event()
+    gate, taken = threading.Event(), threading.Event()
 
     def slow(batch):
+        taken.set()
         gate.wait(5)
         return [{"ok": True} for _ in batch]
 
     b = Batcher("slow", slow, ServeSettings(queue_size=2, max_batch=1), Metrics())
     first = b.submit(1)  # taken by the worker, which then waits at the gate
-    import time
-
-    time.sleep(0.1)
+    assert taken.wait(10)  # waited for, not slept on: a loaded machine may start the worker late
     b.submit(2), b.submit(3)  # the queue's two places
     with pytest.raises(QueueFull):
         b.submit(4)
@@ -333,10 +332,11 @@ def test_a_slow_client_gets_408_and_does_not_block_others(predictors):
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     try:
-        for _ in range(100):
+        for _ in range(600):  # up to 30 s: a loaded machine starts uvicorn slowly
             if server.started:
                 break
             time.sleep(0.05)
+        assert server.started
         slow = socket.create_connection(("127.0.0.1", port), timeout=10)
         slow.sendall(b"POST /v1/material HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; boundary=b\r\n"
                      b"Content-Length: 1000\r\n\r\n--b\r\nConte")
@@ -473,10 +473,11 @@ def test_shutdown_drains_a_request_in_flight(predictors):
                                            timeout_graceful_shutdown=10))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
-    for _ in range(100):
+    for _ in range(600):  # up to 30 s: a loaded machine starts uvicorn slowly
         if server.started:
             break
         time.sleep(0.05)
+    assert server.started
     photo = np.random.default_rng(0).integers(0, 255, (40, 40, 3), dtype=np.uint8)
     png = cv2.imencode(".png", photo[:, :, ::-1])[1].tobytes()  # cv2 writes BGR
     with ThreadPoolExecutor(1) as pool:
