@@ -129,6 +129,9 @@ def test_rendered_pictures_are_a_pure_function_of_seed_and_index(tmp_path):
     import drjit as dr
 
     assert dr.thread_count() == 1  # more tracing threads add block borders in a varying order
+    dr.set_thread_count(2)  # as a program that chose the variant itself would leave it
+    render_scene("plastic", np.random.default_rng([6, 1]), size=48, options=fast)
+    assert dr.thread_count() == 1
     assert a.kind.split("/")[0] in ("bottle", "cup", "tray", "lid", "bag")
     # the style through the data set writer, one process and two: the same files
     one, two = tmp_path / "one", tmp_path / "two"

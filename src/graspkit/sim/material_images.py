@@ -416,6 +416,7 @@ def _renderer(style: str) -> Callable[[str, np.random.Generator, int], MaterialS
 
 
 def _draw_one(job: tuple[int, int, tuple[str, ...], int, str]) -> MaterialSample:
+    """Picture ``i`` of ``(seed, style)``: the one place a picture is drawn from its index."""
     i, seed, materials, size, style = job
     return _renderer(style)(materials[i % len(materials)], np.random.default_rng([seed, i]), size)
 
@@ -445,7 +446,7 @@ def _write_one(job: tuple[Path, int, int, tuple[str, ...], str]) -> list[str]:
     """Draw picture ``i`` and write it (atomically); its ``index.csv`` row. A pure function of the job,
     so that any number of processes write the same files."""
     out, i, seed, materials, style = job
-    s = _renderer(style)(materials[i % len(materials)], np.random.default_rng([seed, i]), IMAGE_SIZE)
+    s = _draw_one((i, seed, materials, IMAGE_SIZE, style))
     rel = Path(s.material) / f"{s.material}_{i:05d}.png"
     with atomic_path(out / rel) as tmp:
         if not cv2.imwrite(str(tmp), cv2.cvtColor(s.image, cv2.COLOR_RGB2BGR)):

@@ -115,9 +115,11 @@ def _mi():
 
     if mi.variant() != "scalar_rgb":
         mi.set_variant("scalar_rgb")  # the JIT variants need a matching LLVM; scalar runs anywhere
-        # one tracing thread: with more, image blocks add their filter borders into the film in the
-        # order the threads finish, and a picture differs by a grey level now and then; the cores are
-        # used by processes instead (`material simulate --workers N`)
+    # one tracing thread, whoever chose the variant first (a program that set scalar_rgb itself
+    # would otherwise keep Dr.Jit's default pool): with more, image blocks add their filter borders
+    # into the film in the order the threads finish, and a picture differs by a grey level now and
+    # then; the cores are used by processes instead (`material simulate --workers N`)
+    if dr.thread_count() != 1:
         dr.set_thread_count(1)
     return mi, dr
 
