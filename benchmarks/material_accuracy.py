@@ -72,6 +72,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1, help="processes drawing the held-out images (the same images whatever their number)")
     ap.add_argument("--timing-only", action="store_true", help="skip the accuracy figures (64 images for timing)")
     args = ap.parse_args()
+    if args.workers < 1:
+        ap.error(f"--workers: expected at least 1, got {args.workers}")
     clf = MaterialClassifier.load(args.model, device="cpu")
     samples = list(material_samples(64 if args.timing_only else args.n, args.seed, tuple(clf.classes), style=args.style,
                                     workers=args.workers))
