@@ -16,7 +16,8 @@ cell's scene config. Against MuJoCo's segmentation render (the truth, never give
   the goal where the bin cell's ``jaw_width`` took it).
 
 The run's picks judge only the first choice of each picture; this reads every planned object of
-the first picture, so its rates are not the run's right-tool figure. No motion: a pile takes about
+the first picture, so its rates are not the run's right-tool figure (``first_judged`` and
+``first_wrong`` count the first object of each plan only, the one a run picks first). No motion: a pile takes about
 a second. Usage: ``PYTHONPATH=src MUJOCO_GL=egl .venv/bin/python benchmarks/cell_bin_segmentation.py
 --seeds 3-10 --json OUT.json``.
 """
@@ -40,7 +41,7 @@ def _seeds(text: str) -> list[int]:
     return out
 
 
-def pile_figures(seed: int, run: int, jaws: bool = False) -> dict:
+def pile_figures(seed: int, run: int, jaws: bool = False, split: bool | None = None) -> dict:
     from graspkit.cell import binpick
     from graspkit.io.pointcloud import cloud_from_depth
     from graspkit.scene.pipeline import plan_picks
@@ -49,7 +50,7 @@ def pile_figures(seed: int, run: int, jaws: bool = False) -> dict:
     names = binpick.pile_names(rng, binpick.N_OBJECTS)
     br = binpick.BinRun(names, seed, run)
     out = {"clusters": 0, "merged": 0, "fragments": 0, "objects": 0, "split": 0, "judged": 0,
-           "wrong_tool": 0, "wrong_by_kind": {"merged": 0, "fragment": 0, "whole": 0}, "cases": []}
+           "wrong_tool": 0, "first_judged": 0, "first_wrong": 0, "wrong_by_kind": {"merged": 0, "fragment": 0, "whole": 0}, "cases": []}
     try:
         cell = br.cell
         data = cell.new_data()
@@ -62,7 +63,7 @@ def pile_figures(seed: int, run: int, jaws: bool = False) -> dict:
         for k, geoms in enumerate(cell.geoms_of):
             owner[geoms] = k
         truth = np.where(seg >= 0, owner[np.maximum(seg, 0)], -1)
-        cfg = binpick.scene_config(jaws=jaws)
+        cfg = binpick.scene_config(jaws=jaws, split=split)
         cloud = cloud_from_depth(picture.depth, picture.camera)
         t0 = time.perf_counter()
         plan = plan_picks(cloud, cfg, picture.T_world_camera)
@@ -86,6 +87,8 @@ def pile_figures(seed: int, run: int, jaws: bool = False) -> dict:
             true = binpick.true_dimensions(binpick.object_points(cell, data, k))
             right = binpick.paper_tool(true, cfg.tool)
             out["judged"] += 1
+            out["first_judged"] += planned.rank == 0
+            out["first_wrong"] += planned.rank == 0 and planned.choice.tool != right
             if planned.choice.tool != right:
                 kind = "merged" if merged else "fragment" if fragment else "whole"
                 out["wrong_tool"] += 1
@@ -114,6 +117,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="write the figures here")
     ap.add_argument("--jaws", action="store_true",
                     help="the tool rule on the jaws' span at the goal (jaw_width 22 mm); default: the footprint's width, as the cell")
+    ap.add_argument("--split", choices=("on", "off"), default=None,
+                    help="cut clusters too wide for the gripper where touching objects meet (default: as the cell)")
     args = ap.parse_args()
     from rich.progress import track
 
@@ -122,7 +127,8 @@ def main() -> None:
     total: dict = {}
     jobs = [(s, r) for s in args.seeds for r in range(args.runs)]
     for seed, run in track(jobs, description="piles"):
-        figures = pile_figures(seed, run, jaws=args.jaws)
+        figures = pile_figures(seed, run, jaws=args.jaws,
+                               split=None if args.split is None else args.split == "on")
         for key, value in figures.items():
             if isinstance(value, dict):
                 total.setdefault(key, {})

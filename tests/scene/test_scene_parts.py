@@ -140,6 +140,8 @@ def test_config_json_is_partial_and_checked(tmp_path):
     ("on_support", "max_seen_beneath", -0.1, "expected >= 0"),
     ("on_support", "max_distance", 0.0, "expected > 0"),
     ("on_support", "max_distance", "far", "expected a number or null"),
+    ("cluster", "split_wider_than", 0.0, "expected > 0"),
+    ("cluster", "split_min_step", -0.01, "expected >= 0"),
 ])
 def test_every_config_number_is_range_checked_naming_its_field(tmp_path, section, key, value, expected):
     """A value that would not crash but give a confident wrong plan (tolerance 0, cup_coverage 2) is

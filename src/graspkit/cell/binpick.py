@@ -266,9 +266,12 @@ def drop_pile(br: BinRun, data, rng: np.random.Generator) -> None:
 #: clusters showing 24 objects (touching objects merged), 12 mm 41 showing 37, 8 mm 84 showing 43
 #: (objects cut in pieces). Figures are reported on other seeds.
 CLUSTER_TOLERANCE = 0.012
+#: cut a cluster too wide for the gripper where touching objects' top surfaces meet
+#: (:func:`graspkit.scene.segmentation.split_touching`)
+SPLIT_TOUCHING = False
 
 
-def scene_config(jaws: bool = False):
+def scene_config(jaws: bool = False, split: bool | None = None):
     """The scene job's configuration for this cell: the workspace is the table's pick area; the tools
     are this cell's (the 2F-85's measured stroke, the 30 mm cup); clusters split at
     :data:`CLUSTER_TOLERANCE`. ``jaws``: the tool rule on the jaws' span at the goal (the pads' 22 mm;
@@ -283,8 +286,12 @@ def scene_config(jaws: bool = False):
     # the pads' 22 mm) was on from the twenty-fourth session and was judged off on fresh seeds 27-38:
     # right tool 350 / 379 with it, 343 / 368 without (benchmarks/protocols/session25_bin.md);
     # `benchmarks/cell_bench.py --jaws` runs the cell with it
-    return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE),
-                       tool=ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER,
+    opening = round(stroke(), 4)
+    clearance = ToolConfig().gripper_clearance
+    split = SPLIT_TOUCHING if split is None else split
+    return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE,
+                                                           split_wider_than=opening - clearance if split else None),
+                       tool=ToolConfig(gripper_opening=opening, cup_diameter=CUP_DIAMETER,
                                        jaw_width=2 * PAD_HALF_WIDTH if jaws else None))
 
 

@@ -68,6 +68,14 @@ class ClusterConfig:
     min_points: int = 30  # voxels: smaller clusters are noise
     max_points: int = 200_000
     dbscan_min_points: int = 4
+    #: a cluster whose footprint is wider than this (m) is cut where the top surfaces of touching
+    #: objects meet (segmentation.split_touching: top surfaces where the height map's slope is at
+    #: most split_max_slope, each at least split_min_area m^2, grown by a watershed, kept apart where
+    #: their heights differ by split_min_step m or more); None: never
+    split_wider_than: float | None = None
+    split_max_slope: float = 0.5
+    split_min_area: float = 0.001
+    split_min_step: float = 0.015
 
 
 @dataclass(frozen=True)
@@ -136,6 +144,10 @@ _RANGES: tuple[tuple[str, float | None, float | None, bool, bool], ...] = (
     ("cluster.min_points", 1, None, True, False),
     ("cluster.max_points", 1, None, True, False),
     ("cluster.dbscan_min_points", 1, None, True, False),
+    ("cluster.split_wider_than", 0.0, 10.0, False, True),  # None (never cut) is not checked
+    ("cluster.split_max_slope", 0.0, 100.0, False, True),
+    ("cluster.split_min_area", 0.0, 1.0, False, True),
+    ("cluster.split_min_step", 0.0, 1.0, False, False),
     ("plane.distance", 0.0, 1.0, False, True),
     ("plane.iterations", 1, 10_000, True, False),
     ("plane.max_tilt_deg", 0.0, 90.0, False, False),
@@ -152,7 +164,7 @@ _RANGES: tuple[tuple[str, float | None, float | None, bool, bool], ...] = (
 
 
 #: fields whose default ``None`` means "no limit"; JSON gives them a number or ``null``
-_OPTIONAL = ("on_support.max_distance", "tool.jaw_width")
+_OPTIONAL = ("on_support.max_distance", "tool.jaw_width", "cluster.split_wider_than")
 
 
 def check_scene_config(cfg: SceneConfig) -> None:

@@ -21,7 +21,7 @@ from graspkit.scene.config import SceneConfig
 from graspkit.scene.filters import pass_through, to_world, voxel_downsample
 from graspkit.scene.grasp_goal import ObjectGeometry, footprint_dimensions, object_geometry
 from graspkit.scene.pose import pose_from_support_plane
-from graspkit.scene.segmentation import cluster_objects, find_support_plane
+from graspkit.scene.segmentation import cluster_objects, find_support_plane, split_wide_clusters
 from graspkit.scene.support import Placement, SupportExtent, place, support_extent
 from graspkit.scene.tools import ToolChoice, choose_tool
 
@@ -163,7 +163,7 @@ def segment_cloud(cloud: PointCloud, cfg: SceneConfig | None = None, T_world_cam
     above = np.flatnonzero(height > cfg.support.distance)
     timer.lap("support_plane")
     vlab = np.full(len(vox), NOT_OBJECT, np.int64)
-    vlab[above] = cluster_objects(vox[above], cfg.cluster)
+    vlab[above] = split_wide_clusters(vox[above], cluster_objects(vox[above], cfg.cluster), support, cfg.cluster)
     timer.lap("cluster")
     extent = support_extent(vox[inliers], np.bincount(inverse, minlength=len(vox))[inliers], support,
                             cfg.on_support.link)

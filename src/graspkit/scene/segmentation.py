@@ -143,6 +143,29 @@ def dbscan_clusters(points: np.ndarray, eps: float, min_points: int) -> np.ndarr
     return np.asarray(_o3d_cloud(points).cluster_dbscan(eps, int(min_points)), dtype=np.int64)
 
 
+def split_wide_clusters(points: np.ndarray, labels: np.ndarray, support: np.ndarray,
+                        cfg: ClusterConfig) -> np.ndarray:
+    """``labels`` (:func:`cluster_objects`) with every cluster whose footprint is wider than
+    ``cfg.split_wider_than`` cut by :func:`split_touching`: its first piece keeps the cluster's
+    label, the others take new ones after the last; unchanged when the option is off (``None``)."""
+    from graspkit.scene.grasp_goal import footprint_dimensions
+
+    if cfg.split_wider_than is None or len(labels) == 0 or labels.max() < 0:
+        return labels
+    out = labels.copy()
+    nxt = int(labels.max()) + 1
+    for k in range(int(labels.max()) + 1):
+        idx = np.flatnonzero(labels == k)
+        if len(idx) < 2 * cfg.min_points or footprint_dimensions(points[idx], support)[0][1] <= cfg.split_wider_than:
+            continue
+        pieces = split_touching(points[idx], support, cfg.voxel, cfg.split_max_slope, cfg.split_min_area,
+                                cfg.split_min_step)
+        for j in range(1, int(pieces.max()) + 1):
+            out[idx[pieces == j]] = nxt
+            nxt += 1
+    return out
+
+
 def cluster_objects(points: np.ndarray, cfg: ClusterConfig) -> np.ndarray:
     """Labels ``(N,)``: ``0..K-1`` for clusters of ``min_points..max_points`` points, ordered by size
     (largest first), ``-1`` for the rest.
@@ -165,3 +188,93 @@ def cluster_objects(points: np.ndarray, cfg: ClusterConfig) -> np.ndarray:
     for new, k in enumerate(ids[keep][np.argsort(-counts[keep], kind="stable")]):
         out[raw == k] = new
     return out
+
+
+def split_touching(points: np.ndarray, support: np.ndarray, cell: float, max_slope: float,
+                   min_area: float, min_step: float, smooth: int = 3) -> np.ndarray:
+    """Labels ``(N,)`` (``0..K-1``) cutting one cluster of touching objects at the steps between
+    their top surfaces, as an overhead camera sees them.
+
+    The points (world frame, ``support`` the plane ``(4,)`` with its normal up) become a height map
+    of ``cell``-sized cells above the support (each cell's highest point, empty cells inside the
+    footprint filled from the nearest seen one, through a ``smooth``-cell median filter, which takes
+    out the sensor's speckle and keeps the steps). Where its
+    slope is at most ``max_slope`` (rise over run) lie the top surfaces; each connected piece of them
+    of at least ``min_area`` (m^2) is a surface's marker, and a watershed on the slope grows the
+    markers over the rest of the footprint (scikit-image), so the steep walls between surfaces are
+    where they meet. Neighbouring surfaces whose heights (medians of their markers) differ by less
+    than ``min_step`` are one object's (a box's top and its lid, a bottle's shoulder) or cannot be
+    told apart: they stay together. One surface or none: a single label (nothing to cut).
+    """
+    from scipy import ndimage
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from skimage.segmentation import watershed
+
+    from graspkit.scene.grasp_goal import plane_basis
+
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    up = support[:3] / np.linalg.norm(support[:3])
+    uv = points @ plane_basis(up).T
+    h = points @ up + support[3] / np.linalg.norm(support[:3])
+    ij = np.floor((uv - uv.min(axis=0)) / cell).astype(np.int64) + 1  # a border of one empty cell
+    shape = tuple(ij.max(axis=0) + 2)
+    flat = np.ravel_multi_index((ij[:, 0], ij[:, 1]), shape)
+    top = np.full(int(np.prod(shape)), -np.inf)
+    np.maximum.at(top, flat, h)
+    top = top.reshape(shape)
+    seen = np.isfinite(top)
+    mask = ndimage.binary_fill_holes(ndimage.binary_closing(seen, iterations=1)) | seen
+    nearest = ndimage.distance_transform_edt(~seen, return_distances=False, return_indices=True)
+    filled = np.where(mask, top[tuple(nearest)], 0.0)
+    if smooth > 1:
+        filled = np.where(mask, ndimage.median_filter(top[tuple(nearest)], size=smooth), 0.0)
+    gy, gx = np.gradient(filled, cell)
+    slope = np.hypot(gx, gy)
+    flat_top = mask & ndimage.binary_erosion(mask, iterations=1) & (slope <= max_slope)
+    markers, count = ndimage.label(flat_top)
+    if count < 2:
+        return np.zeros(n, np.int64)
+    areas = np.bincount(markers.ravel(), minlength=count + 1) * cell * cell
+    big = np.flatnonzero(areas >= min_area)
+    big = big[big > 0]
+    if len(big) < 2:
+        return np.zeros(n, np.int64)
+    relabel = np.zeros(count + 1, np.int64)
+    relabel[big] = np.arange(1, len(big) + 1)
+    markers = relabel[markers]
+    regions = watershed(slope, markers, mask=mask)
+    if (mask & (regions == 0)).any():  # a part of the footprint no marker reached: its nearest region's
+        nearest = ndimage.distance_transform_edt(regions == 0, return_distances=False, return_indices=True)
+        regions = np.where(mask, regions[tuple(nearest)], 0)
+    k = len(big)
+    level = np.array([np.median(top[(markers == m) & seen]) if ((markers == m) & seen).any()
+                      else np.median(filled[markers == m]) for m in range(1, k + 1)])
+    pairs = set()
+    for a_, b_ in ((regions[:-1, :], regions[1:, :]), (regions[:, :-1], regions[:, 1:])):
+        touch = (a_ > 0) & (b_ > 0) & (a_ != b_)
+        pairs.update(zip(a_[touch].tolist(), b_[touch].tolist()))
+    same = [(a_ - 1, b_ - 1) for a_, b_ in pairs if abs(level[a_ - 1] - level[b_ - 1]) < min_step]
+    if same:
+        i, j = np.array(same).T
+        _, group = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(k, k)), directed=False)
+    else:
+        group = np.arange(k)
+    point_region = regions.ravel()[flat] - 1  # 0..k-1
+    # the watershed meets halfway up the wall between two surfaces: a point standing clearly above
+    # its region's surface is on a higher neighbour's side wall, and goes to the neighbour whose
+    # surface is nearest its height among those not below it
+    off = np.flatnonzero(h > level[point_region] + min_step)
+    if len(off):
+        near = {r: set() for r in range(k)}
+        for a_, b_ in pairs:
+            near[a_ - 1].add(b_ - 1)
+            near[b_ - 1].add(a_ - 1)
+        for p in off:
+            options = [r for r in near[point_region[p]] if level[r] >= h[p] - min_step]
+            if options:
+                point_region[p] = min(options, key=lambda r: abs(level[r] - h[p]))
+    _, group = np.unique(group, return_inverse=True)
+    return group[point_region].astype(np.int64)
