@@ -17,7 +17,8 @@ cell's scene config. Against MuJoCo's segmentation render (the truth, never give
 
 The run's picks judge only the first choice of each picture; this reads every planned object of
 the first picture, so its rates are not the run's right-tool figure (``first_judged`` and
-``first_wrong`` count the first object of each plan only, the one a run picks first). No motion: a pile takes about
+``first_wrong`` count the first object of each plan only, the one a run picks first; each case names its
+``rank``). No motion: a pile takes about
 a second. Usage: ``PYTHONPATH=src MUJOCO_GL=egl .venv/bin/python benchmarks/cell_bin_segmentation.py
 --seeds 3-10 --json OUT.json``.
 """
@@ -93,7 +94,7 @@ def pile_figures(seed: int, run: int, jaws: bool = False, split: bool | None = N
                 kind = "merged" if merged else "fragment" if fragment else "whole"
                 out["wrong_tool"] += 1
                 out["wrong_by_kind"][kind] += 1
-                out["cases"].append({"seed": seed, "run": run, "object": names[k], "tool": planned.choice.tool,
+                out["cases"].append({"seed": seed, "run": run, "rank": planned.rank, "object": names[k], "tool": planned.choice.tool,
                                      "right_tool": right, "kind": kind,
                                      "measured": np.round(planned.geometry.dimensions, 3).tolist(),
                                      "grip_width": round(float(planned.geometry.grip_width), 3),
