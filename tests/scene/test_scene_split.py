@@ -106,3 +106,15 @@ def test_only_clusters_wider_than_the_option_are_cut():
     assert (out[labels == 1] == 1).all()  # 4 cm wide: kept whole
     pieces = [set(out[:len(low)].tolist()), set(out[len(low):len(low) + len(tall)].tolist())]
     assert sorted(pieces, key=min) == [{0}, {2}]  # one keeps its label, the other the one after the last
+
+
+def test_a_leaning_plank_beside_a_taller_box_keeps_its_high_end():
+    """A plank rising 0.3 over run from 2 to 8 cm towards a 12 cm box: its high end is no side wall
+    of the box (each surface is compared as the plane it is, not as one height)."""
+    rng = np.random.default_rng(5)
+    plank = box_top(0.0, 0.2, 0.0, 0.08, 0.0, rng)
+    plank[:, 2] += 0.02 + 0.3 * plank[:, 0]
+    box = box_top(0.2, 0.3, 0.0, 0.08, 0.12, rng)
+    points = np.vstack([plank, box])
+    truth = np.repeat([0, 1], [len(plank), len(box)])
+    assert agreement(split(points), truth) >= 0.97

@@ -202,9 +202,11 @@ def split_touching(points: np.ndarray, support: np.ndarray, cell: float, max_slo
     slope is at most ``max_slope`` (rise over run) lie the top surfaces; each connected piece of them
     of at least ``min_area`` (m^2) is a surface's marker, and a watershed on the slope grows the
     markers over the rest of the footprint (scikit-image), so the steep walls between surfaces are
-    where they meet. Neighbouring surfaces whose heights (medians of their markers) differ by less
-    than ``min_step`` are one object's (a box's top and its lid, a bottle's shoulder) or cannot be
-    told apart: they stay together. One surface or none: a single label (nothing to cut).
+    where they meet. Each surface is the plane fitted to its marker; neighbouring surfaces whose
+    planes lie less than ``min_step`` apart where they meet (the median over the cells there) are
+    one object's or cannot be told apart: they stay together. A point more than ``min_step`` above
+    its surface's plane is on a higher neighbour's side wall and goes to that neighbour. One surface
+    or none: a single label (nothing to cut).
     """
     from scipy import ndimage
     from scipy.sparse import coo_matrix
@@ -250,13 +252,23 @@ def split_touching(points: np.ndarray, support: np.ndarray, cell: float, max_slo
         nearest = ndimage.distance_transform_edt(regions == 0, return_distances=False, return_indices=True)
         regions = np.where(mask, regions[tuple(nearest)], 0)
     k = len(big)
-    level = np.array([np.median(top[(markers == m) & seen]) if ((markers == m) & seen).any()
-                      else np.median(filled[markers == m]) for m in range(1, k + 1)])
-    pairs = set()
-    for a_, b_ in ((regions[:-1, :], regions[1:, :]), (regions[:, :-1], regions[:, 1:])):
+    # each surface as the plane through its marker's seen cells (least squares, h = a i + b j + c)
+    planes = np.zeros((k, 3))
+    for m in range(1, k + 1):
+        ci, cj = np.nonzero((markers == m) & seen)
+        if len(ci) < 3:
+            ci, cj = np.nonzero(markers == m)
+        design = np.column_stack([ci, cj, np.ones(len(ci))])
+        planes[m - 1] = np.linalg.lstsq(design, np.where(seen, top, filled)[ci, cj], rcond=None)[0]
+    # neighbouring surfaces, and how far apart their planes are along the cells where they meet
+    gaps: dict = {}
+    for a_, b_, ia, ja in ((regions[:-1, :], regions[1:, :], *np.mgrid[0:shape[0] - 1, 0:shape[1]]),
+                           (regions[:, :-1], regions[:, 1:], *np.mgrid[0:shape[0], 0:shape[1] - 1])):
         touch = (a_ > 0) & (b_ > 0) & (a_ != b_)
-        pairs.update(zip(a_[touch].tolist(), b_[touch].tolist()))
-    same = [(a_ - 1, b_ - 1) for a_, b_ in pairs if abs(level[a_ - 1] - level[b_ - 1]) < min_step]
+        for ra, rb, i_, j_ in zip(a_[touch] - 1, b_[touch] - 1, ia[touch], ja[touch]):
+            key = (min(ra, rb), max(ra, rb))
+            gaps.setdefault(key, []).append(abs((planes[ra] - planes[rb]) @ (i_, j_, 1.0)))
+    same = [key for key, g in gaps.items() if np.median(g) < min_step]
     if same:
         i, j = np.array(same).T
         _, group = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(k, k)), directed=False)
@@ -264,17 +276,20 @@ def split_touching(points: np.ndarray, support: np.ndarray, cell: float, max_slo
         group = np.arange(k)
     point_region = regions.ravel()[flat] - 1  # 0..k-1
     # the watershed meets halfway up the wall between two surfaces: a point standing clearly above
-    # its region's surface is on a higher neighbour's side wall, and goes to the neighbour whose
-    # surface is nearest its height among those not below it
-    off = np.flatnonzero(h > level[point_region] + min_step)
+    # its surface's plane is on a higher neighbour's side wall, and goes to the neighbour whose plane
+    # is nearest its height there among those not below it
+    at = np.column_stack([ij, np.ones(n)])
+    surface = np.einsum("nk,nk->n", at, planes[point_region])
+    off = np.flatnonzero(h > surface + min_step)
     if len(off):
         near = {r: set() for r in range(k)}
-        for a_, b_ in pairs:
-            near[a_ - 1].add(b_ - 1)
-            near[b_ - 1].add(a_ - 1)
+        for ra, rb in gaps:
+            near[ra].add(rb)
+            near[rb].add(ra)
         for p in off:
-            options = [r for r in near[point_region[p]] if level[r] >= h[p] - min_step]
+            heights = {r: float(at[p] @ planes[r]) for r in near[point_region[p]]}
+            options = [r for r, z in heights.items() if z >= h[p] - min_step]
             if options:
-                point_region[p] = min(options, key=lambda r: abs(level[r] - h[p]))
+                point_region[p] = min(options, key=lambda r: abs(heights[r] - h[p]))
     _, group = np.unique(group, return_inverse=True)
     return group[point_region].astype(np.int64)
