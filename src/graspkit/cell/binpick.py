@@ -275,7 +275,9 @@ def scene_config(jaws: bool = False, split: bool | None = None):
     """The scene job's configuration for this cell: the workspace is the table's pick area; the tools
     are this cell's (the 2F-85's measured stroke, the 30 mm cup); clusters split at
     :data:`CLUSTER_TOLERANCE`. ``jaws``: the tool rule on the jaws' span at the goal (the pads' 22 mm;
-    off in the cell, kept for the benchmarks that judge it)."""
+    off in the cell, kept for the benchmarks that judge it). ``split``: cut clusters too wide for
+    the gripper where touching objects' surfaces meet (``None``: :data:`SPLIT_TOUCHING`, off; judged
+    on development piles in the thirty-second session, benchmarks/RESULTS.md)."""
     from graspkit.cell.suction import CUP_DIAMETER
     from graspkit.cell.tabletop import PAD_HALF_WIDTH, stroke
     from graspkit.scene.config import ClusterConfig, SceneConfig, ToolConfig, Workspace

@@ -71,7 +71,7 @@ class ClusterConfig:
     #: a cluster whose footprint is wider than this (m) is cut where the top surfaces of touching
     #: objects meet (segmentation.split_touching: top surfaces where the height map's slope is at
     #: most split_max_slope, each at least split_min_area m^2, grown by a watershed, kept apart where
-    #: their heights differ by split_min_step m or more); None: never
+    #: their fitted planes lie split_min_step m or more apart where they meet); None: never
     split_wider_than: float | None = None
     split_max_slope: float = 0.5
     split_min_area: float = 0.001
