@@ -198,9 +198,9 @@ def split_touching(points: np.ndarray, support: np.ndarray, cell: float, max_slo
     The points (world frame, ``support`` the plane ``(4,)`` with its normal up) become a height map
     of ``cell``-sized cells above the support (each cell's highest point, empty cells inside the
     footprint filled from the nearest seen one, through a ``smooth``-cell median filter, which takes
-    out the sensor's speckle and keeps the steps). Where its
-    slope is at most ``max_slope`` (rise over run) lie the top surfaces; each connected piece of them
-    of at least ``min_area`` (m^2) is a surface's marker, and a watershed on the slope grows the
+    out the sensor's speckle and keeps the steps). Where its slope is at most ``max_slope`` (rise
+    over run) lie the top surfaces; each connected piece of them of at least ``min_area`` (m^2) is
+    a surface's marker, and a watershed on the slope grows the
     markers over the rest of the footprint (scikit-image), so the steep walls between surfaces are
     where they meet. Each surface is the plane fitted to its marker; neighbouring surfaces whose
     planes lie less than ``min_step`` apart where they meet (the median over the cells there) are
@@ -230,9 +230,10 @@ def split_touching(points: np.ndarray, support: np.ndarray, cell: float, max_slo
     seen = np.isfinite(top)
     mask = ndimage.binary_fill_holes(ndimage.binary_closing(seen, iterations=1)) | seen
     nearest = ndimage.distance_transform_edt(~seen, return_distances=False, return_indices=True)
-    filled = np.where(mask, top[tuple(nearest)], 0.0)
+    filled = top[tuple(nearest)]
     if smooth > 1:
-        filled = np.where(mask, ndimage.median_filter(top[tuple(nearest)], size=smooth), 0.0)
+        filled = ndimage.median_filter(filled, size=smooth)
+    filled = np.where(mask, filled, 0.0)
     gy, gx = np.gradient(filled, cell)
     slope = np.hypot(gx, gy)
     flat_top = mask & ndimage.binary_erosion(mask, iterations=1) & (slope <= max_slope)
