@@ -317,6 +317,21 @@ def test_an_upload_without_a_length_is_counted_as_it_arrives(predictors):
 
 
 @pytest.mark.slow
+def _start_in_thread(server) -> threading.Thread:
+    """Run the uvicorn ``server`` in a daemon thread; back once it accepts connections (up to 30 s:
+    a loaded machine starts uvicorn slowly)."""
+    import time
+
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    for _ in range(600):
+        if server.started:
+            break
+        time.sleep(0.05)
+    assert server.started, "uvicorn did not start within 30 s"
+    return thread
+
+
 def test_a_slow_client_gets_408_and_does_not_block_others(predictors):
     """A real server: one client sends its headers and 10 bytes of a 1000-byte body, then stalls;
     it is answered 408 within the upload timeout while another client is served meanwhile."""
@@ -329,14 +344,8 @@ def test_a_slow_client_gets_408_and_does_not_block_others(predictors):
     port = _free_port()
     app = create_app(ServeSettings(upload_timeout_s=1.0), {"material": predictors["material"]})
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
+    thread = _start_in_thread(server)
     try:
-        for _ in range(600):  # up to 30 s: a loaded machine starts uvicorn slowly
-            if server.started:
-                break
-            time.sleep(0.05)
-        assert server.started
         slow = socket.create_connection(("127.0.0.1", port), timeout=10)
         slow.sendall(b"POST /v1/material HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; boundary=b\r\n"
                      b"Content-Length: 1000\r\n\r\n--b\r\nConte")
@@ -471,13 +480,7 @@ def test_shutdown_drains_a_request_in_flight(predictors):
     app = create_app(ServeSettings(), {"material": Held()})
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
                                            timeout_graceful_shutdown=10))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    for _ in range(600):  # up to 30 s: a loaded machine starts uvicorn slowly
-        if server.started:
-            break
-        time.sleep(0.05)
-    assert server.started
+    thread = _start_in_thread(server)
     photo = np.random.default_rng(0).integers(0, 255, (40, 40, 3), dtype=np.uint8)
     png = cv2.imencode(".png", photo[:, :, ::-1])[1].tobytes()  # cv2 writes BGR
     with ThreadPoolExecutor(1) as pool:
