@@ -288,13 +288,12 @@ def scene_config(jaws: bool = False, split: bool | None = None):
     # the pads' 22 mm) was on from the twenty-fourth session and was judged off on fresh seeds 27-38:
     # right tool 350 / 379 with it, 343 / 368 without (benchmarks/protocols/session25_bin.md);
     # `benchmarks/cell_bench.py --jaws` runs the cell with it
-    opening = round(stroke(), 4)
-    clearance = ToolConfig().gripper_clearance
+    tool = ToolConfig(gripper_opening=round(stroke(), 4), cup_diameter=CUP_DIAMETER,
+                      jaw_width=2 * PAD_HALF_WIDTH if jaws else None)
     split = SPLIT_TOUCHING if split is None else split
-    return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE,
-                                                           split_wider_than=opening - clearance if split else None),
-                       tool=ToolConfig(gripper_opening=opening, cup_diameter=CUP_DIAMETER,
-                                       jaw_width=2 * PAD_HALF_WIDTH if jaws else None))
+    wider = tool.gripper_opening - tool.gripper_clearance if split else None  # what the gripper cannot take
+    return SceneConfig(workspace=ws, cluster=ClusterConfig(tolerance=CLUSTER_TOLERANCE, split_wider_than=wider),
+                       tool=tool)
 
 
 def suction_goal(target) -> tuple[np.ndarray, np.ndarray]:
