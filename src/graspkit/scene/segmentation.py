@@ -255,12 +255,13 @@ def split_touching(points: np.ndarray, support: np.ndarray, cell: float, max_slo
     k = len(big)
     # each surface as the plane through its marker's seen cells (least squares, h = a i + b j + c)
     planes = np.zeros((k, 3))
+    heights = np.where(seen, top, filled)  # seen cells as seen; the filled ones only if a marker has no more
     for m in range(1, k + 1):
         ci, cj = np.nonzero((markers == m) & seen)
         if len(ci) < 3:
             ci, cj = np.nonzero(markers == m)
         design = np.column_stack([ci, cj, np.ones(len(ci))])
-        planes[m - 1] = np.linalg.lstsq(design, np.where(seen, top, filled)[ci, cj], rcond=None)[0]
+        planes[m - 1] = np.linalg.lstsq(design, heights[ci, cj], rcond=None)[0]
     # neighbouring surfaces, and how far apart their planes are along the cells where they meet
     gaps: dict = {}
     for a_, b_, ia, ja in ((regions[:-1, :], regions[1:, :], *np.mgrid[0:shape[0] - 1, 0:shape[1]]),
